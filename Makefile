@@ -1,0 +1,33 @@
+# Two commands do all the set-up on a fresh clone:
+#   make experiment   the paper's closed-loop experiment on the simulated PT326 (bag, figure, metrics)
+#   make test         the whole test suite
+PYTHON ?= python3.11
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+PKGS   := pt326_sim pt326_driver pt326_control pt326_identification
+STAMP  := $(VENV)/.installed
+OUT    ?= runs/latest
+
+.PHONY: venv experiment test colcon clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt $(foreach p,$(PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip==24.3.1
+	$(BIN)/python -m pip install --quiet -r requirements.txt
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation --use-pep517 $(foreach p,$(PKGS),-e ./$(p))
+	touch $@
+
+experiment: $(STAMP)
+	$(BIN)/closed_loop_experiment --output-dir $(OUT)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+# Build the packages as a ROS 2 workspace would (install/<pkg>/lib/<pkg>/<executable>).
+colcon: $(STAMP)
+	$(BIN)/colcon build --base-paths . --build-base build --install-base install
+
+clean:
+	rm -rf build install log runs .pytest_cache

@@ -1,0 +1,36 @@
+# Parameters of the PT326 graph: the paper's bench (sensor position 1) and controller (eq. 3).
+# Load with:  ros2 run <pkg> <node> --ros-args --params-file params/pt326.yaml
+# Every node reads its own section; numbers must be floats where the node expects floats.
+driver:
+  ros__parameters:
+    backend: simulated          # or usb1208fs (the real DAQ)
+    sample_time: 0.1            # s, the paper's
+    output_limits: [0.0, 4.095] # DAQ analog output, V
+    command_timeout_samples: 3  # heater to 0 V when no command arrived for this many samples
+    sim:
+      sensor_position: 1
+      throttle_deg: 40.0
+      ambient_temperature: 29.6
+      noise: true
+      seed: 0
+
+calibration:
+  ros__parameters:
+    coefficients: [0.0720, -0.3033, 2.2459, 38.1792]  # eq. (1), highest power first
+    signal_range: [-3.0, 8.0]                          # measured signal, V
+
+switching_pi:
+  ros__parameters:
+    kp: [1.3, 1.5, 1.8]        # eq. (3), regions I, II, III (V/degC)
+    ki: [0.11, 0.13, 0.12]     # eq. (3) (V/(degC s))
+    region_bounds: [1.0, 2.0]  # previous actuator value, V
+    hysteresis: 0.05           # V around each bound
+    output_limits: [0.0, 4.095]
+    sample_time: 0.1
+    form: anti_windup          # or: paper (the literal velocity form, for comparison)
+    setpoint_limits: [25.0, 70.0]
+
+setpoint_profile:
+  ros__parameters:
+    setpoints: [35.0, 45.0, 55.0, 45.0, 35.0]
+    durations: [100.0]

@@ -1,0 +1,99 @@
+"""Run PT326 nodes together in one process, on one executor, in their own ROS context.
+
+Used by the closed-loop experiment, the identification step test and the integration tests:
+the same node classes that ``ros2 run`` starts, wired by topic names, spun by one
+``SingleThreadedExecutor``. Each graph has its own rclpy context and (unless told otherwise)
+a random DDS domain with discovery kept on this machine, so two runs never hear each other.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import time
+from pathlib import Path
+from typing import Callable
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+
+class InProcessGraph:
+    def __init__(self, namespace: str = "", domain_id: int | None = None) -> None:
+        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        self.namespace = namespace
+        self.context = Context()
+        rclpy.init(context=self.context,
+                   domain_id=random.randint(1, 101) if domain_id is None else domain_id)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.nodes: list = []
+        self._closed = False
+
+    def add(self, node_class, *args, parameters: dict | None = None,
+            params_file: str | Path | None = None, use_sim_time: bool = True, **kwargs):
+        """Build ``node_class(*args, **kwargs)`` in this graph's context and executor."""
+        overrides = [Parameter("use_sim_time", value=use_sim_time)]
+        overrides += [Parameter(k, value=v) for k, v in (parameters or {}).items()]
+        cli = ["--ros-args", "--params-file", str(params_file)] if params_file else None
+        node = node_class(*args, context=self.context, namespace=self.namespace, cli_args=cli,
+                          parameter_overrides=overrides, **kwargs)
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def remove(self, node) -> None:
+        """Destroy one node mid-run (as if its process died)."""
+        self.executor.remove_node(node)
+        self.nodes.remove(node)
+        node.destroy_node()
+
+    def spin_until(self, done: Callable[[], bool], timeout: float = 30.0,
+                   on_spin: Callable[[], None] | None = None) -> bool:
+        """Spin until ``done()`` or ``timeout`` wall seconds; True if done."""
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.05)
+            if on_spin is not None:
+                on_spin()
+        return True
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self) -> None:
+        """Shut every node down (the driver writes 0 V, a recorder closes its bag), then ROS."""
+        if self._closed:
+            return
+        self._closed = True
+        for node in reversed(self.nodes):
+            shutdown = getattr(node, "shutdown", None)
+            if shutdown is not None:
+                shutdown()
+        for node in reversed(self.nodes):
+            self.executor.remove_node(node)
+            node.destroy_node()
+        self.executor.shutdown()
+        rclpy.try_shutdown(context=self.context)
+
+    def __enter__(self) -> "InProcessGraph":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def wait_for_subscribers(graph: InProcessGraph, node, counts: dict[str, int],
+                         timeout: float = 10.0) -> None:
+    """Spin until each topic (resolved from ``node``) has at least that many subscribers."""
+    ok = graph.spin_until(lambda: all(node.count_subscribers(t) >= n for t, n in counts.items()),
+                          timeout)
+    if not ok:
+        have = {t: node.count_subscribers(t) for t in counts}
+        raise TimeoutError(f"the graph did not connect within {timeout} s: subscribers {have}, "
+                           f"wanted {counts}")

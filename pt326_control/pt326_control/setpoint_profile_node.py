@@ -1,0 +1,72 @@
+"""The `setpoint_profile` node: publishes ``setpoint`` (std_msgs/Float64, degC) on a schedule.
+
+The schedule comes from the parameters ``setpoints`` and ``durations`` (one duration, or one
+per setpoint), or from ``file`` (CSV or YAML, see setpoint_profile.py) when that is set. Time
+is the node's clock from its first tick, so under ``use_sim_time`` the schedule follows the
+simulated clock (``absolute_time``: against the clock itself, for a simulated clock that
+starts at 0). The current setpoint is published every ``publish_period`` seconds, so a
+controller that joins late still gets it. With ``repeat`` the schedule starts again at its end;
+otherwise the last setpoint is held.
+"""
+
+from __future__ import annotations
+
+from rclpy.node import Node
+from std_msgs.msg import Float64
+
+from pt326_driver.node_tools import SAMPLE_QOS, declare, run_node
+
+from .setpoint_profile import (PAPER_EXPERIMENT_SETPOINTS, PAPER_EXPERIMENT_STEP_S,
+                               SetpointProfile)
+
+
+class SetpointProfileNode(Node):
+    def __init__(self, profile: SetpointProfile | None = None, **node_kwargs) -> None:
+        super().__init__("setpoint_profile", **node_kwargs)
+        setpoints = declare(self, "setpoints", list(PAPER_EXPERIMENT_SETPOINTS),
+                            "Setpoint of each step (degC)", read_only=True)
+        durations = declare(self, "durations", [PAPER_EXPERIMENT_STEP_S],
+                            "Duration of each step (s): one value for all, or one per step",
+                            read_only=True)
+        path = declare(self, "file", "", "CSV or YAML schedule; overrides setpoints/durations",
+                       read_only=True)
+        self.repeat = bool(declare(self, "repeat", False, "Start again at the end"))
+        self.absolute_time = bool(declare(
+            self, "absolute_time", False,
+            "Read the schedule against the clock itself (a simulated clock that starts at 0) "
+            "instead of from the first tick", read_only=True))
+        period = declare(self, "publish_period", 0.1, "Seconds between publications",
+                         read_only=True, range_=(1e-3, 60.0))
+        if profile is None:
+            profile = (SetpointProfile.from_file(path) if path
+                       else SetpointProfile.from_steps(setpoints, durations))
+        self.profile = profile
+        self._start = None
+        self.finished = False
+        self._pub = self.create_publisher(Float64, "setpoint", SAMPLE_QOS)
+        self.create_timer(float(period), self._tick)
+
+    def elapsed(self) -> float:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if self._start is None:
+            self._start = 0.0 if self.absolute_time else now
+        return now - self._start
+
+    def _tick(self) -> None:
+        t = self.elapsed()
+        if t >= self.profile.end:
+            if self.repeat:
+                self._start += self.profile.end * (t // self.profile.end)
+                t = self.elapsed()
+            elif not self.finished:
+                self.finished = True
+                self.get_logger().info("profile finished; holding the last setpoint")
+        self._pub.publish(Float64(data=self.profile.value_at(t)))
+
+
+def main(args=None) -> int:
+    return run_node(SetpointProfileNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,207 @@
+"""The paper's switching PI controller (eq. 3), discretised by the bilinear (Tustin) rule.
+
+Plain Python; no ROS. One :class:`SwitchingPI` holds one PI law per input region and picks the
+law by the region of the *previous* actuator value, as in the paper's Fig. 6::
+
+    region I   : u[k-1] <  b1
+    region II  : b1 <= u[k-1] < b2
+    region III : u[k-1] >= b2
+
+with a hysteresis band ``h``: the region changes only once ``u[k-1]`` is ``h`` past a bound, so
+noise on the actuator cannot chatter between two laws.
+
+Each law is C_i(s) = Kp_i + Ki_i / s. Tustin at sample time Ts gives
+C_i(z) = Kp_i + Ki_i Ts/2 (z + 1)/(z - 1). Two implementations of that transfer function:
+
+``form="anti_windup"`` (default), positional, integrator kept as its own state in output volts::
+
+    I[k] = I[k-1] + Ki Ts/2 (e[k] + e[k-1])        (Tustin integrator)
+    v[k] = Kp e[k] + I[k]                          (unsaturated output)
+    u[k] = clamp(v[k], u_min, u_max)
+    if v[k] != u[k] and e[k] pushes v[k] further out:  I[k] = I[k-1]
+    I[k] = clamp(I[k], u_min, u_max)
+
+  *Anti-windup* by conditional integration: the integrator stops while the output is clamped
+  and the error would drive it further into the clamp, and it never leaves the output range,
+  so it holds the last useful input through a long saturated rise instead of winding up (or,
+  as in the velocity form, down). *Bumpless switching*: on a change of region (or of gains at run time) the
+  integrator is re-initialised, I += (Kp_old - Kp_new) e[k], so the new law starts from exactly
+  the output the old law would have given at that sample; the actuator does not jump, and the
+  new Ki acts from there on. Because I is stored in volts, a new Ki never jumps the output.
+
+``form="paper"``, the literal incremental (velocity) difference equation of eq. (3)::
+
+    u[k] = clamp(u[k-1] + (Kp + Ki Ts/2) e[k] + (Ki Ts/2 - Kp) e[k-1])
+
+  kept for comparison: with a clamped output it discards the proportional excess while
+  saturated, so after a large step it falls far below the input the plant needs and rises
+  slowly.
+
+Both forms equal ``control.c2d(Kp + Ki/s, Ts, 'tustin')`` while unsaturated.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+FORMS = ("anti_windup", "paper")
+
+
+class ConfigError(ValueError):
+    """A controller configuration that cannot be used; the message says why."""
+
+
+@dataclass(frozen=True)
+class SwitchingPIConfig:
+    """Everything that defines the controller. Defaults: the paper's eq. (3)."""
+
+    kp: tuple[float, ...] = (1.3, 1.5, 1.8)
+    ki: tuple[float, ...] = (0.11, 0.13, 0.12)
+    region_bounds: tuple[float, ...] = (1.0, 2.0)
+    output_min: float = 0.0
+    output_max: float = 4.095
+    sample_time: float = 0.1
+    hysteresis: float = 0.05
+    form: str = "anti_windup"
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "ki", "region_bounds"):
+            object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
+        reason = self.problem()
+        if reason:
+            raise ConfigError(reason)
+
+    def problem(self) -> str | None:
+        """Why this configuration is unusable, or None."""
+        numbers = [*self.kp, *self.ki, *self.region_bounds, self.output_min, self.output_max,
+                   self.sample_time, self.hysteresis]
+        if not all(math.isfinite(v) for v in numbers):
+            return "all gains, bounds, limits and times must be finite numbers"
+        if not self.kp:
+            return "kp must hold at least one gain"
+        if len(self.ki) != len(self.kp):
+            return f"kp and ki must have the same length (got {len(self.kp)} and {len(self.ki)})"
+        if len(self.region_bounds) != len(self.kp) - 1:
+            return (f"region_bounds must have one entry fewer than the gains "
+                    f"({len(self.kp)} regions need {len(self.kp) - 1} bounds, "
+                    f"got {len(self.region_bounds)})")
+        if any(v < 0 for v in (*self.kp, *self.ki)):
+            return "gains must not be negative"
+        b = self.region_bounds
+        if any(y <= x for x, y in zip(b, b[1:])):
+            return f"region_bounds must be strictly increasing, got {list(b)}"
+        if self.output_max <= self.output_min:
+            return (f"output limits inverted: output_min {self.output_min} must be below "
+                    f"output_max {self.output_max}")
+        if self.sample_time <= 0:
+            return "sample_time must be positive"
+        if self.hysteresis < 0:
+            return "hysteresis must not be negative"
+        if b and 2 * self.hysteresis >= min([y - x for x, y in zip(b, b[1:])] or [math.inf]):
+            return "hysteresis must be less than half the distance between region bounds"
+        if self.form not in FORMS:
+            return f"form must be one of {', '.join(FORMS)}, got {self.form!r}"
+        return None
+
+    @property
+    def regions(self) -> int:
+        return len(self.kp)
+
+    def with_changes(self, **changes) -> "SwitchingPIConfig":
+        """A new validated config; raises :class:`ConfigError` with the reason if it is bad."""
+        return replace(self, **changes)
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+
+@dataclass(frozen=True)
+class ControlStep:
+    """What one controller update computed."""
+
+    output: float  # u[k], volts, within the limits
+    region: int  # index of the law used, 0 = region I
+    error: float  # e[k] = setpoint - measurement
+    proportional: float  # Kp e[k] (anti_windup form; 0 for the paper form)
+    integral: float  # I[k] after anti-windup (anti_windup form; u[k] for the paper form)
+    unsaturated: float  # v[k] before the clamp
+    switched: bool  # the region changed at this sample
+
+
+def region_of(u: float, bounds: tuple[float, ...], current: int, hysteresis: float) -> int:
+    """The region for a previous actuator value ``u``, moving from ``current`` only once ``u``
+    is more than ``hysteresis`` past a bound."""
+    region = current
+    while region < len(bounds) and u >= bounds[region] + hysteresis:
+        region += 1
+    while region > 0 and u < bounds[region - 1] - hysteresis:
+        region -= 1
+    return region
+
+
+class SwitchingPI:
+    """Switching PI law; call :meth:`update` once per sample."""
+
+    def __init__(self, config: SwitchingPIConfig | None = None) -> None:
+        self.config = config or SwitchingPIConfig()
+        self.reset()
+
+    def reset(self, output: float = 0.0) -> None:
+        """Start again from ``output`` volts (clamped), no stored error, region of that output."""
+        c = self.config
+        u = min(max(float(output), c.output_min), c.output_max)
+        self._u = u
+        self._integral = u
+        self._e_prev: float | None = None
+        self._region = region_of(u, c.region_bounds, 0, 0.0)
+
+    @property
+    def output(self) -> float:
+        return self._u
+
+    @property
+    def region(self) -> int:
+        return self._region
+
+    def reconfigure(self, config: SwitchingPIConfig) -> None:
+        """Take new gains/bounds/limits at run time without a jump of the actuator."""
+        old = self.config
+        self.config = config
+        if self._e_prev is not None and config.form == "anti_windup":
+            region = min(self._region, config.regions - 1)
+            self._integral += (old.kp[min(self._region, old.regions - 1)]
+                               - config.kp[region]) * self._e_prev
+        self._region = min(self._region, config.regions - 1)
+        self._u = min(max(self._u, config.output_min), config.output_max)
+
+    def update(self, setpoint: float, measurement: float) -> ControlStep:
+        """One sample of the law. Non-finite inputs raise ValueError and change nothing."""
+        if not (math.isfinite(setpoint) and math.isfinite(measurement)):
+            raise ValueError(f"refusing non-finite input (setpoint={setpoint!r}, "
+                             f"measurement={measurement!r}); controller state unchanged")
+        c = self.config
+        e = setpoint - measurement
+        e_prev = 0.0 if self._e_prev is None else self._e_prev  # from rest, as c2d assumes
+        old_region = self._region
+        region = region_of(self._u, c.region_bounds, old_region, c.hysteresis)
+        kp, ki, ts = c.kp[region], c.ki[region], c.sample_time
+        if c.form == "paper":
+            v = self._u + (kp + ki * ts / 2) * e + (ki * ts / 2 - kp) * e_prev
+            u = min(max(v, c.output_min), c.output_max)
+            p_term, integral = 0.0, u
+        else:
+            held = self._integral
+            if region != old_region:  # bumpless: the new law continues the old one's output
+                held += (c.kp[old_region] - kp) * e
+            integral = held + ki * ts / 2 * (e + e_prev)
+            p_term = kp * e
+            v = p_term + integral
+            u = min(max(v, c.output_min), c.output_max)
+            if v != u and (v - u) * e > 0:  # clamped, and the error pushes further out
+                integral = held
+            integral = min(max(integral, c.output_min), c.output_max)
+        self._u, self._integral, self._e_prev, self._region = u, integral, e, region
+        return ControlStep(output=u, region=region, error=e, proportional=p_term,
+                           integral=integral, unsaturated=v, switched=region != old_region)

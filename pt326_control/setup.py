@@ -1,0 +1,26 @@
+from setuptools import find_packages, setup
+
+package_name = 'pt326_control'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='PT326 maintainers',
+    maintainer_email='pt326@example.org',
+    description='Switching PI controller node (paper eq. 3), setpoint profiles and the closed-loop experiment.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'switching_pi = pt326_control.switching_pi_node:main',
+            'setpoint_profile = pt326_control.setpoint_profile_node:main',
+            'closed_loop_experiment = pt326_control.experiment:main',
+        ],
+    },
+)

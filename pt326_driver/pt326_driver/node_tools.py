@@ -1,0 +1,80 @@
+"""Plumbing shared by the PT326 nodes: QoS, parameter declaration, diagnostics, a clean main().
+
+The four packages' nodes all use these, so the conventions live in one place.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Callable
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .backends.base import BackendError
+
+#: Samples, commands and setpoints: reliable, so lock-step never loses the sample it waits for,
+#: and deep enough that a burst of samples is not dropped while a callback runs.
+SAMPLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+#: The simulation clock: the driver publishes it and every node with use_sim_time follows it.
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+DIAGNOSTICS_QOS = SAMPLE_QOS
+
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
+
+
+def declare(node: Node, name: str, default, description: str, *, read_only: bool = False,
+            range_: tuple[float, float] | None = None):
+    """Declare a parameter with a descriptor and return its value."""
+    descriptor = ParameterDescriptor(name=name, description=description, read_only=read_only)
+    if range_ is not None:
+        descriptor.floating_point_range = [FloatingPointRange(from_value=float(range_[0]),
+                                                              to_value=float(range_[1]))]
+    return node.declare_parameter(name, default, descriptor).value
+
+
+def diagnostic_array(node: Node, name: str, level: int, message: str,
+                     values: dict[str, object], hardware_id: str = "pt326") -> DiagnosticArray:
+    status = DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
+                              values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = node.get_clock().now().to_msg()
+    return msg
+
+
+def run_node(make_node: Callable[[], Node], args=None) -> int:
+    """Spin one node until Ctrl-C / SIGTERM, then shut it down cleanly.
+
+    A node's ``shutdown()`` (if it has one) runs before it is destroyed: the driver writes 0 V
+    there. Configuration errors raised while the node is built are printed as one line, not a
+    traceback, and the process exits with status 2.
+    """
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    try:
+        node = make_node()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, BackendError) as exc:  # bad configuration or no bench: say it plainly
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            shutdown = getattr(node, "shutdown", None)
+            if shutdown is not None:
+                shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

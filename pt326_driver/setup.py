@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = 'pt326_driver'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='PT326 maintainers',
+    maintainer_email='pt326@example.org',
+    description='PT326 driver node (simulated plant or USB-1208FS DAQ), calibration node, bag recording.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'driver = pt326_driver.driver_node:main',
+            'calibration = pt326_driver.calibration_node:main',
+        ],
+    },
+)

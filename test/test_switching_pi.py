@@ -1,0 +1,150 @@
+"""The switching PI law (eq. 3): Tustin discretisation, switching, anti-windup, validation."""
+
+import math
+
+import control
+import numpy as np
+import pytest
+
+from pt326_control.switching_pi import ConfigError, SwitchingPI, SwitchingPIConfig, region_of
+
+TS = 0.1
+
+
+def single_region(kp, ki, form, limits=(-1e9, 1e9)):
+    return SwitchingPI(SwitchingPIConfig(kp=(kp,), ki=(ki,), region_bounds=(), form=form,
+                                         output_min=limits[0], output_max=limits[1]))
+
+
+@pytest.mark.parametrize("form", ["anti_windup", "paper"])
+@pytest.mark.parametrize("kp,ki", [(1.3, 0.11), (1.5, 0.13), (1.8, 0.12)])
+def test_unsaturated_law_equals_control_c2d_tustin(form, kp, ki):
+    pi = control.tf([kp, ki], [1, 0])
+    pi_z = control.c2d(pi, TS, method="tustin")
+    rng = np.random.default_rng(0)
+    e = rng.normal(size=200)
+    ref = control.forced_response(pi_z, T=np.arange(200) * TS, U=e).outputs
+    ctrl = single_region(kp, ki, form)
+    ours = np.array([ctrl.update(err, 0.0).output for err in e])
+    assert np.allclose(ours, ref, atol=1e-9)
+
+
+def test_region_is_chosen_by_the_previous_actuator_value():
+    assert region_of(0.5, (1.0, 2.0), 0, 0.0) == 0
+    assert region_of(1.0, (1.0, 2.0), 0, 0.0) == 1  # 1 <= u < 2 is region II
+    assert region_of(2.0, (1.0, 2.0), 0, 0.0) == 2  # u >= 2 is region III
+    assert region_of(0.99, (1.0, 2.0), 2, 0.0) == 0
+
+
+def test_hysteresis_stops_chatter_at_a_bound():
+    assert region_of(1.04, (1.0, 2.0), 0, 0.05) == 0
+    assert region_of(1.06, (1.0, 2.0), 0, 0.05) == 1
+    assert region_of(0.96, (1.0, 2.0), 1, 0.05) == 1
+    assert region_of(0.94, (1.0, 2.0), 1, 0.05) == 0
+
+
+def test_controller_uses_the_gains_of_the_active_region():
+    ctrl = SwitchingPI()
+    ctrl.reset(1.5)  # region II
+    step = ctrl.update(40.0, 39.0)
+    assert step.region == 1
+    assert step.proportional == pytest.approx(1.5 * 1.0)
+    ctrl.reset(2.5)  # region III
+    assert ctrl.update(40.0, 39.0).proportional == pytest.approx(1.8)
+
+
+def drive_through_a_switch(form):
+    """Ramp the output up through the region I/II bound; return (outputs, switch index)."""
+    ctrl = SwitchingPI(SwitchingPIConfig(form=form, hysteresis=0.0))
+    ctrl.reset(0.0)
+    outs, switch_at = [], None
+    for k in range(400):
+        step = ctrl.update(45.5, 45.0)  # constant 0.5 degC error: the integrator ramps u up
+        outs.append(step.output)
+        if step.switched and switch_at is None:
+            switch_at = k
+    return np.array(outs), switch_at
+
+
+def test_no_actuator_jump_at_a_region_switch():
+    outs, k = drive_through_a_switch("anti_windup")
+    assert k is not None
+    ramp = np.median(np.diff(outs[:k]))  # the output's normal change per sample
+    jump = outs[k] - outs[k - 1]
+    assert k > 10 and ramp > 0
+    # without bumpless transfer the jump would be (1.5 - 1.3) * 0.5 = 0.1 V on top
+    assert abs(jump - ramp) < 0.01
+
+
+def test_no_windup_while_saturated():
+    ctrl = SwitchingPI()
+    for _ in range(3000):  # five minutes of a large positive error: output pinned at the top
+        step = ctrl.update(70.0, 30.0)
+    assert step.output == pytest.approx(4.095)
+    assert step.integral <= 4.095
+    # the error reverses: the output must leave the limit at once, not after unwinding
+    outs = [ctrl.update(40.0, 45.0).output for _ in range(3)]
+    assert outs[0] < 4.095 - 1.0
+
+
+def test_paper_form_discards_the_proportional_excess():
+    """The literal velocity form: after a saturated rise, the output collapses far below
+    the positional law's (the reason the default form exists)."""
+    paper = SwitchingPI(SwitchingPIConfig(form="paper"))
+    ours = SwitchingPI()
+    for ctrl in (paper, ours):
+        ctrl.reset(0.5)
+    errors = list(np.linspace(10, 1, 50))  # a rise under saturation, error shrinking
+    for e in errors:
+        p, o = paper.update(e, 0.0), ours.update(e, 0.0)
+    assert p.output < o.output - 1.0
+
+
+def test_output_always_within_limits():
+    ctrl = SwitchingPI()
+    rng = np.random.default_rng(1)
+    for e in rng.normal(scale=30, size=2000):
+        u = ctrl.update(e, 0.0).output
+        assert 0.0 <= u <= 4.095
+
+
+@pytest.mark.parametrize("sp,y", [(math.nan, 30.0), (40.0, math.nan), (math.inf, 30.0),
+                                  (40.0, -math.inf)])
+def test_non_finite_inputs_are_refused_and_change_nothing(sp, y):
+    ctrl = SwitchingPI()
+    ctrl.update(40.0, 38.0)
+    before = (ctrl.output, ctrl._integral, ctrl._e_prev, ctrl.region)
+    with pytest.raises(ValueError):
+        ctrl.update(sp, y)
+    assert (ctrl.output, ctrl._integral, ctrl._e_prev, ctrl.region) == before
+
+
+@pytest.mark.parametrize("changes,reason", [
+    (dict(kp=(1.3, -1.5, 1.8)), "negative"),
+    (dict(ki=(0.11, 0.13, -0.1)), "negative"),
+    (dict(region_bounds=(2.0, 1.0)), "increasing"),
+    (dict(region_bounds=(1.0, 1.0)), "increasing"),
+    (dict(kp=(1.3, 1.5)), "same length"),
+    (dict(region_bounds=(1.0,)), "one entry fewer"),
+    (dict(output_min=4.0, output_max=1.0), "inverted"),
+    (dict(kp=(1.3, math.nan, 1.8)), "finite"),
+    (dict(ki=(0.11, math.inf, 0.12)), "finite"),
+    (dict(sample_time=0.0), "sample_time"),
+    (dict(hysteresis=-0.1), "hysteresis"),
+    (dict(hysteresis=0.6), "hysteresis"),
+    (dict(form="velocity"), "form"),
+])
+def test_bad_configurations_are_refused_with_a_reason(changes, reason):
+    with pytest.raises(ConfigError, match=reason):
+        SwitchingPIConfig().with_changes(**changes)
+
+
+def test_run_time_gain_change_is_bumpless():
+    ctrl = SwitchingPI()
+    ctrl.reset(0.5)
+    for _ in range(20):
+        before = ctrl.update(36.0, 35.0).output
+    ctrl.reconfigure(SwitchingPIConfig().with_changes(kp=(3.0, 3.0, 3.0)))
+    after = ctrl.update(36.0, 35.0)
+    assert abs(after.output - before) < 0.02
+    assert after.proportional == pytest.approx(3.0)
