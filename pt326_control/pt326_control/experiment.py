@@ -74,7 +74,14 @@ def run_closed_loop(output_dir: str | Path, profile: SetpointProfile,
         if not graph.spin_until(lambda: driver.sim_time >= profile.end - 1e-9,
                                 timeout=max(120.0, profile.end), on_spin=report):
             raise TimeoutError(f"the loop stalled at sim time {driver.sim_time:.1f} s")
+        driver.pause()
         samples = driver.samples
+        # drain: the last sample's temperature and answer reach the bag before it closes
+        if not graph.spin_until(lambda: all(recorder.count(t) >= samples for t in
+                                            ("voltage", "temperature", "actuator_command",
+                                             "active_region")),
+                                timeout=10.0):
+            raise TimeoutError("the recorder did not receive every sample")
     wall = time.monotonic() - started
     if progress:
         progress(profile.end, profile.end)

@@ -112,6 +112,7 @@ class DriverNode(Node):
         self.sim_time = 0.0
         self._waiting_since: float | None = None
         self._started = False
+        self._paused = False
 
         self._voltage_pub = self.create_publisher(Float64, "voltage", SAMPLE_QOS)
         self._applied_pub = self.create_publisher(Float64, "applied_command", SAMPLE_QOS)
@@ -172,7 +173,7 @@ class DriverNode(Node):
         self._command = min(max(u, lo), hi)
         self._samples_since_command = 0
         self.backend.write_output(self._command)
-        if self.lockstep and self._waiting_since is not None:
+        if self.lockstep and self._waiting_since is not None and not self._paused:
             self._step()
 
     def _output_for_sample(self) -> float:
@@ -189,13 +190,18 @@ class DriverNode(Node):
         self._started = True
         self._publish_sample()
 
+    def pause(self) -> None:
+        """Lock-step: take no further sample after the current one (commands still apply),
+        so a run can end with every published sample answered and recorded."""
+        self._paused = True
+
     def _lockstep_watch(self) -> None:
         if not self._started:
             if (self._autostart and self.count_subscribers("voltage") > 0
                     and self.count_publishers("actuator_command") > 0):
                 self.start()
             return
-        if self._waiting_since is not None and (
+        if self._waiting_since is not None and not self._paused and (
                 time.monotonic() - self._waiting_since > self.lockstep_timeout):
             self._missed += 1
             self._samples_since_command += 1

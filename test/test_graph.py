@@ -1,0 +1,169 @@
+"""Launch-free integration tests: the whole graph in one process, one executor, lock-step.
+
+Each test builds the same node classes that `ros2 run` starts, in their own ROS context and
+DDS domain, and drives them with rclpy executors.
+"""
+
+import numpy as np
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from std_msgs.msg import Float64
+
+from pt326_control.experiment import run_closed_loop
+from pt326_control.in_process_graph import InProcessGraph, wait_for_subscribers
+from pt326_control.setpoint_profile import SetpointProfile
+from pt326_control.switching_pi_node import SwitchingPINode
+from pt326_driver.calibration_node import CalibrationNode
+from pt326_driver.driver_node import DriverNode
+from pt326_driver.recording import read_messages, scalar_series
+
+from conftest import PARAMS
+
+
+@pytest.fixture(scope="module")
+def three_regions(tmp_path_factory):
+    """35, 45 and 55 degC (regions I, II, III), 120 s each, recorded."""
+    out = tmp_path_factory.mktemp("run")
+    profile = SetpointProfile.from_steps([35.0, 45.0, 55.0], [120.0])
+    result = run_closed_loop(out, profile, params_file=PARAMS / "pt326.yaml")
+    return result, read_messages(result.bag)
+
+
+@pytest.mark.parametrize("step,setpoint,region", [(0, 35.0, 1), (1, 45.0, 2), (2, 55.0, 3)])
+def test_loop_settles_within_half_a_degree_in_each_region(three_regions, step, setpoint, region):
+    _, msgs = three_regions
+    temp = scalar_series(msgs, "/temperature")
+    reg = scalar_series(msgs, "/active_region")
+    end = 120.0 * (step + 1)
+    last = (temp.t > end - 20.0) & (temp.t <= end)
+    assert abs(np.mean(temp.y[last]) - setpoint) < 0.1
+    assert np.mean(np.abs(temp.y[last] - setpoint) < 0.5) > 0.99  # noise included
+    held = (reg.t > end - 20.0) & (reg.t <= end)
+    assert set(reg.y[held]) == {region}
+
+
+def test_the_bag_holds_every_sample(three_regions):
+    result, msgs = three_regions
+    n = result.samples
+    assert n == pytest.approx(3 * 120.0 / 0.1, abs=2)
+    assert len(msgs["/voltage"]) == n
+    assert len(msgs["/temperature"]) == n
+    assert len(msgs["/actuator_command"]) == n  # one answer per sample
+    assert len(msgs["/active_region"]) == n
+    assert len(msgs["/applied_command"]) == n - 1  # one per interval between samples
+    t = scalar_series(msgs, "/temperature").t
+    assert np.allclose(np.diff(t), 0.1, atol=0.1 + 1e-6)  # sim-time stamps, no gaps
+    assert msgs["/diagnostics"]
+
+
+def test_figure_and_metrics_are_written(three_regions):
+    result, _ = three_regions
+    assert result.figure.stat().st_size > 10_000
+    assert [round(m.to_degC) for m in result.metrics] == [35, 45, 55]
+    for m in result.metrics:
+        assert abs(m.steady_state_error_degC) < 0.1
+
+
+class Bench:
+    """driver + calibration + switching_pi in one graph, lock-step, controllable from a test."""
+
+    def __init__(self):
+        self.graph = InProcessGraph()
+        g = self.graph
+        self.driver = g.add(DriverNode, use_sim_time=False,
+                            parameters={"lockstep": True, "autostart": False})
+        g.add(CalibrationNode)
+        self.controller = g.add(SwitchingPINode)
+        self.operator = g.add(Node, "operator")  # a separate node, as `ros2 topic pub` is
+        self.setpoint_pub = self.operator.create_publisher(Float64, "setpoint", 10)
+        self.temps = []
+        from sensor_msgs.msg import Temperature
+
+        self.operator.create_subscription(Temperature, "temperature",
+                                          lambda m: self.temps.append(m.temperature), 10)
+        wait_for_subscribers(g, self.driver, {"voltage": 1, "temperature": 2, "setpoint": 1,
+                                              "actuator_command": 1})
+        self.driver.start()
+
+    def publish_setpoint(self, value):
+        self.setpoint_pub.publish(Float64(data=value))
+
+    def run(self, seconds):
+        end = self.driver.sim_time + seconds
+        assert self.graph.spin_until(lambda: self.driver.sim_time >= end - 1e-9, timeout=60)
+
+    def mean_temperature(self, last_s=10.0):
+        return float(np.mean(self.temps[-int(last_s / 0.1):]))
+
+    def call(self, future):
+        assert self.graph.spin_until(future.done, timeout=10)
+        return future.result()
+
+
+@pytest.fixture
+def bench():
+    b = Bench()
+    yield b
+    b.graph.close()
+
+
+def test_a_setpoint_from_a_separate_node_moves_the_loop(bench):
+    bench.run(5.0)
+    assert bench.controller.setpoint is None
+    assert bench.mean_temperature(2.0) == pytest.approx(29.6, abs=0.3)  # heater off
+    bench.publish_setpoint(40.0)
+    bench.run(60.0)
+    assert bench.mean_temperature() == pytest.approx(40.0, abs=0.3)
+    bench.publish_setpoint(37.0)
+    bench.run(60.0)
+    assert bench.mean_temperature() == pytest.approx(37.0, abs=0.3)
+
+
+def test_gains_changed_at_run_time_take_effect(bench):
+    client = AsyncParameterClient(bench.operator, "switching_pi")
+    assert bench.graph.spin_until(lambda: client.services_are_ready(), timeout=10)
+    bench.publish_setpoint(40.0)
+    bench.run(30.0)
+    result = bench.call(client.set_parameters([Parameter("kp", value=[0.4, 0.5, 0.6]),
+                                               Parameter("ki", value=[0.02, 0.02, 0.02])]))
+    assert all(r.successful for r in result.results)
+    assert bench.controller.controller.config.kp == (0.4, 0.5, 0.6)
+    bench.publish_setpoint(44.0)
+    bench.run(0.5)
+    step = bench.controller.last_step
+    new_kp = (0.4, 0.5, 0.6)[step.region]
+    assert step.proportional == pytest.approx(new_kp * step.error)
+
+
+def test_a_bad_parameter_set_is_refused_whole_and_the_loop_goes_on(bench):
+    client = AsyncParameterClient(bench.operator, "switching_pi")
+    assert bench.graph.spin_until(lambda: client.services_are_ready(), timeout=10)
+    bench.publish_setpoint(40.0)
+    bench.run(20.0)
+    before = bench.controller.controller.config
+    samples = bench.driver.samples
+    result = bench.call(client.set_parameters_atomically(
+        [Parameter("kp", value=[2.0, 2.0, 2.0]), Parameter("ki", value=[0.1, -0.1, 0.1])]))
+    assert not result.result.successful
+    assert "negative" in result.result.reason
+    assert bench.controller.controller.config == before
+    assert list(bench.controller.get_parameter("kp").value) == list(before.kp)
+    bench.run(40.0)
+    assert bench.driver.samples > samples + 390
+    assert bench.mean_temperature() == pytest.approx(40.0, abs=0.3)
+
+
+@pytest.mark.parametrize("params,reason", [
+    ([Parameter("region_bounds", value=[2.0, 1.0])], "increasing"),
+    ([Parameter("kp", value=[1.0, 2.0])], "same length"),
+    ([Parameter("output_limits", value=[4.0, 0.0])], "inverted"),
+    ([Parameter("kp", value=[1.0, float("nan"), 2.0])], "finite"),
+])
+def test_each_bad_parameter_is_refused_with_a_reason(bench, params, reason):
+    client = AsyncParameterClient(bench.operator, "switching_pi")
+    assert bench.graph.spin_until(lambda: client.services_are_ready(), timeout=10)
+    result = bench.call(client.set_parameters(params))
+    assert not result.results[0].successful
+    assert reason in result.results[0].reason
