@@ -7,6 +7,9 @@ driver:
     sample_time: 0.1            # s, the paper's
     output_limits: [0.0, 4.095] # DAQ analog output, V
     command_timeout_samples: 3  # heater to 0 V when no command arrived for this many samples
+    trip_temperature: 75.0      # degC: over-temperature trip (latched; call reset_trip)
+    trip_reset_margin: 5.0      # degC below the limit before reset_trip is accepted
+    calibration_coefficients: [0.0720, -0.3033, 2.2459, 38.1792]  # keep equal to calibration's
     sim:
       sensor_position: 1
       throttle_deg: 40.0
@@ -28,7 +31,8 @@ switching_pi:
     output_limits: [0.0, 4.095]
     sample_time: 0.1
     form: anti_windup          # or: paper (the literal velocity form, for comparison)
-    setpoint_limits: [25.0, 70.0]
+    setpoint_limits: [25.0, 70.0]  # degC; others are refused and the previous one kept
+    temperature_timeout: 1.0       # s without a temperature sample: stop integrating, WARN
 
 setpoint_profile:
   ros__parameters:

@@ -52,7 +52,9 @@ def test_the_bag_holds_every_sample(three_regions):
     assert len(msgs["/temperature"]) == n
     assert len(msgs["/actuator_command"]) == n  # one answer per sample
     assert len(msgs["/active_region"]) == n
-    assert len(msgs["/applied_command"]) == n - 1  # one per interval between samples
+    # one per interval between samples, and the 0 V the driver writes when it stops
+    assert len(msgs["/applied_command"]) == n
+    assert msgs["/applied_command"][-1][1].data == 0.0
     t = scalar_series(msgs, "/temperature").t
     assert np.allclose(np.diff(t), 0.1, atol=0.1 + 1e-6)  # sim-time stamps, no gaps
     assert msgs["/diagnostics"]

@@ -43,16 +43,24 @@ class RunResult:
     samples: int
     wall_s: float
     sim_s: float
+    interrupted: str | None = None  # the signal that ended the run early, if one did
 
 
 def run_closed_loop(output_dir: str | Path, profile: SetpointProfile,
                     params_file: str | Path | None = None, controller: dict | None = None,
-                    plant: dict | None = None, progress=None) -> RunResult:
-    """Run the loop through the graph for ``profile.end`` simulated seconds, then analyse it."""
+                    plant: dict | None = None, progress=None,
+                    stop_on_signals: bool = False) -> RunResult:
+    """Run the loop through the graph for ``profile.end`` simulated seconds, then analyse it.
+
+    With ``stop_on_signals``, Ctrl-C/SIGTERM end the run early but in order: heater to 0 V,
+    every message so far in the bag, and the analysis of what was recorded.
+    """
     output_dir = Path(output_dir)
     bag = output_dir / "bag"
     started = time.monotonic()
     with InProcessGraph() as graph:
+        if stop_on_signals:
+            graph.stop_on_signals()
         driver = graph.add(DriverNode, params_file=params_file, use_sim_time=False,
                            parameters={"lockstep": True, "autostart": False,
                                        **{f"sim.{k}": v for k, v in (plant or {}).items()}})
@@ -73,17 +81,21 @@ def run_closed_loop(output_dir: str | Path, profile: SetpointProfile,
 
         if not graph.spin_until(lambda: driver.sim_time >= profile.end - 1e-9,
                                 timeout=max(120.0, profile.end), on_spin=report):
-            raise TimeoutError(f"the loop stalled at sim time {driver.sim_time:.1f} s")
+            if not graph.stop_requested:
+                raise TimeoutError(f"the loop stalled at sim time {driver.sim_time:.1f} s")
+        interrupted = graph.stop_requested
         driver.pause()
         samples = driver.samples
         # drain: the last sample's temperature and answer reach the bag before it closes
+        graph.stop_requested = None
         if not graph.spin_until(lambda: all(recorder.count(t) >= samples for t in
                                             ("voltage", "temperature", "actuator_command",
                                              "active_region")),
                                 timeout=10.0):
             raise TimeoutError("the recorder did not receive every sample")
+        sim_s = driver.sim_time
     wall = time.monotonic() - started
-    if progress:
+    if progress and not interrupted:
         progress(profile.end, profile.end)
 
     messages = read_messages(bag)
@@ -101,9 +113,11 @@ def run_closed_loop(output_dir: str | Path, profile: SetpointProfile,
     metrics_file.write_text(json.dumps({
         "profile": {"times_s": profile.times, "setpoints_degC": profile.values,
                     "end_s": profile.end},
-        "samples": samples, "wall_time_s": round(wall, 2),
+        "samples": samples, "simulated_s": round(sim_s, 3), "wall_time_s": round(wall, 2),
+        "interrupted_by": interrupted,
         "steps": [m.as_dict() for m in metrics]}, indent=2))
-    return RunResult(output_dir, bag, figure, metrics_file, metrics, samples, wall, profile.end)
+    return RunResult(output_dir, bag, figure, metrics_file, metrics, samples, wall, sim_s,
+                     interrupted)
 
 
 def _parse(argv):
@@ -155,7 +169,7 @@ def main(argv=None) -> int:
     print(f"closed-loop experiment: setpoints {list(profile.values)} degC, "
           f"{profile.end:.0f} s simulated, lock-step through the ROS 2 graph")
     result = run_closed_loop(out, profile, params_file=args.params_file, controller=controller,
-                             plant=plant, progress=progress)
+                             plant=plant, progress=progress, stop_on_signals=True)
     if args.output_dir is None:
         latest = Path("runs") / "latest"
         if latest.is_symlink() or not latest.exists():
@@ -166,6 +180,10 @@ def main(argv=None) -> int:
           f"wall ({result.sim_s / result.wall_s:.0f}x real time)")
     print(f"wrote: bag {result.bag} (MCAP), figure {result.figure}, "
           f"metrics {result.metrics_file}")
+    if result.interrupted:
+        print(f"interrupted by {result.interrupted} at {result.sim_s:.1f} s simulated: heater "
+              "at 0 V, everything up to then is in the bag")
+        return 130
     return 0
 
 

@@ -4,12 +4,17 @@ Used by the closed-loop experiment, the identification step test and the integra
 the same node classes that ``ros2 run`` starts, wired by topic names, spun by one
 ``SingleThreadedExecutor``. Each graph has its own rclpy context and (unless told otherwise)
 a random DDS domain with discovery kept on this machine, so two runs never hear each other.
+
+Ctrl-C / SIGTERM (with :meth:`InProcessGraph.stop_on_signals`) do not tear the graph down
+mid-callback: they ask the spin loop to stop, and :meth:`close` then shuts down in order —
+the driver writes 0 V and says so, recorders receive what is in flight, bags are closed.
 """
 
 from __future__ import annotations
 
 import os
 import random
+import signal
 import time
 from pathlib import Path
 from typing import Callable
@@ -18,6 +23,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 
 
 class InProcessGraph:
@@ -26,10 +32,21 @@ class InProcessGraph:
         self.namespace = namespace
         self.context = Context()
         rclpy.init(context=self.context,
-                   domain_id=random.randint(1, 101) if domain_id is None else domain_id)
+                   domain_id=random.randint(1, 101) if domain_id is None else domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.nodes: list = []
         self._closed = False
+        self.stop_requested: str | None = None
+
+    def stop_on_signals(self) -> None:
+        """SIGINT/SIGTERM end the run in order instead of killing it (call from the main
+        thread)."""
+        def request_stop(signum, _frame):
+            self.stop_requested = signal.Signals(signum).name
+
+        signal.signal(signal.SIGINT, request_stop)
+        signal.signal(signal.SIGTERM, request_stop)
 
     def add(self, node_class, *args, parameters: dict | None = None,
             params_file: str | Path | None = None, use_sim_time: bool = True, **kwargs):
@@ -54,7 +71,7 @@ class InProcessGraph:
         """Spin until ``done()`` or ``timeout`` wall seconds; True if done."""
         deadline = time.monotonic() + timeout
         while not done():
-            if time.monotonic() > deadline:
+            if time.monotonic() > deadline or self.stop_requested:
                 return False
             self.executor.spin_once(timeout_sec=0.05)
             if on_spin is not None:
@@ -71,10 +88,15 @@ class InProcessGraph:
         if self._closed:
             return
         self._closed = True
-        for node in reversed(self.nodes):
+        last = [n for n in self.nodes if getattr(n, "shutdown_last", False)]  # recorders
+        for node in reversed([n for n in self.nodes if n not in last]):
             shutdown = getattr(node, "shutdown", None)
             if shutdown is not None:
                 shutdown()
+        if last:
+            self.spin_for(0.3)  # let recorders take what is in flight (the final 0 V)
+        for node in last:
+            node.shutdown()
         for node in reversed(self.nodes):
             self.executor.remove_node(node)
             node.destroy_node()

@@ -11,10 +11,13 @@ otherwise the last setpoint is held.
 
 from __future__ import annotations
 
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
-from pt326_driver.node_tools import SAMPLE_QOS, declare, run_node
+from pt326_driver.node_tools import (DIAGNOSTICS_QOS, OK, SAMPLE_QOS, declare, diagnostic_array,
+                                     run_node)
 
 from .setpoint_profile import (PAPER_EXPERIMENT_SETPOINTS, PAPER_EXPERIMENT_STEP_S,
                                SetpointProfile)
@@ -44,7 +47,11 @@ class SetpointProfileNode(Node):
         self._start = None
         self.finished = False
         self._pub = self.create_publisher(Float64, "setpoint", SAMPLE_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", DIAGNOSTICS_QOS)
+        self._current: float | None = None
         self.create_timer(float(period), self._tick)
+        self.create_timer(1.0, self._publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def elapsed(self) -> float:
         now = self.get_clock().now().nanoseconds * 1e-9
@@ -61,7 +68,16 @@ class SetpointProfileNode(Node):
             elif not self.finished:
                 self.finished = True
                 self.get_logger().info("profile finished; holding the last setpoint")
-        self._pub.publish(Float64(data=self.profile.value_at(t)))
+        self._current = self.profile.value_at(t)
+        self._pub.publish(Float64(data=self._current))
+
+    def _publish_diagnostics(self) -> None:
+        message = ("waiting for the clock" if self._current is None else
+                   "finished, holding the last setpoint" if self.finished else "following")
+        values = {"setpoint_degC": self._current, "steps": len(self.profile.values),
+                  "end_s": self.profile.end, "repeat": self.repeat}
+        self._diag_pub.publish(diagnostic_array(self, "pt326 setpoint_profile", OK, message,
+                                                values))
 
 
 def main(args=None) -> int:

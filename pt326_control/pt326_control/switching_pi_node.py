@@ -7,7 +7,9 @@ second (setpoint, error, P and I parts, region, refused inputs).
 
 Until a setpoint arrives it answers every sample with 0 V. A non-finite temperature or
 setpoint, or a setpoint outside ``setpoint_limits``, is refused with a log line and never
-integrated; the previous setpoint stays. Every parameter of the law is a ROS parameter,
+integrated; the previous setpoint stays. The law runs once per temperature sample, so with no
+samples it does not integrate; after ``temperature_timeout`` it reports the loop stale. A new
+node starts from 0 V with an empty integrator (nothing is stored across restarts). Every parameter of the law is a ROS parameter,
 validated as a whole set: a set that would make the controller invalid is refused with the
 reason and nothing changes. Accepted changes take effect at the next sample without a jump.
 """
@@ -15,6 +17,7 @@ reason and nothing changes. Accepted changes take effect at the next sample with
 from __future__ import annotations
 
 import math
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
@@ -73,12 +76,18 @@ class SwitchingPINode(Node):
         setpoint_limits = declare(self, "setpoint_limits", list(DEFAULT_SETPOINT_LIMITS),
                                   "Setpoints outside [min, max] degC are refused")
         self.setpoint_limits = check_setpoint_limits(setpoint_limits)
+        self.temperature_timeout = float(declare(
+            self, "temperature_timeout", 1.0,
+            "Seconds (wall) without a temperature sample before the loop is reported stale",
+            range_=(0.01, 3600.0)))
         self.controller = SwitchingPI(config_from_parameters(
             {n: self.get_parameter(n).value for n in CONTROLLER_PARAMETERS}))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.setpoint: float | None = None
         self.last_step = None
+        self._last_temperature_at: float | None = None
+        self.stale = False
         self._refused = 0
         self._last_refusal = ""
         self._cmd_pub = self.create_publisher(Float64, "actuator_command", SAMPLE_QOS)
@@ -86,8 +95,9 @@ class SwitchingPINode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", DIAGNOSTICS_QOS)
         self.create_subscription(Temperature, "temperature", self._on_temperature, SAMPLE_QOS)
         self.create_subscription(Float64, "setpoint", self._on_setpoint, SAMPLE_QOS)
-        self.create_timer(1.0, self._publish_diagnostics,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self.create_timer(0.1, self._watch_temperature, clock=steady)
 
     # ---- parameters -------------------------------------------------------------------
     def _on_set_parameters(self, params) -> SetParametersResult:
@@ -99,11 +109,14 @@ class SwitchingPINode(Node):
             config = config_from_parameters(values)
             limits = (check_setpoint_limits(changes["setpoint_limits"])
                       if "setpoint_limits" in changes else self.setpoint_limits)
+            timeout = float(changes.get("temperature_timeout", self.temperature_timeout))
+            if not (math.isfinite(timeout) and timeout > 0):
+                raise ConfigError("temperature_timeout must be a positive number of seconds")
         except (ConfigError, TypeError, ValueError) as exc:
             self.get_logger().warn(f"parameter set refused: {exc}")
             return SetParametersResult(successful=False, reason=str(exc))
         self.controller.reconfigure(config)
-        self.setpoint_limits = limits
+        self.setpoint_limits, self.temperature_timeout = limits, timeout
         return SetParametersResult(successful=True)
 
     # ---- inputs -----------------------------------------------------------------------
@@ -130,6 +143,10 @@ class SwitchingPINode(Node):
         if not math.isfinite(t):
             self._refuse(f"refused non-finite temperature {t!r}; not integrated")
             return
+        self._last_temperature_at = time.monotonic()
+        if self.stale:
+            self.stale = False
+            self.get_logger().info("temperature samples are back")
         if self.setpoint is None:
             u, region = 0.0, self.controller.region
         else:
@@ -138,10 +155,23 @@ class SwitchingPINode(Node):
         self._cmd_pub.publish(Float64(data=u))
         self._region_pub.publish(UInt8(data=region + 1))
 
+    def _watch_temperature(self) -> None:
+        """No sample for ``temperature_timeout``: the law is event-driven, so it is not
+        integrating; say so (the driver's own watchdog turns the heater off)."""
+        last = self._last_temperature_at
+        if last is not None and not self.stale and (
+                time.monotonic() - last > self.temperature_timeout):
+            self.stale = True
+            self.get_logger().warn(f"no temperature for {self.temperature_timeout} s: "
+                                   "not integrating, not commanding")
+
     def _publish_diagnostics(self) -> None:
         s = self.last_step
-        level = WARN if self._refused else OK
-        if self.setpoint is None:
+        level = WARN if (self._refused or self.stale) else OK
+        if self.stale:
+            message = (f"no temperature for more than {self.temperature_timeout} s: "
+                       "not integrating")
+        elif self.setpoint is None:
             message = "waiting for a setpoint (answering 0 V)"
         elif self._refused:
             message = self._last_refusal

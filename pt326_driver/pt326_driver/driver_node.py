@@ -14,9 +14,13 @@ written to the DAQ as soon as it arrives and held over [t_k, t_k + Ts]; then V[k
 * ``lockstep: false``: a timer on the node's clock (wall, or /clock with use_sim_time) fires
   every ``sample_time``; the latest command is re-written and a sample published.
 
-Safety: a non-finite command is refused (logged, not written); others are clamped to
-``output_limits``; if no command arrives for ``command_timeout_samples`` samples the driver
-writes 0 V until commands return; on shutdown it writes 0 V.
+Safety (the driver needs no other node to be alive; the logic is in interlocks.py): a
+non-finite command is refused, others are clamped to ``output_limits``; no command for
+``command_timeout_samples`` samples -> 0 V until commands return; the raw signal converted with
+``calibration_coefficients`` above ``trip_temperature`` -> 0 V, latched until the ``reset_trip``
+service (std_srvs/Trigger) is called below ``trip_temperature - trip_reset_margin``; an I/O
+error -> 0 V, ERROR on diagnostics, no ``voltage`` until the bench is reopened (tried once a
+second, 0 V written first); on shutdown 0 V.
 """
 
 from __future__ import annotations
@@ -30,11 +34,14 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
 
 from pt326_sim.plant import PlantParams, PT326Plant
 
-from .backends.base import Backend
-from .node_tools import (CLOCK_QOS, DIAGNOSTICS_QOS, OK, SAMPLE_QOS, WARN, declare,
+from .backends.base import Backend, BackendError
+from .calibration import PAPER_COEFFICIENTS, Calibration
+from .interlocks import HEATER_OFF, HeaterInterlock, InterlockConfig
+from .node_tools import (CLOCK_QOS, DIAGNOSTICS_QOS, ERROR, OK, SAMPLE_QOS, WARN, declare,
                          diagnostic_array, run_node)
 
 BACKENDS = ("simulated", "usb1208fs")
@@ -93,26 +100,31 @@ class DriverNode(Node):
             range_=(1e-3, 60.0)))
         autostart = bool(declare(self, "autostart", True,
                                  "Lock-step: start once a controller is connected", read_only=True))
-        limits = declare(self, "output_limits", [0.0, 4.095],
-                         "Lowest and highest DAQ output volts the driver will write")
-        self.command_timeout_samples = int(declare(
-            self, "command_timeout_samples", 3,
-            "Write 0 V when no command arrived for this many samples"))
-        self.output_limits = self._check_limits(limits)
+        d = InterlockConfig()
+        declare(self, "output_limits", [d.output_min, d.output_max],
+                "Lowest and highest DAQ output volts the driver will write")
+        declare(self, "command_timeout_samples", d.command_timeout_samples,
+                "Write 0 V when no command arrived for this many samples")
+        declare(self, "trip_temperature", d.trip_temperature,
+                "Over-temperature trip (degC), from the raw signal: heater off, latched")
+        declare(self, "trip_reset_margin", d.reset_margin,
+                "reset_trip works only below trip_temperature minus this (degC)")
+        declare(self, "calibration_coefficients", list(PAPER_COEFFICIENTS),
+                "T(V) for the trip, highest power first: the calibration node's coefficients")
+        self.interlock = HeaterInterlock(*self._interlock_settings({}))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.backend = backend or make_backend(self, name)
         if self.lockstep and not self.backend.simulated:
             raise ValueError("lockstep needs a simulated backend; real time cannot wait")
-        self._command = 0.0
-        self._samples_since_command = 0
-        self._refused = 0
         self._missed = 0
         self.samples = 0
         self.sim_time = 0.0
         self._waiting_since: float | None = None
         self._started = False
         self._paused = False
+        self.fault: str | None = None
+        self._applied = HEATER_OFF
 
         self._voltage_pub = self.create_publisher(Float64, "voltage", SAMPLE_QOS)
         self._applied_pub = self.create_publisher(Float64, "applied_command", SAMPLE_QOS)
@@ -120,8 +132,9 @@ class DriverNode(Node):
         self._clock_pub = (self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
                            if self.lockstep else None)
         self.create_subscription(Float64, "actuator_command", self._on_command, SAMPLE_QOS)
+        self.create_service(Trigger, "reset_trip", self._on_reset_trip)
 
-        self.backend.open()  # writes 0 V
+        self.backend.open()  # writes 0 V; no device: BackendError with what to do
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.lockstep:
             self.create_timer(min(0.05, self.lockstep_timeout), self._lockstep_watch, clock=steady)
@@ -129,58 +142,93 @@ class DriverNode(Node):
         else:
             self.create_timer(self.sample_time, self._on_timer)
             self._started = True
+        self.create_timer(1.0, self._reopen_if_faulted, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         mode = "lock-step" if self.lockstep else "real time"
         self.get_logger().info(f"driver up: backend {name}, Ts {self.sample_time} s, {mode}")
 
     # ---- parameters -------------------------------------------------------------------
-    @staticmethod
-    def _check_limits(limits) -> tuple[float, float]:
-        vals = [float(v) for v in limits]
-        if len(vals) != 2 or not all(math.isfinite(v) for v in vals) or vals[1] <= vals[0]:
-            raise ValueError(f"output_limits must be two finite volts, low < high; got {vals}")
-        if vals[0] < 0.0 or vals[1] > 4.095:
-            raise ValueError(f"output_limits must lie within the DAQ's 0..4.095 V; got {vals}")
-        return vals[0], vals[1]
+    def _interlock_settings(self, changes: dict) -> tuple[InterlockConfig, Calibration]:
+        """The interlock's config and calibration from the parameters plus ``changes``
+        (raises ValueError with the reason if they are unusable)."""
+        def value(name):
+            return changes[name] if name in changes else self.get_parameter(name).value
+
+        limits = [float(v) for v in value("output_limits")]
+        if len(limits) != 2:
+            raise ValueError(f"output_limits must be [min, max], got {limits}")
+        config = InterlockConfig(output_min=limits[0], output_max=limits[1],
+                                 command_timeout_samples=int(value("command_timeout_samples")),
+                                 trip_temperature=float(value("trip_temperature")),
+                                 reset_margin=float(value("trip_reset_margin")))
+        return config, Calibration(tuple(value("calibration_coefficients")))
 
     def _on_set_parameters(self, params) -> SetParametersResult:
+        changes = {p.name: p.value for p in params}
         try:
-            for p in params:
-                if p.name == "output_limits":
-                    limits = self._check_limits(p.value)
-                elif p.name == "command_timeout_samples" and int(p.value) < 1:
-                    raise ValueError("command_timeout_samples must be at least 1")
+            config, calibration = self._interlock_settings(changes)
         except (TypeError, ValueError) as exc:
+            self.get_logger().warn(f"parameter set refused: {exc}")
             return SetParametersResult(successful=False, reason=str(exc))
-        for p in params:
-            if p.name == "output_limits":
-                self.output_limits = limits
-            elif p.name == "command_timeout_samples":
-                self.command_timeout_samples = int(p.value)
-            elif p.name == "lockstep_timeout":
-                self.lockstep_timeout = float(p.value)
+        self.interlock.config, self.interlock.calibration = config, calibration
+        if "lockstep_timeout" in changes:
+            self.lockstep_timeout = float(changes["lockstep_timeout"])
         return SetParametersResult(successful=True)
 
     # ---- commands ---------------------------------------------------------------------
     def _on_command(self, msg: Float64) -> None:
-        u = msg.data
-        if not math.isfinite(u):
-            self._refused += 1
-            self.get_logger().warn(f"refused non-finite actuator command {u!r}",
+        if not self.interlock.accept_command(msg.data):
+            self.get_logger().warn(f"refused non-finite actuator command {msg.data!r}",
                                    throttle_duration_sec=1.0)
             return
-        lo, hi = self.output_limits
-        self._command = min(max(u, lo), hi)
-        self._samples_since_command = 0
-        self.backend.write_output(self._command)
+        self._write(self.interlock.output())
         if self.lockstep and self._waiting_since is not None and not self._paused:
             self._step()
 
-    def _output_for_sample(self) -> float:
-        """The volts to hold over the coming sample (0 V while the watchdog has tripped)."""
-        if self._samples_since_command >= self.command_timeout_samples:
-            return 0.0
-        return self._command
+    def _on_reset_trip(self, request, response):
+        response.success, response.message = self.interlock.reset_trip()
+        self.get_logger().info(f"reset_trip: {response.message}")
+        return response
+
+    # ---- bench I/O, with faults turned into a safe state ------------------------------
+    def _write(self, volts: float) -> None:
+        if self.fault is None:
+            try:
+                self.backend.write_output(volts)
+                self._applied = volts
+            except BackendError as exc:
+                self._set_fault(str(exc))
+
+    def _read(self) -> float | None:
+        if self.fault is not None:
+            return None
+        try:
+            return self.backend.read_input()
+        except BackendError as exc:
+            self._set_fault(str(exc))
+            return None
+
+    def _set_fault(self, reason: str) -> None:
+        self.fault = reason
+        self.get_logger().error(f"bench I/O failed: {reason}; no samples until it is back, "
+                                "retrying once a second")
+        try:
+            self.backend.close()  # best effort: 0 V if the device still listens
+        except BackendError:
+            pass
+        self._applied = HEATER_OFF
+
+    def _reopen_if_faulted(self) -> None:
+        if self.fault is None:
+            return
+        try:
+            self.backend.open()  # writes 0 V first
+        except BackendError as exc:
+            self.fault = str(exc)
+            return
+        self.fault = None
+        self._applied = HEATER_OFF
+        self.get_logger().info("bench back: 0 V written, sampling resumes")
 
     # ---- sampling ---------------------------------------------------------------------
     def start(self) -> None:
@@ -204,18 +252,18 @@ class DriverNode(Node):
         if self._waiting_since is not None and not self._paused and (
                 time.monotonic() - self._waiting_since > self.lockstep_timeout):
             self._missed += 1
-            self._samples_since_command += 1
             self._step()
 
     def _on_timer(self) -> None:
-        self._samples_since_command += 1
         self._step()
 
     def _step(self) -> None:
         """Hold the output over one sample, let it pass, publish the next sample."""
-        u = self._output_for_sample()
-        self.backend.write_output(u)
-        self._applied_pub.publish(Float64(data=u))
+        self.interlock.sample_passed()
+        u = self.interlock.output()
+        self._write(u)
+        if self.fault is None:
+            self._applied_pub.publish(Float64(data=u))
         self.backend.advance(self.sample_time)
         self.sim_time += self.sample_time
         self._publish_sample()
@@ -226,29 +274,51 @@ class DriverNode(Node):
             ns = round(self.sim_time * 1e9)
             clock.clock.sec, clock.clock.nanosec = divmod(ns, 1_000_000_000)
             self._clock_pub.publish(clock)
-        volts = self.backend.read_input()
+        volts = self._read()
+        self._waiting_since = time.monotonic() if self.lockstep else None
+        if volts is None:
+            return  # no made-up sample while the bench is unreachable
+        was_tripped = self.interlock.tripped
+        self.interlock.observe(volts)
+        if self.interlock.tripped and not was_tripped:
+            self.get_logger().error(self.interlock.trip_reason)
+            self._write(HEATER_OFF)
         self._voltage_pub.publish(Float64(data=volts))
         self.samples += 1
-        self._waiting_since = time.monotonic() if self.lockstep else None
 
     # ---- health -----------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
+        il = self.interlock
         level, message = OK, "sampling"
-        if not self._started:
+        if self.fault is not None:
+            level, message = ERROR, f"bench unreachable: {self.fault}"
+        elif il.tripped:
+            level, message = ERROR, il.trip_reason
+        elif not self._started:
             level, message = WARN, "waiting for a controller to connect"
-        elif self._samples_since_command >= self.command_timeout_samples:
-            level, message = WARN, (f"no actuator_command for {self._samples_since_command} "
+        elif il.watchdog_expired:
+            level, message = WARN, (f"no actuator_command for {il.samples_since_command} "
                                     "samples: heater held at 0 V")
-        values = {"samples": self.samples, "command_V": f"{self._command:.4f}",
-                  "output_V": f"{self._output_for_sample():.4f}",
-                  "refused_commands": self._refused, "missed_lockstep_samples": self._missed,
+        elif il.refused:
+            level, message = WARN, f"refused {il.refused} non-finite commands"
+        values = {"samples": self.samples, "command_V": f"{il.command:.4f}",
+                  "output_V": f"{self._applied:.4f}", "tripped": il.tripped,
+                  "temperature_degC": ("-" if il.last_temperature is None
+                                       else f"{il.last_temperature:.2f}"),
+                  "refused_commands": il.refused, "missed_lockstep_samples": self._missed,
                   "sim_time_s": f"{self.sim_time:.1f}", **self.backend.describe()}
+        il.refused = 0
         self._diag_pub.publish(diagnostic_array(self, "pt326 driver", level, message, values))
 
     def shutdown(self) -> None:
         """Heater to 0 V and release the bench (called on Ctrl-C / SIGTERM / exit)."""
         try:
             self.backend.close()
+            self._applied = HEATER_OFF
+            if self.context.ok():
+                self._applied_pub.publish(Float64(data=HEATER_OFF))
+        except BackendError as exc:
+            self.get_logger().error(f"could not write 0 V on shutdown: {exc}")
         finally:
             self.get_logger().info("driver stopped: heater at 0 V")
 

@@ -23,6 +23,7 @@ def message_class(msgtype: str):
 
 
 class BagRecorderNode(Node):
+    shutdown_last = True  # an in-process graph stops it after the others, to keep their last words
     def __init__(self, path: str | Path, topics: dict[str, str] | None = None,
                  storage: str = "mcap", **node_kwargs) -> None:
         super().__init__("bag_recorder", **node_kwargs)
