@@ -49,12 +49,19 @@ class InProcessGraph:
         signal.signal(signal.SIGTERM, request_stop)
 
     def add(self, node_class, *args, parameters: dict | None = None,
-            params_file: str | Path | None = None, use_sim_time: bool = True, **kwargs):
-        """Build ``node_class(*args, **kwargs)`` in this graph's context and executor."""
+            params_file: str | Path | None = None, use_sim_time: bool = True,
+            remap: dict[str, str] | None = None, **kwargs):
+        """Build ``node_class(*args, **kwargs)`` in this graph's context and executor, with
+        parameters (a dict, and/or a YAML file) and topic remappings as on a command line."""
         overrides = [Parameter("use_sim_time", value=use_sim_time)]
         overrides += [Parameter(k, value=v) for k, v in (parameters or {}).items()]
-        cli = ["--ros-args", "--params-file", str(params_file)] if params_file else None
-        node = node_class(*args, context=self.context, namespace=self.namespace, cli_args=cli,
+        cli = ["--ros-args"]
+        if params_file:
+            cli += ["--params-file", str(params_file)]
+        for old, new in (remap or {}).items():
+            cli += ["-r", f"{old}:={new}"]
+        node = node_class(*args, context=self.context, namespace=self.namespace,
+                          cli_args=cli if len(cli) > 1 else None,
                           parameter_overrides=overrides, **kwargs)
         self.nodes.append(node)
         self.executor.add_node(node)

@@ -1,0 +1,322 @@
+"""Fault injection on the whole graph (launch-free, rclpy executors, the simulated plant).
+
+Each test injects one fault and asserts what reached the plant: the driver's backend here
+records every value written to the simulated DAQ output.
+"""
+
+import math
+import os
+import random
+import resource
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from collections import deque
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from sensor_msgs.msg import Temperature
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from pt326_control.in_process_graph import InProcessGraph, wait_for_subscribers
+from pt326_control.switching_pi_node import SwitchingPINode
+from pt326_driver.backends.simulated import SimulatedBackend
+from pt326_driver.calibration_node import CalibrationNode
+from pt326_driver.driver_node import DriverNode
+from pt326_driver.recording import read_messages
+from pt326_sim.plant import PT326Plant, plant_with
+
+LIMITS = (0.0, 4.095)
+
+
+class Record(deque):
+    """A deque (optionally bounded) that also slices like a list."""
+
+    def __getitem__(self, i):
+        return list(self)[i] if isinstance(i, slice) else super().__getitem__(i)
+
+
+class SpyBackend(SimulatedBackend):
+    """The simulated bench, keeping every value the driver wrote to the DAQ output."""
+
+    def __init__(self, plant=None, keep=None):
+        super().__init__(plant or PT326Plant())
+        self.writes = Record(maxlen=keep)
+
+    def write_output(self, volts):
+        self.writes.append(volts)
+        super().write_output(volts)
+
+
+class Rig:
+    """A lock-step graph with a spying backend; the controller is optional."""
+
+    def __init__(self, plant=None, controller=True, driver_params=None, keep=None):
+        self.graph = g = InProcessGraph()
+        self.backend = SpyBackend(plant, keep)
+        params = {"lockstep": True, "autostart": False, "lockstep_timeout": 0.05}
+        self.driver = g.add(DriverNode, self.backend, use_sim_time=False,
+                            parameters={**params, **(driver_params or {})})
+        self.calibration = g.add(CalibrationNode)
+        self.controller = g.add(SwitchingPINode) if controller else None
+        self.probe = g.add(Node, "probe")
+        self.setpoint_pub = self.probe.create_publisher(Float64, "setpoint", 10)
+        self.temps, self.commands, self.applied, self.diagnostics = (
+            Record(maxlen=keep) for _ in range(4))
+        sub = self.probe.create_subscription
+        sub(Temperature, "temperature", lambda m: self.temps.append(m.temperature), 100)
+        sub(Float64, "actuator_command", lambda m: self.commands.append(m.data), 100)
+        sub(Float64, "applied_command", lambda m: self.applied.append(m.data), 100)
+        sub(DiagnosticArray, "diagnostics", lambda m: self.diagnostics.extend(m.status), 100)
+
+    def start(self, extra=None):
+        wanted = {"voltage": 1, "temperature": 1 + (self.controller is not None)}
+        wanted.update(extra or {})
+        wait_for_subscribers(self.graph, self.driver, wanted)
+        self.driver.start()
+
+    def setpoint(self, value):
+        self.setpoint_pub.publish(Float64(data=value))
+        self.graph.spin_for(0.05)
+
+    def run(self, seconds, timeout=120):
+        end = self.driver.sim_time + seconds
+        assert self.graph.spin_until(lambda: self.driver.sim_time >= end - 1e-9, timeout)
+
+    def call(self, future):
+        assert self.graph.spin_until(future.done, timeout=10)
+        return future.result()
+
+    def status(self, name):
+        return [s for s in self.diagnostics if s.name == name]
+
+
+@pytest.fixture
+def rig_factory():
+    rigs = []
+
+    def make(**kwargs):
+        rigs.append(Rig(**kwargs))
+        return rigs[-1]
+
+    yield make
+    for r in rigs:
+        r.graph.close()
+
+
+def test_controller_destroyed_mid_run_heater_off_within_the_watchdog(rig_factory):
+    rig = rig_factory()
+    rig.start({"actuator_command": 1, "setpoint": 1})
+    rig.setpoint(55.0)
+    rig.run(20.0)
+    assert rig.backend.writes[-1] > 1.0  # heating hard
+    rig.graph.remove(rig.controller)
+    n = len(rig.backend.writes)
+    rig.run(3 * 0.1 + 1e-6)  # the watchdog time: three samples
+    rig.run(10.0)
+    after = rig.backend.writes[n:]
+    zero_from = next(i for i, u in enumerate(after) if u == 0.0)
+    assert zero_from <= 3 and all(u == 0.0 for u in after[zero_from:])
+    t = rig.temps
+    assert t[-1] < t[-80] - 2.0  # and the bench cools
+    rig.graph.spin_for(1.1)  # a diagnostics period
+    warn = rig.status("pt326 driver")[-1]
+    assert warn.level == DiagnosticStatus.WARN and "no actuator_command" in warn.message
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -1.0, 1e9, -math.inf])
+def test_rogue_commands_never_reach_the_plant_outside_its_limits(rig_factory, bad):
+    rig = rig_factory(controller=False)
+    rogue = rig.graph.add(Node, "rogue")
+    pub = rogue.create_publisher(Float64, "actuator_command", 10)
+    values = [2.0, bad, 3.0, bad, bad, 1.0]
+    k = [0]
+
+    def answer(_msg):
+        pub.publish(Float64(data=values[k[0] % len(values)]))
+        k[0] += 1
+
+    rogue.create_subscription(Temperature, "temperature", answer, 10)
+    rig.start({"actuator_command": 1})
+    rig.run(10.0)
+    writes = np.array(rig.backend.writes)
+    assert len(writes) > 100
+    assert np.all(np.isfinite(writes))
+    assert np.all((writes >= LIMITS[0]) & (writes <= LIMITS[1]))
+    assert np.isfinite(rig.backend.plant.temperature)
+    if not math.isfinite(bad):
+        # refused: the previous good command is held, and two refusals in a row leave no
+        # good command for three samples, so the watchdog writes 0 V
+        assert set(np.round(writes[10:], 6)) <= {0.0, 1.0, 2.0, 3.0}
+
+
+def test_bad_voltages_give_no_nan_downstream_and_are_reported(rig_factory):
+    graph = InProcessGraph()
+    try:
+        graph.add(CalibrationNode)
+        ctrl = graph.add(SwitchingPINode)
+        probe = graph.add(Node, "probe")
+        volts = probe.create_publisher(Float64, "voltage", 10)
+        sp = probe.create_publisher(Float64, "setpoint", 10)
+        temps, cmds, diags = [], [], []
+        probe.create_subscription(Temperature, "temperature", lambda m: temps.append(m.temperature), 100)
+        probe.create_subscription(Float64, "actuator_command", lambda m: cmds.append(m.data), 100)
+        probe.create_subscription(DiagnosticArray, "diagnostics", lambda m: diags.extend(m.status), 100)
+        wait_for_subscribers(graph, probe, {"voltage": 1, "setpoint": 1})
+        sp.publish(Float64(data=40.0))
+        graph.spin_for(0.2)
+        stream = [1.0, math.nan, 9.5, -4.0, math.inf, 2.0, -math.inf, 1.2]
+        for v in stream:
+            volts.publish(Float64(data=v))
+            graph.spin_for(0.05)
+        graph.spin_for(1.2)  # a diagnostics period
+    finally:
+        graph.close()
+    finite = [v for v in stream if math.isfinite(v)]
+    assert len(temps) == len(finite) and all(math.isfinite(t) for t in temps)
+    assert len(cmds) == len(finite) and all(0.0 <= u <= 4.095 for u in cmds)
+    cal = [s for s in diags if s.name == "pt326 calibration" and s.level == DiagnosticStatus.WARN]
+    assert cal, "calibration reported nothing"
+    assert any(kv.key == "refused_non_finite" and int(kv.value) == 3 for kv in cal[0].values)
+    assert any(kv.key == "out_of_range" and int(kv.value) == 2 for kv in cal[0].values)
+    assert ctrl.controller.output == cmds[-1]
+
+
+def test_bad_setpoints_are_refused_and_the_loop_keeps_the_previous_one(rig_factory):
+    rig = rig_factory()
+    rig.start({"actuator_command": 1, "setpoint": 1})
+    rig.setpoint(40.0)
+    rig.run(40.0)
+    for bad in (math.nan, -50.0, 500.0, math.inf):
+        rig.setpoint(bad)
+        assert rig.controller.setpoint == 40.0
+    rig.run(20.0)
+    assert np.mean(rig.temps[-100:]) == pytest.approx(40.0, abs=0.3)
+    assert all(math.isfinite(u) for u in rig.commands)
+
+
+def test_a_partly_bad_driver_parameter_set_is_refused_whole(rig_factory):
+    rig = rig_factory()
+    client = AsyncParameterClient(rig.probe, "driver")
+    assert rig.graph.spin_until(client.services_are_ready, timeout=10)
+    before = rig.driver.interlock.config
+    result = rig.call(client.set_parameters_atomically([
+        Parameter("output_limits", value=[0.0, 3.0]),
+        Parameter("command_timeout_samples", value=0)]))
+    assert not result.result.successful and "command_timeout_samples" in result.result.reason
+    assert rig.driver.interlock.config == before
+    assert list(rig.driver.get_parameter("output_limits").value) == [0.0, 4.095]
+    result = rig.call(client.set_parameters([Parameter("output_limits", value=[0.0, 3.0])]))
+    assert result.results[0].successful and rig.driver.interlock.config.output_max == 3.0
+
+
+def test_runaway_plant_trips_and_stays_tripped_until_reset_when_cool(rig_factory):
+    plant = plant_with(stuck_input=4.0)
+    rig = rig_factory(plant=plant, driver_params={"trip_temperature": 55.0,
+                                                  "trip_reset_margin": 5.0})
+    rig.start({"actuator_command": 1, "setpoint": 1})
+    rig.setpoint(35.0)  # the controller asks for little; the stuck heater runs away
+    reset = rig.probe.create_client(Trigger, "reset_trip")
+    assert rig.graph.spin_until(reset.service_is_ready, timeout=10)
+    rig.run(60.0)
+    assert rig.driver.interlock.tripped
+    tripped_at = next(i for i, t in enumerate(rig.temps) if t > 55.0)
+    assert all(u == 0.0 for u in rig.applied[tripped_at + 1:])
+    rig.graph.spin_for(1.1)
+    err = rig.status("pt326 driver")[-1]
+    assert err.level == DiagnosticStatus.ERROR and "over-temperature" in err.message
+    # the fault clears inside the plant, the bench cools: the trip stays latched
+    plant.params = replace(plant.params, stuck_input=None)
+    rig.run(0.5)
+    assert rig.driver.interlock.tripped and rig.temps[-1] > 55.0
+    answer = rig.call(reset.call_async(Trigger.Request()))
+    assert not answer.success and "too hot" in answer.message
+    rig.run(60.0)
+    assert rig.temps[-1] < 50.0 and rig.driver.interlock.tripped
+    assert all(u == 0.0 for u in rig.applied[-100:])
+    answer = rig.call(reset.call_async(Trigger.Request()))
+    assert answer.success and not rig.driver.interlock.tripped
+    rig.run(30.0)
+    assert max(rig.applied[-200:]) > 0.0  # control resumes
+    assert np.mean(rig.temps[-50:]) == pytest.approx(35.0, abs=0.5)
+
+
+def test_lossy_and_reordered_commands_never_leave_the_limits(rig_factory):
+    """QoS: even with 30 % of commands dropped and others delivered late and out of order,
+    the heater only ever sees finite values within its limits."""
+    rig = rig_factory(controller=False)
+    if True:
+        rig.graph.add(SwitchingPINode, remap={"actuator_command": "raw_command"})
+        relay = rig.graph.add(Node, "lossy_relay")
+        out = relay.create_publisher(Float64, "actuator_command", 10)
+        rng = random.Random(4)
+        held = []
+
+        def forward(msg):
+            if rng.random() < 0.3:
+                return  # dropped
+            held.append(msg.data)
+            if rng.random() < 0.5 or len(held) > 3:
+                rng.shuffle(held)
+                for v in held:
+                    out.publish(Float64(data=v))
+                held.clear()
+
+        relay.create_subscription(Float64, "raw_command", forward, 10)
+        rig.start({"actuator_command": 1, "setpoint": 1})
+        rig.setpoint(45.0)
+        rig.run(80.0, timeout=240)
+        writes = np.array(rig.backend.writes)
+        assert np.all(np.isfinite(writes)) and writes.min() >= 0.0 and writes.max() <= 4.095
+        assert np.mean(rig.temps[-100:]) > 40.0  # and the loop still heats the bench
+
+
+def test_sigint_leaves_the_heater_off_and_the_bag_readable(tmp_path):
+    out = tmp_path / "run"
+    exe = os.path.join(os.path.dirname(sys.executable), "closed_loop_experiment")
+    proc = subprocess.Popen([exe, "--output-dir", str(out), "--setpoints", "50",
+                             "--step-duration", "3600"], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    for line in proc.stdout:  # the first progress line: the loop is running
+        if "sim time" in line:
+            break
+    time.sleep(3.0)  # let it run for a while (a thousand samples or so), then Ctrl-C
+    proc.send_signal(signal.SIGINT)
+    rest, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130, rest
+    assert "heater at 0 V" in rest
+    msgs = read_messages(out / "bag")
+    n = len(msgs["/voltage"])
+    assert n > 1000
+    assert len(msgs["/temperature"]) == n and len(msgs["/actuator_command"]) == n
+    assert msgs["/applied_command"][-1][1].data == 0.0
+    assert max(m.data for _, m in msgs["/applied_command"]) > 1.0  # it was heating
+
+
+def rss_mb():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
+
+
+def test_soak_a_simulated_hour_in_lock_step(rig_factory):
+    rig = rig_factory(keep=1000,  # the test's own records are bounded
+                      driver_params={"lockstep_timeout": 0.5})
+    rig.start({"actuator_command": 1, "setpoint": 1})
+    rig.setpoint(45.0)
+    rig.run(600.0, timeout=600)
+    base = rss_mb()
+    rig.run(3000.0, timeout=1800)
+    grown = rss_mb() - base
+    assert rig.driver._missed == 0
+    assert rig.driver.sim_time >= 3600.0
+    assert rig.driver.samples == round(rig.driver.sim_time / 0.1) + 1  # every sample taken
+    assert grown < 20.0, f"memory grew by {grown:.1f} MB over 50 simulated minutes"
+    assert np.mean(rig.temps[-100:]) == pytest.approx(45.0, abs=0.3)
