@@ -9,6 +9,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/udev', ['udev/70-pt326-usb1208fs.rules']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -20,6 +21,8 @@ setup(
         'console_scripts': [
             'driver = pt326_driver.driver_node:main',
             'calibration = pt326_driver.calibration_node:main',
+            'list_daq = pt326_driver.daq_tools:list_daq_main',
+            'blink_daq = pt326_driver.daq_tools:blink_daq_main',
         ],
     },
 )

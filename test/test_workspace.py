@@ -20,7 +20,7 @@ PACKAGES = ("pt326_sim", "pt326_driver", "pt326_control", "pt326_identification"
 
 def console_scripts(pkg):
     text = (REPO / pkg / "setup.py").read_text()
-    return re.findall(r"'([a-z_0-9]+) = [a-z_0-9.]+:main'", text)
+    return re.findall(r"'([a-z_0-9]+) = [a-z_0-9.]+:[a-z_0-9]+'", text)
 
 
 def test_every_package_is_a_format3_ament_python_package():

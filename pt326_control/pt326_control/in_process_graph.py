@@ -2,8 +2,11 @@
 
 Used by the closed-loop experiment, the identification step test and the integration tests:
 the same node classes that ``ros2 run`` starts, wired by topic names, spun by one
-``SingleThreadedExecutor``. Each graph has its own rclpy context and (unless told otherwise)
-a random DDS domain with discovery kept on this machine, so two runs never hear each other.
+``SingleThreadedExecutor``. Each graph has its own rclpy context, which is one DDS
+participant; by default (``isolated``) its automatic discovery is OFF, so its nodes match
+each other inside the participant and nothing else on the machine can hear them or be heard:
+two runs at the same time never mix. ``isolated=False`` keeps discovery on this machine
+(LOCALHOST) for a graph that must meet other processes.
 
 Ctrl-C / SIGTERM (with :meth:`InProcessGraph.stop_on_signals`) do not tear the graph down
 mid-callback: they ask the spin loop to stop, and :meth:`close` then shuts down in order —
@@ -27,13 +30,22 @@ from rclpy.signals import SignalHandlerOptions
 
 
 class InProcessGraph:
-    def __init__(self, namespace: str = "", domain_id: int | None = None) -> None:
-        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    def __init__(self, namespace: str = "", domain_id: int | None = None,
+                 isolated: bool = True) -> None:
         self.namespace = namespace
         self.context = Context()
-        rclpy.init(context=self.context,
-                   domain_id=random.randint(1, 101) if domain_id is None else domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
+        key = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+        saved = os.environ.get(key)
+        os.environ[key] = "OFF" if isolated else (saved or "LOCALHOST")
+        try:  # rcl reads the discovery range when the context is initialised
+            rclpy.init(context=self.context,
+                       domain_id=random.randint(1, 101) if domain_id is None else domain_id,
+                       signal_handler_options=SignalHandlerOptions.NO)
+        finally:
+            if saved is None:
+                os.environ.pop(key)
+            else:
+                os.environ[key] = saved
         self.executor = SingleThreadedExecutor(context=self.context)
         self.nodes: list = []
         self._closed = False
