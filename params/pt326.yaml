@@ -31,6 +31,12 @@ switching_pi:
     output_limits: [0.0, 4.095]
     sample_time: 0.1
     form: anti_windup          # or: paper (the literal velocity form, for comparison)
+    # steady-state feedforward: the input that holds each temperature. Default: the paper's
+    # staircase (section III: 0, 1, 2, 3 V -> 29.6, 39.5, 48.7, 59.0 degC); `tune` writes it
+    # from your own bench's identification.
+    use_feedforward: true
+    feedforward_temperatures: [29.6, 39.5, 48.7, 59.0]
+    feedforward_inputs: [0.0, 1.0, 2.0, 3.0]
     setpoint_limits: [25.0, 70.0]  # degC; others are refused and the previous one kept
     temperature_timeout: 1.0       # s without a temperature sample: stop integrating, WARN
 

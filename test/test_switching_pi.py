@@ -148,3 +148,53 @@ def test_run_time_gain_change_is_bumpless():
     after = ctrl.update(36.0, 35.0)
     assert abs(after.output - before) < 0.02
     assert after.proportional == pytest.approx(3.0)
+
+
+FF = SwitchingPIConfig().with_changes(feedforward_temperatures=(29.6, 39.5, 48.7, 59.0),
+                                      feedforward_inputs=(0.0, 1.0, 2.0, 3.0))
+
+
+def test_feedforward_map_is_piecewise_linear_and_extrapolated_within_limits():
+    assert FF.feedforward(39.5) == pytest.approx(1.0)
+    assert FF.feedforward(44.1) == pytest.approx(1.5)
+    assert FF.feedforward(69.3) == pytest.approx(4.0)  # past the last point, same slope
+    assert FF.feedforward(100.0) == 4.095 and FF.feedforward(0.0) == 0.0
+    assert SwitchingPIConfig().feedforward(40.0) is None
+
+
+def test_after_a_saturated_rise_the_output_lands_on_the_feedforward():
+    """A big step saturates; as the error closes the output comes down to u_ff(r), not to
+    the input the old setpoint needed (which is where conditional integration alone lands)."""
+    def land(config):
+        ctrl = SwitchingPI(config)
+        ctrl.reset(0.55)  # settled at 35 degC, holding the input that keeps it there
+        for _ in range(600):
+            ctrl.update(35.0, 35.0)
+        for e in np.linspace(10.0, 0.0, 60):  # the rise to 45 degC, saturated
+            out = ctrl.update(45.0, 45.0 - e).output
+        return out
+
+    # (the last, unsaturated samples of the rise integrate a little on top)
+    assert land(FF) == pytest.approx(FF.feedforward(45.0), abs=0.15)
+    assert land(SwitchingPIConfig()) < FF.feedforward(45.0) - 0.5
+
+
+def test_bumpless_switch_while_clamped_keeps_the_integrator():
+    ctrl = SwitchingPI(FF)
+    ctrl.update(45.0, 29.6)  # first setpoint: integrator preset to u_ff(45) - u_ff(29.6)
+    preset = ctrl._integral
+    step = ctrl.update(45.0, 29.7)  # clamped at the top, region I -> III
+    assert step.switched and step.output == 4.095
+    assert step.integral == pytest.approx(preset)  # not thrown away by (Kp_old - Kp_new) e
+
+
+@pytest.mark.parametrize("changes,reason", [
+    (dict(feedforward_temperatures=(30.0, 40.0), feedforward_inputs=(0.0,)), "same length"),
+    (dict(feedforward_temperatures=(30.0,), feedforward_inputs=(0.0,)), "two points"),
+    (dict(feedforward_temperatures=(40.0, 30.0), feedforward_inputs=(0.0, 1.0)), "increasing"),
+    (dict(feedforward_temperatures=(30.0, 40.0), feedforward_inputs=(1.0, 0.5)), "decrease"),
+    (dict(feedforward_temperatures=(30.0, 40.0), feedforward_inputs=(0.0, 9.0)), "limits"),
+])
+def test_bad_feedforward_maps_are_refused(changes, reason):
+    with pytest.raises(ConfigError, match=reason):
+        SwitchingPIConfig().with_changes(**changes)

@@ -21,13 +21,25 @@ C_i(z) = Kp_i + Ki_i Ts/2 (z + 1)/(z - 1). Two implementations of that transfer 
     if v[k] != u[k] and e[k] pushes v[k] further out:  I[k] = I[k-1]
     I[k] = clamp(I[k], u_min, u_max)
 
+  *Feedforward* (optional, ``feedforward_temperatures`` / ``feedforward_inputs``): a static
+  map r -> u_ff(r), the input that holds temperature r (from the staircase of the
+  identification: the step levels and where each settled), piecewise linear, extrapolated at
+  the ends. When the setpoint changes the integrator is preset by the map,
+  I += u_ff(r_new) - u_ff(r_old) (the first setpoint: from the measured temperature), so after
+  a saturated rise the output lands on the input the new setpoint needs instead of the old
+  one; the integrator then only carries the model's error.
+
   *Anti-windup* by conditional integration: the integrator stops while the output is clamped
   and the error would drive it further into the clamp, and it never leaves the output range,
   so it holds the last useful input through a long saturated rise instead of winding up (or,
-  as in the velocity form, down). *Bumpless switching*: on a change of region (or of gains at run time) the
-  integrator is re-initialised, I += (Kp_old - Kp_new) e[k], so the new law starts from exactly
-  the output the old law would have given at that sample; the actuator does not jump, and the
-  new Ki acts from there on. Because I is stored in volts, a new Ki never jumps the output.
+  as in the velocity form, down).
+
+  *Bumpless switching*: on a change of region (or of gains at run time) the integrator is
+  re-initialised so that the new law starts from exactly the output the old law would have
+  given at that sample, I = u_old - Kp_new e[k]; while the old law is clamped, the integrator
+  moves only as far as needed to keep the new law clamped too (it is not thrown away for a
+  proportional difference the clamp hides). The actuator does not jump, and the new Ki acts
+  from there on. Because I is stored in volts, a new Ki never jumps the output.
 
 ``form="paper"``, the literal incremental (velocity) difference equation of eq. (3)::
 
@@ -45,7 +57,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
+import numpy as np
+from scipy.interpolate import interp1d
+
 FORMS = ("anti_windup", "paper")
+#: The paper's staircase (section III) as a steady-state map: 0, 1, 2, 3 V held -> 29.6, 39.5,
+#: 48.7, 59.0 degC (the end of each 60 s step).
+PAPER_FEEDFORWARD = ((29.6, 39.5, 48.7, 59.0), (0.0, 1.0, 2.0, 3.0))
 
 
 class ConfigError(ValueError):
@@ -64,9 +82,12 @@ class SwitchingPIConfig:
     sample_time: float = 0.1
     hysteresis: float = 0.05
     form: str = "anti_windup"
+    feedforward_temperatures: tuple[float, ...] = ()
+    feedforward_inputs: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        for name in ("kp", "ki", "region_bounds"):
+        for name in ("kp", "ki", "region_bounds", "feedforward_temperatures",
+                     "feedforward_inputs"):
             object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
         reason = self.problem()
         if reason:
@@ -75,7 +96,8 @@ class SwitchingPIConfig:
     def problem(self) -> str | None:
         """Why this configuration is unusable, or None."""
         numbers = [*self.kp, *self.ki, *self.region_bounds, self.output_min, self.output_max,
-                   self.sample_time, self.hysteresis]
+                   self.sample_time, self.hysteresis, *self.feedforward_temperatures,
+                   *self.feedforward_inputs]
         if not all(math.isfinite(v) for v in numbers):
             return "all gains, bounds, limits and times must be finite numbers"
         if not self.kp:
@@ -102,7 +124,27 @@ class SwitchingPIConfig:
             return "hysteresis must be less than half the distance between region bounds"
         if self.form not in FORMS:
             return f"form must be one of {', '.join(FORMS)}, got {self.form!r}"
+        ft, fu = self.feedforward_temperatures, self.feedforward_inputs
+        if len(ft) != len(fu):
+            return (f"feedforward_temperatures and feedforward_inputs must have the same "
+                    f"length (got {len(ft)} and {len(fu)})")
+        if len(ft) == 1:
+            return "a feedforward map needs at least two points (or none)"
+        if any(b <= a for a, b in zip(ft, ft[1:])):
+            return "feedforward_temperatures must be strictly increasing"
+        if any(b < a for a, b in zip(fu, fu[1:])):
+            return "feedforward_inputs must not decrease as the temperature rises"
+        if fu and (min(fu) < self.output_min or max(fu) > self.output_max):
+            return "feedforward_inputs must lie within the output limits"
         return None
+
+    def feedforward(self, temperature: float) -> float | None:
+        """u_ff(temperature) within the output limits, or None without a map."""
+        if not self.feedforward_temperatures:
+            return None
+        u = float(interp1d(self.feedforward_temperatures, self.feedforward_inputs,
+                           fill_value="extrapolate")(temperature))
+        return min(max(u, self.output_min), self.output_max)
 
     @property
     def regions(self) -> int:
@@ -130,6 +172,18 @@ class ControlStep:
     switched: bool  # the region changed at this sample
 
 
+def bumpless_integral(integral: float, error: float, kp_old: float, kp_new: float,
+                      lo: float, hi: float) -> float:
+    """The integrator for which the new law's clamped output equals the old law's, as close
+    to the present integrator as possible."""
+    u_old = min(max(kp_old * error + integral, lo), hi)
+    if lo < u_old < hi:
+        return u_old - kp_new * error
+    if u_old >= hi:
+        return max(integral, hi - kp_new * error)
+    return min(integral, lo - kp_new * error)
+
+
 def region_of(u: float, bounds: tuple[float, ...], current: int, hysteresis: float) -> int:
     """The region for a previous actuator value ``u``, moving from ``current`` only once ``u``
     is more than ``hysteresis`` past a bound."""
@@ -155,6 +209,7 @@ class SwitchingPI:
         self._u = u
         self._integral = u
         self._e_prev: float | None = None
+        self._setpoint: float | None = None
         self._region = region_of(u, c.region_bounds, 0, 0.0)
 
     @property
@@ -171,8 +226,9 @@ class SwitchingPI:
         self.config = config
         if self._e_prev is not None and config.form == "anti_windup":
             region = min(self._region, config.regions - 1)
-            self._integral += (old.kp[min(self._region, old.regions - 1)]
-                               - config.kp[region]) * self._e_prev
+            self._integral = bumpless_integral(
+                self._integral, self._e_prev, old.kp[min(self._region, old.regions - 1)],
+                config.kp[region], config.output_min, config.output_max)
         self._region = min(self._region, config.regions - 1)
         self._u = min(max(self._u, config.output_min), config.output_max)
 
@@ -193,8 +249,12 @@ class SwitchingPI:
             p_term, integral = 0.0, u
         else:
             held = self._integral
+            if setpoint != self._setpoint and c.feedforward_temperatures:
+                before = measurement if self._setpoint is None else self._setpoint
+                held += c.feedforward(setpoint) - c.feedforward(before)
             if region != old_region:  # bumpless: the new law continues the old one's output
-                held += (c.kp[old_region] - kp) * e
+                held = bumpless_integral(held, e, c.kp[old_region], kp, c.output_min,
+                                         c.output_max)
             integral = held + ki * ts / 2 * (e + e_prev)
             p_term = kp * e
             v = p_term + integral
@@ -203,5 +263,6 @@ class SwitchingPI:
                 integral = held
             integral = min(max(integral, c.output_min), c.output_max)
         self._u, self._integral, self._e_prev, self._region = u, integral, e, region
+        self._setpoint = setpoint
         return ControlStep(output=u, region=region, error=e, proportional=p_term,
                            integral=integral, unsaturated=v, switched=region != old_region)

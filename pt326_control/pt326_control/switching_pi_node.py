@@ -29,7 +29,8 @@ from std_msgs.msg import Float64, UInt8
 from pt326_driver.node_tools import (DIAGNOSTICS_QOS, OK, SAMPLE_QOS, WARN, declare,
                                      diagnostic_array, run_node)
 
-from .switching_pi import FORMS, ConfigError, SwitchingPI, SwitchingPIConfig
+from .switching_pi import (FORMS, PAPER_FEEDFORWARD, ConfigError, SwitchingPI,
+                           SwitchingPIConfig)
 
 DEFAULT_SETPOINT_LIMITS = (25.0, 70.0)
 
@@ -44,7 +45,11 @@ def config_from_parameters(values: dict) -> SwitchingPIConfig:
         region_bounds=tuple(values["region_bounds"]),
         output_min=limits[0], output_max=limits[1],
         sample_time=float(values["sample_time"]), hysteresis=float(values["hysteresis"]),
-        form=str(values["form"]))
+        form=str(values["form"]),
+        feedforward_temperatures=(tuple(values["feedforward_temperatures"])
+                                  if values["use_feedforward"] else ()),
+        feedforward_inputs=(tuple(values["feedforward_inputs"])
+                            if values["use_feedforward"] else ()))
 
 
 def check_setpoint_limits(limits) -> tuple[float, float]:
@@ -55,7 +60,8 @@ def check_setpoint_limits(limits) -> tuple[float, float]:
 
 
 CONTROLLER_PARAMETERS = ("kp", "ki", "region_bounds", "output_limits", "sample_time",
-                         "hysteresis", "form")
+                         "hysteresis", "form", "use_feedforward", "feedforward_temperatures",
+                         "feedforward_inputs")
 
 
 class SwitchingPINode(Node):
@@ -73,6 +79,12 @@ class SwitchingPINode(Node):
                 "Band around each region bound the previous actuator value must cross (V)")
         declare(self, "form", d.form,
                 f"PI implementation: {' or '.join(FORMS)} (paper = literal eq. 3 velocity form)")
+        declare(self, "use_feedforward", True,
+                "Preset the integrator from the steady-state map on setpoint changes")
+        declare(self, "feedforward_temperatures", list(PAPER_FEEDFORWARD[0]),
+                "Steady-state map: temperatures (degC), increasing")
+        declare(self, "feedforward_inputs", list(PAPER_FEEDFORWARD[1]),
+                "Steady-state map: the input that holds each temperature (V)")
         setpoint_limits = declare(self, "setpoint_limits", list(DEFAULT_SETPOINT_LIMITS),
                                   "Setpoints outside [min, max] degC are refused")
         self.setpoint_limits = check_setpoint_limits(setpoint_limits)
