@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
-from scipy.optimize import curve_fit
 
-from pt326_sim.plant import ADC_FULL_SCALE_V, ADC_MAX_COUNT, PlantParams, PT326Plant, plant_with
+from pt326_sim.paper_check import first_order_fit, staircase
+from pt326_sim.plant import ADC_FULL_SCALE_V, ADC_MAX_COUNT, PT326Plant, plant_with
 
 TS = 0.1
 EQ1 = np.poly1d((0.072, -0.3033, 2.2459, 38.1792))
@@ -14,27 +14,9 @@ EQ2 = {1: (9.5, 6.5), 2: (8.0, 15.0), 3: (10.0, 16.0)}  # region: (K degC/V, tau
 PAPER_STEP_ENDS = {1: 39.5, 2: 48.7, 3: 59.0}
 
 
-def staircase(plant, levels=(0, 1, 2, 3), seconds=60.0):
-    n = int(round(seconds / TS))
-    temps = []
-    for u in levels:
-        plant.set_input(u)
-        for _ in range(n):
-            temps.append(EQ1(plant.measure()))
-            plant.step(TS)
-    return np.array(temps).reshape(len(levels), n)
-
-
 @pytest.fixture(scope="module")
 def steps():
-    return staircase(PT326Plant(seed=3))
-
-
-def first_order_fit(y, y0, du=1.0):
-    t = np.arange(len(y)) * TS
-    (k, tau), _ = curve_fit(lambda t, k, tau: y0 + k * du * (1 - np.exp(-t / tau)), t, y,
-                            p0=(10.0, 10.0))
-    return k, tau
+    return staircase(seed=3)
 
 
 def test_starts_at_the_papers_initial_temperature(steps):
