@@ -14,6 +14,7 @@
   <exec_depend>pt326_driver</exec_depend>
   <exec_depend>pt326_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- Also needed, from PyPI (no rosdep key; pinned in requirements.txt): control -->
 

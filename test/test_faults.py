@@ -320,3 +320,17 @@ def test_soak_a_simulated_hour_in_lock_step(rig_factory):
     assert rig.driver.samples == round(rig.driver.sim_time / 0.1) + 1  # every sample taken
     assert grown < 20.0, f"memory grew by {grown:.1f} MB over 50 simulated minutes"
     assert np.mean(rig.temps[-100:]) == pytest.approx(45.0, abs=0.3)
+
+
+def test_after_shutdown_the_driver_takes_no_command_and_no_sample(rig_factory):
+    rig = rig_factory()
+    rig.start({"actuator_command": 1, "setpoint": 1})
+    rig.setpoint(50.0)
+    rig.run(10.0)
+    rig.driver.shutdown()
+    samples, writes = rig.driver.samples, len(rig.backend.writes)
+    assert rig.backend.plant.command == 0.0  # close() wrote 0 V
+    rig.setpoint(60.0)
+    rig.graph.spin_for(1.0)  # the controller still answers; nothing reaches the heater
+    assert rig.driver.samples == samples
+    assert len(rig.backend.writes) == writes and rig.backend.plant.command == 0.0

@@ -47,3 +47,12 @@ def test_noise_does_not_spoil_settling():
 def test_mismatched_arrays_are_refused():
     with pytest.raises(ValueError):
         step_metrics([0, 1, 2], [1, 2], [1, 2, 3])
+
+
+def test_a_run_that_starts_at_its_setpoint_has_no_time_metrics_but_no_error():
+    rng = np.random.default_rng(1)
+    t = np.arange(0, 60, 0.1)
+    y = 40.0 + rng.normal(scale=0.05, size=len(t))
+    (m,) = step_metrics(t, y, np.full(len(t), 40.0))
+    assert m.rise_time_s is None and m.settling_time_s is None
+    assert abs(m.steady_state_error_degC) < 0.05

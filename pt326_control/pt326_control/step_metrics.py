@@ -38,8 +38,9 @@ def _finite(x) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def step_metrics(t, y, r, smooth_s: float = 1.0) -> list[StepMetrics]:
-    """Metrics for each constant stretch of the setpoint ``r`` (arrays on the same times)."""
+def step_metrics(t, y, r, smooth_s: float = 1.0, min_step: float = 0.5) -> list[StepMetrics]:
+    """Metrics for each constant stretch of the setpoint ``r`` (arrays on the same times);
+    rise, overshoot and settling only for steps of at least ``min_step`` degC."""
     t, y, r = (np.asarray(a, dtype=float) for a in (t, y, r))
     if not (len(t) == len(y) == len(r)) or len(t) < 3:
         raise ValueError("t, y and r must be arrays of the same length (at least 3)")
@@ -58,12 +59,14 @@ def step_metrics(t, y, r, smooth_s: float = 1.0) -> list[StepMetrics]:
         tail = seg_y[-max(1, (b - a) // 10):]
         iae = float(np.trapezoid(np.abs(r1 - seg_y), seg_t))
         sse = float(np.mean(r1 - tail))
-        if abs(r1 - r0) < 1e-9:
-            rise = over = settle = None
-        else:
-            info = control.step_info((smooth - r0) / (r1 - r0), seg_t, yfinal=1.0)
-            rise, over, settle = (_finite(info[k]) for k in ("RiseTime", "Overshoot",
-                                                              "SettlingTime"))
+        rise = over = settle = None
+        if abs(r1 - r0) >= min_step:  # smaller "steps" (e.g. a run that starts at its
+            try:                      # setpoint) would normalise noise
+                info = control.step_info((smooth - r0) / (r1 - r0), seg_t, yfinal=1.0)
+                rise, over, settle = (_finite(info[k]) for k in ("RiseTime", "Overshoot",
+                                                                  "SettlingTime"))
+            except (IndexError, ValueError):
+                pass  # a response step_info cannot read: no time metrics for this step
         out.append(StepMetrics(start_s=float(t[a]), from_degC=float(r0), to_degC=float(r1),
                                rise_time_s=rise, overshoot_pct=over, settling_time_s=settle,
                                steady_state_error_degC=sse, iae_degC_s=iae))

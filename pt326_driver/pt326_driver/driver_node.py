@@ -123,6 +123,7 @@ class DriverNode(Node):
         self._waiting_since: float | None = None
         self._started = False
         self._paused = False
+        self._stopped = False
         self.fault: str | None = None
         self._applied = HEATER_OFF
 
@@ -177,6 +178,8 @@ class DriverNode(Node):
 
     # ---- commands ---------------------------------------------------------------------
     def _on_command(self, msg: Float64) -> None:
+        if self._stopped:
+            return  # shut down: the heater stays at 0 V whatever still arrives
         if not self.interlock.accept_command(msg.data):
             self.get_logger().warn(f"refused non-finite actuator command {msg.data!r}",
                                    throttle_duration_sec=1.0)
@@ -219,7 +222,7 @@ class DriverNode(Node):
         self._applied = HEATER_OFF
 
     def _reopen_if_faulted(self) -> None:
-        if self.fault is None:
+        if self.fault is None or self._stopped:
             return
         try:
             self.backend.open()  # writes 0 V first
@@ -255,7 +258,8 @@ class DriverNode(Node):
             self._step()
 
     def _on_timer(self) -> None:
-        self._step()
+        if not self._stopped:
+            self._step()
 
     def _step(self) -> None:
         """Hold the output over one sample, let it pass, publish the next sample."""
@@ -311,7 +315,9 @@ class DriverNode(Node):
         self._diag_pub.publish(diagnostic_array(self, "pt326 driver", level, message, values))
 
     def shutdown(self) -> None:
-        """Heater to 0 V and release the bench (called on Ctrl-C / SIGTERM / exit)."""
+        """Heater to 0 V and release the bench (called on Ctrl-C / SIGTERM / exit); no sample
+        or command is taken after this."""
+        self._stopped = self._paused = True
         try:
             self.backend.close()
             self._applied = HEATER_OFF

@@ -1,0 +1,183 @@
+"""How a PI gain set performs: on a regional model (linear) and on the simulated bench.
+
+Plain Python (python-control, scipy, pt326_sim, pt326_control); no ROS.
+
+**Linear check** (python-control). The PI law C(s) = Kp + Ki/s discretised by Tustin at Ts
+(as the switching_pi node runs it) and the model discretised exactly with its dead time
+(:meth:`process_models.FirstOrderModel.discrete`), closed with unit feedback::
+
+    C(z) = control.c2d(Kp + Ki/s, Ts, "tustin")
+    T(z) = C G / (1 + C G)             (control.feedback)
+
+and ``control.step_info`` of T's unit step response: rise time (10-90 %), 2 % settling time,
+overshoot (%).
+
+For the optimiser, :func:`closed_loop_step` computes the same step response from the same
+polynomials with ``scipy.signal.lfilter`` (a thousand times faster than building a
+``TransferFunction`` per trial), with ``C(z) = ((Kp + Ki Ts/2) z + (Ki Ts/2 - Kp)) / (z - 1)``.
+
+**Bench check** (the realistic one). The nonlinear simulated PT326 (``pt326_sim.PT326Plant``:
+input-scheduled dynamics, transport delay, measurement noise, the DAQ's 0-4.095 V output)
+under the switching controller core (``pt326_control.SwitchingPI``: all regions' gains,
+region switching on the previous actuator value, anti-windup), sampled at Ts. The loop starts
+at rest at ``T_from`` (the input that holds it there, the integrator at that input) and
+steps the setpoint to ``T_to``; the metrics are
+``pt326_control.step_metrics`` of the step (as the closed-loop experiment reports them).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control
+import numpy as np
+from scipy.optimize import brentq
+from scipy.signal import lfilter
+
+from pt326_control.step_metrics import step_metrics
+from pt326_control.switching_pi import SwitchingPI, SwitchingPIConfig
+from pt326_sim.plant import PlantParams, PT326Plant
+
+from .process_models import FirstOrderModel
+
+
+@dataclass(frozen=True)
+class LoopMetrics:
+    rise_time_s: float | None  # 10-90 %; None: never reached
+    settling_time_s: float | None  # 2 %
+    overshoot_pct: float | None
+    saturated_s: float = 0.0  # bench check: time with the actuator at a limit during the rise
+
+    def meets(self, rise_time: float, overshoot: float) -> bool:
+        return (self.rise_time_s is not None and self.rise_time_s < rise_time
+                and self.overshoot_pct is not None and self.overshoot_pct < overshoot)
+
+
+def _finite(v) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+# ---- linear ------------------------------------------------------------------------------
+def tustin_pi(kp: float, ki: float, sample_time: float) -> control.TransferFunction:
+    return control.c2d(control.tf([kp, ki], [1.0, 0.0]), sample_time, method="tustin")
+
+
+def linear_closed_loop(model: FirstOrderModel, kp: float, ki: float,
+                       sample_time: float) -> control.TransferFunction:
+    return control.feedback(tustin_pi(kp, ki, sample_time) * model.discrete(sample_time), 1)
+
+
+def linear_step_check(model: FirstOrderModel, kp: float, ki: float, sample_time: float,
+                      horizon: float) -> LoopMetrics:
+    """control.step_info of the closed loop's unit step over ``horizon`` seconds."""
+    loop = linear_closed_loop(model, kp, ki, sample_time)
+    if np.any(np.abs(loop.poles()) >= 1.0):
+        return LoopMetrics(None, None, None)
+    t = np.arange(0.0, horizon + sample_time / 2, sample_time)
+    info = control.step_info(loop, T=t)
+    return LoopMetrics(_finite(info["RiseTime"]), _finite(info["SettlingTime"]),
+                       _finite(info["Overshoot"]))
+
+
+class ClosedLoopStep:
+    """Fast unit-step response of the Tustin PI with a fixed discretised model."""
+
+    def __init__(self, model: FirstOrderModel, sample_time: float, horizon: float) -> None:
+        g = model.discrete(sample_time)
+        self.num = np.atleast_1d(np.squeeze(g.num[0][0])).astype(float)
+        self.den = np.atleast_1d(np.squeeze(g.den[0][0])).astype(float)
+        self.ts = float(sample_time)
+        self.n = int(round(horizon / sample_time)) + 1
+        self.t = np.arange(self.n) * self.ts
+        self._open_den = np.convolve([1.0, -1.0], self.den)  # (z - 1) D(z)
+        self._pad = len(self._open_den) - len(self.num) - 1
+        self._step = np.ones(self.n)
+
+    def __call__(self, kp: float, ki: float) -> np.ndarray:
+        c = np.array([kp + ki * self.ts / 2, ki * self.ts / 2 - kp])
+        loop_num = np.r_[np.zeros(self._pad), np.convolve(c, self.num)]  # C_num N(z)
+        return lfilter(loop_num, self._open_den + loop_num, self._step)
+
+
+def closed_loop_step(model: FirstOrderModel, kp: float, ki: float, sample_time: float,
+                     horizon: float) -> tuple[np.ndarray, np.ndarray]:
+    step = ClosedLoopStep(model, sample_time, horizon)
+    return step.t, step(kp, ki)
+
+
+def interpolated_rise_and_overshoot(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Rise time 10-90 % with linear interpolation between samples (continuous in the
+    gains, for the optimiser) and overshoot (%) of a unit step response."""
+    def crossing(level: float) -> float:
+        above = np.flatnonzero(y >= level)
+        if not len(above):
+            return math.inf
+        i = int(above[0])
+        if i == 0:
+            return float(t[0])
+        return float(t[i - 1] + (level - y[i - 1]) / (y[i] - y[i - 1]) * (t[i] - t[i - 1]))
+
+    return crossing(0.9) - crossing(0.1), max(0.0, (float(np.max(y)) - 1.0) * 100.0)
+
+
+# ---- the simulated bench -----------------------------------------------------------------
+def steady_input_for(plant: PT326Plant, temperature: float) -> float:
+    """The held input (DAQ V) at which the bench settles at ``temperature``."""
+    lo, hi = 0.0, plant.params.input_max
+    t_lo, t_hi = plant.steady_state_temperature(lo), plant.steady_state_temperature(hi)
+    if not t_lo <= temperature <= t_hi:
+        raise ValueError(f"{temperature:.1f} degC is outside what the bench can hold "
+                         f"({t_lo:.1f}..{t_hi:.1f} degC)")
+    return brentq(lambda u: plant.steady_state_temperature(u) - temperature, lo, hi,
+                  xtol=1e-9)
+
+
+@dataclass(frozen=True)
+class BenchStep:
+    metrics: LoopMetrics
+    t: np.ndarray
+    temperature: np.ndarray
+    setpoint: np.ndarray
+    command: np.ndarray
+
+
+def bench_step_check(config: SwitchingPIConfig, t_from: float, t_to: float,
+                     plant_params: PlantParams | None = None, seed: int = 0,
+                     duration_s: float = 40.0) -> BenchStep:
+    """The switching controller on the nonlinear simulated bench, setpoint ``t_from`` ->
+    ``t_to`` degC, from rest at ``t_from``."""
+    params = plant_params or PlantParams()
+    probe = PT326Plant(params, seed=seed)
+    u0 = steady_input_for(probe, t_from)
+    steady_input_for(probe, t_to)  # raises if the bench cannot get there
+    plant = PT326Plant(params, seed=seed, initial_temperature=t_from)
+    plant.set_input(u0)
+    controller = SwitchingPI(config)
+    controller.reset(output=u0)
+    calibration = np.poly1d(params.calibration)
+    ts = config.sample_time
+    # two samples at t_from, then the step: step_metrics skips a stretch this short and
+    # measures the step from exactly t_from (the loop starts at rest there)
+    n_hold = 2
+    n = n_hold + int(round(duration_s / ts)) + 1
+    t = np.arange(n) * ts
+    r = np.where(np.arange(n) < n_hold, t_from, t_to)
+    y, u = np.empty(n), np.empty(n)
+    for k in range(n):
+        y[k] = float(calibration(plant.measure()))
+        u[k] = controller.update(r[k], y[k]).output
+        plant.set_input(u[k])
+        plant.step(ts)
+    try:
+        m = step_metrics(t, y, r)[-1]
+    except (IndexError, ValueError):  # control.step_info: the response never got going
+        return BenchStep(LoopMetrics(None, None, None), t, y, r, u)
+    at_limit = (u <= config.output_min + 1e-9) | (u >= config.output_max - 1e-9)
+    progress = (y[n_hold:] - t_from) / (t_to - t_from)
+    reached = np.flatnonzero(progress >= 0.9)
+    rise_end = n_hold + (int(reached[0]) if len(reached) else n - n_hold)
+    saturated = float(np.sum(at_limit[n_hold:rise_end]) * ts)  # until 90 % of the step
+    metrics = LoopMetrics(m.rise_time_s, m.settling_time_s, m.overshoot_pct, saturated)
+    return BenchStep(metrics, t, y, r, u)

@@ -1,0 +1,64 @@
+"""Figures of identification results: data against model, as the paper's Figs. 3-5.
+
+Plain Python (matplotlib, Agg backend: no display needed).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+MODEL_STYLES = {"fo": ("tab:green", "--"), "fopdt": ("tab:red", "-"),
+                "sopdt": ("tab:purple", ":")}
+
+
+def model_vs_data_figure(path: str | Path, title: str, pieces, output_label: str,
+                         input_label: str) -> Path:
+    """One figure: measured output (dots) and each model's simulated output (lines) on top,
+    the input below.
+
+    ``pieces``: a list of ``(t, u, y, {structure: (label, y_model)})``, one per data segment
+    (e.g. each step of a region), drawn on a common time axis.
+    """
+    fig, (ax_y, ax_u) = plt.subplots(2, 1, sharex=True, figsize=(9, 6),
+                                     gridspec_kw={"height_ratios": [3, 1]})
+    labelled = set()
+    for t, u, y, models in pieces:
+        ax_y.plot(t, y, ".", ms=2.5, color="0.35",
+                  label=None if "data" in labelled else "measured")
+        labelled.add("data")
+        for structure, (label, y_model) in models.items():
+            colour, style = MODEL_STYLES.get(structure, ("tab:blue", "-"))
+            ax_y.plot(t, y_model, style, color=colour, lw=1.6,
+                      label=None if structure in labelled else label)
+            labelled.add(structure)
+        ax_u.step(t, u, where="post", color="k", lw=1.2)
+    ax_y.set_title(title)
+    ax_y.set_ylabel(axis_label(output_label))
+    ax_y.grid(alpha=0.3)
+    ax_y.legend(loc="best", fontsize=8)
+    ax_u.set_ylabel(axis_label(input_label))
+    ax_u.set_xlabel("time (s)")
+    ax_u.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def axis_label(name: str) -> str:
+    """A readable axis label for a signal name (a bag topic or a CSV column)."""
+    known = {"/temperature": "temperature (°C)", "/actuator_command": "heater command (V)",
+             "/applied_command": "heater input applied (V)", "/voltage": "measured signal (V)"}
+    return known.get(name, name)
+
+
+def time_axis(n: int, sample_time: float, start: float = 0.0) -> np.ndarray:
+    return start + np.arange(n) * sample_time

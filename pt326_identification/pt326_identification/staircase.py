@@ -1,0 +1,77 @@
+"""The identification input: a staircase of held heater commands. Plain Python; no ROS.
+
+The paper's experiment (section III): the input goes 0 -> 1 -> 2 -> 3 V (DAQ volts), 60 s
+each, sampled at Ts = 0.1 s; each rise is one region's step (Figs. 3-5). Optionally the
+staircase comes back down (3 -> 2 -> 1 -> 0 V), which gives each region a second, falling step.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+PAPER_LEVELS = (0.0, 1.0, 2.0, 3.0)
+PAPER_STEP_S = 60.0
+DAQ_OUTPUT_RANGE = (0.0, 4.095)
+
+
+class StaircaseError(ValueError):
+    """A staircase that cannot be run; the message says why."""
+
+
+@dataclass(frozen=True)
+class Staircase:
+    levels: tuple[float, ...]  # V, one per stair
+    durations: tuple[float, ...]  # s, one per stair
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "levels", tuple(float(v) for v in self.levels))
+        object.__setattr__(self, "durations", tuple(float(d) for d in self.durations))
+        if not self.levels or len(self.levels) != len(self.durations):
+            raise StaircaseError("a staircase needs one duration per level, and at least one")
+        if not all(math.isfinite(v) for v in (*self.levels, *self.durations)):
+            raise StaircaseError("levels and durations must be finite numbers")
+        if any(d <= 0 for d in self.durations):
+            raise StaircaseError("durations must be positive")
+        lo, hi = DAQ_OUTPUT_RANGE
+        outside = [v for v in self.levels if not lo <= v <= hi]
+        if outside:
+            raise StaircaseError(f"level(s) {outside} V outside the DAQ output range "
+                                 f"{lo}..{hi} V")
+
+    @classmethod
+    def from_levels(cls, levels=PAPER_LEVELS, durations=(PAPER_STEP_S,),
+                    down_steps: bool = False) -> "Staircase":
+        """Levels with one duration for all or one each; ``down_steps`` appends the way back
+        (every level but the last again, in reverse)."""
+        levels = [float(v) for v in levels]
+        durations = [float(d) for d in durations]
+        if not levels:
+            raise StaircaseError("a staircase needs at least one level")
+        if len(durations) == 1:
+            durations = durations * len(levels)
+        if len(durations) != len(levels):
+            raise StaircaseError(f"{len(levels)} levels need 1 or {len(levels)} durations, "
+                                 f"got {len(durations)}")
+        if down_steps:
+            levels += levels[-2::-1]
+            durations += durations[-2::-1]
+        return cls(tuple(levels), tuple(durations))
+
+    @property
+    def starts(self) -> tuple[float, ...]:
+        out, t = [], 0.0
+        for d in self.durations:
+            out.append(t)
+            t += d
+        return tuple(out)
+
+    @property
+    def end(self) -> float:
+        return float(sum(self.durations))
+
+    def level_at(self, t: float) -> float:
+        """The level in force at ``t`` s from the start (the last level from the end on)."""
+        i = bisect.bisect_right(self.starts, t) - 1
+        return self.levels[max(0, min(i, len(self.levels) - 1))]
