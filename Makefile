@@ -1,7 +1,7 @@
 # Two commands do all the set-up on a fresh clone:
 #   make experiment   the paper's closed-loop experiment on the simulated PT326 (bag, figure, metrics)
 #   make test         the whole test suite
-PYTHON ?= python3.11
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 PKGS   := pt326_sim pt326_driver pt326_control pt326_identification
