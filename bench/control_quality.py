@@ -42,6 +42,7 @@ for pkg in ("pt326_sim", "pt326_driver", "pt326_control"):
 from pt326_control.setpoint_profile import paper_experiment  # noqa: E402
 from pt326_control.step_metrics import step_metrics  # noqa: E402
 from pt326_control.switching_pi import SwitchingPI, SwitchingPIConfig  # noqa: E402
+from pt326_control.switching_pi_node import config_from_parameters  # noqa: E402
 from pt326_driver.calibration import Calibration  # noqa: E402
 from pt326_sim.plant import PT326Plant, plant_with  # noqa: E402
 
@@ -53,15 +54,10 @@ GOALS = {"rise": 1.1, "settling": 1.25, "overshoot_pct": 1.0}
 
 
 def main_job_config() -> SwitchingPIConfig:
-    """The switching_pi parameters of params/pt326.yaml, as the main job loads them."""
+    """The switching_pi parameters of params/pt326.yaml, read as the node reads them."""
     p = yaml.safe_load((REPO / "params" / "pt326.yaml").read_text())["switching_pi"][
         "ros__parameters"]
-    lo, hi = p["output_limits"]
-    return SwitchingPIConfig(kp=p["kp"], ki=p["ki"], region_bounds=p["region_bounds"],
-                             output_min=lo, output_max=hi, sample_time=p["sample_time"],
-                             hysteresis=p["hysteresis"], form=p["form"],
-                             feedforward_temperatures=p.get("feedforward_temperatures", ()),
-                             feedforward_inputs=p.get("feedforward_inputs", ()))
+    return config_from_parameters(p)
 
 
 def controllers() -> dict[str, SwitchingPIConfig]:
@@ -215,8 +211,10 @@ def run(quick: bool = False) -> dict:
 def describe(c: SwitchingPIConfig) -> str:
     ff = (f"feedforward map {list(zip(c.feedforward_temperatures, c.feedforward_inputs))}"
           if c.feedforward_temperatures else "no feedforward")
+    d = (f"derivative on the measurement Td {c.derivative_time} s (filter {c.derivative_filter} s)"
+         if c.derivative_time > 0 else "no derivative")
     return (f"form {c.form}, kp {list(c.kp)}, ki {list(c.ki)}, bounds {list(c.region_bounds)}, "
-            f"hysteresis {c.hysteresis} V, {ff}.")
+            f"hysteresis {c.hysteresis} V, {ff}, {d}.")
 
 
 def main(argv=None) -> int:

@@ -37,6 +37,8 @@ switching_pi:
     use_feedforward: true
     feedforward_temperatures: [29.6, 39.5, 48.7, 59.0]
     feedforward_inputs: [0.0, 1.0, 2.0, 3.0]
+    derivative_time: 0.2       # s: derivative on the measurement (0 = the paper's PI)
+    derivative_filter: 0.3     # s: its first-order filter
     setpoint_limits: [25.0, 70.0]  # degC; others are refused and the previous one kept
     temperature_timeout: 1.0       # s without a temperature sample: stop integrating, WARN
 

@@ -129,7 +129,8 @@ def test_gains_changed_at_run_time_take_effect(bench):
     bench.publish_setpoint(40.0)
     bench.run(30.0)
     result = bench.call(client.set_parameters([Parameter("kp", value=[0.4, 0.5, 0.6]),
-                                               Parameter("ki", value=[0.02, 0.02, 0.02])]))
+                                               Parameter("ki", value=[0.02, 0.02, 0.02]),
+                                               Parameter("derivative_time", value=0.0)]))
     assert all(r.successful for r in result.results)
     assert bench.controller.controller.config.kp == (0.4, 0.5, 0.6)
     bench.publish_setpoint(44.0)

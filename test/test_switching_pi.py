@@ -198,3 +198,30 @@ def test_bumpless_switch_while_clamped_keeps_the_integrator():
 def test_bad_feedforward_maps_are_refused(changes, reason):
     with pytest.raises(ConfigError, match=reason):
         SwitchingPIConfig().with_changes(**changes)
+
+
+PD = SwitchingPIConfig().with_changes(kp=(1.0,), ki=(0.0,), region_bounds=(), derivative_time=0.2,
+                                      derivative_filter=0.3, output_min=-100.0, output_max=100.0)
+
+
+def test_derivative_acts_on_the_measurement_slope():
+    ctrl = SwitchingPI(PD)
+    for k in range(100):  # the temperature falls at 2 degC/s towards a setpoint of 40
+        step = ctrl.update(40.0, 50.0 - 0.2 * k)
+    # P path: Kp (e - Td dy/dt) = 1.0 * (e + 0.2 * 2.0), the filter having converged
+    assert step.proportional == pytest.approx(step.error + 0.4, abs=1e-6)
+
+
+def test_derivative_gives_no_kick_on_a_setpoint_step():
+    ctrl = SwitchingPI(PD)
+    for _ in range(20):
+        ctrl.update(40.0, 40.0)
+    step = ctrl.update(45.0, 40.0)
+    assert step.proportional == pytest.approx(5.0)  # Kp e only: y did not move
+
+
+def test_without_derivative_time_the_filter_has_no_effect():
+    a = SwitchingPI(PD.with_changes(derivative_time=0.0))
+    b = SwitchingPI(PD.with_changes(derivative_time=0.0, derivative_filter=5.0))
+    ys = 40 + np.sin(np.arange(50) / 3.0)
+    assert [a.update(41.0, y).output for y in ys] == [b.update(41.0, y).output for y in ys]

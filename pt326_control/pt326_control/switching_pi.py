@@ -29,6 +29,14 @@ C_i(z) = Kp_i + Ki_i Ts/2 (z + 1)/(z - 1). Two implementations of that transfer 
   a saturated rise the output lands on the input the new setpoint needs instead of the old
   one; the integrator then only carries the model's error.
 
+  *Derivative on the measurement* (optional, ``derivative_time`` Td > 0): the proportional
+  path sees the measurement predicted Td ahead, y + Td dy/dt, with dy/dt the backward
+  difference through a first-order filter (``derivative_filter`` Tf, exact at Ts):
+  d[k] = a d[k-1] + (1 - a)(y[k] - y[k-1])/Ts, a = exp(-Ts/Tf), and
+  v[k] = Kp (e[k] - Td d[k]) + I[k]. It brakes a fast rise or fall before the sensor's air-path
+  lag lets the temperature overshoot; it acts on y only, so a setpoint step gives no kick, and
+  with Td = 0 (the default) the law is exactly the paper's PI.
+
   *Anti-windup* by conditional integration: the integrator stops while the output is clamped
   and the error would drive it further into the clamp, and it never leaves the output range,
   so it holds the last useful input through a long saturated rise instead of winding up (or,
@@ -57,7 +65,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
-import numpy as np
 from scipy.interpolate import interp1d
 
 FORMS = ("anti_windup", "paper")
@@ -84,6 +91,8 @@ class SwitchingPIConfig:
     form: str = "anti_windup"
     feedforward_temperatures: tuple[float, ...] = ()
     feedforward_inputs: tuple[float, ...] = ()
+    derivative_time: float = 0.0
+    derivative_filter: float = 0.3
 
     def __post_init__(self) -> None:
         for name in ("kp", "ki", "region_bounds", "feedforward_temperatures",
@@ -97,7 +106,7 @@ class SwitchingPIConfig:
         """Why this configuration is unusable, or None."""
         numbers = [*self.kp, *self.ki, *self.region_bounds, self.output_min, self.output_max,
                    self.sample_time, self.hysteresis, *self.feedforward_temperatures,
-                   *self.feedforward_inputs]
+                   *self.feedforward_inputs, self.derivative_time, self.derivative_filter]
         if not all(math.isfinite(v) for v in numbers):
             return "all gains, bounds, limits and times must be finite numbers"
         if not self.kp:
@@ -120,6 +129,8 @@ class SwitchingPIConfig:
             return "sample_time must be positive"
         if self.hysteresis < 0:
             return "hysteresis must not be negative"
+        if self.derivative_time < 0 or self.derivative_filter < 0:
+            return "derivative_time and derivative_filter must not be negative"
         if b and 2 * self.hysteresis >= min([y - x for x, y in zip(b, b[1:])] or [math.inf]):
             return "hysteresis must be less than half the distance between region bounds"
         if self.form not in FORMS:
@@ -166,7 +177,7 @@ class ControlStep:
     output: float  # u[k], volts, within the limits
     region: int  # index of the law used, 0 = region I
     error: float  # e[k] = setpoint - measurement
-    proportional: float  # Kp e[k] (anti_windup form; 0 for the paper form)
+    proportional: float  # Kp (e[k] - Td d[k]) (anti_windup form; 0 for the paper form)
     integral: float  # I[k] after anti-windup (anti_windup form; u[k] for the paper form)
     unsaturated: float  # v[k] before the clamp
     switched: bool  # the region changed at this sample
@@ -210,6 +221,8 @@ class SwitchingPI:
         self._integral = u
         self._e_prev: float | None = None
         self._setpoint: float | None = None
+        self._y_prev: float | None = None
+        self._slope = 0.0  # filtered dy/dt (degC/s)
         self._region = region_of(u, c.region_bounds, 0, 0.0)
 
     @property
@@ -219,6 +232,15 @@ class SwitchingPI:
     @property
     def region(self) -> int:
         return self._region
+
+    def _filtered_slope(self, y: float) -> float:
+        """d[k]: the measurement's slope through the derivative filter (0 without Td)."""
+        c = self.config
+        if c.derivative_time <= 0 or self._y_prev is None:
+            return 0.0
+        a = math.exp(-c.sample_time / c.derivative_filter) if c.derivative_filter > 0 else 0.0
+        self._slope = a * self._slope + (1 - a) * (y - self._y_prev) / c.sample_time
+        return self._slope
 
     def reconfigure(self, config: SwitchingPIConfig) -> None:
         """Take new gains/bounds/limits at run time without a jump of the actuator."""
@@ -248,21 +270,23 @@ class SwitchingPI:
             u = min(max(v, c.output_min), c.output_max)
             p_term, integral = 0.0, u
         else:
+            slope = self._filtered_slope(measurement)
+            e_p = e - c.derivative_time * slope  # the error against the predicted measurement
             held = self._integral
             if setpoint != self._setpoint and c.feedforward_temperatures:
                 before = measurement if self._setpoint is None else self._setpoint
                 held += c.feedforward(setpoint) - c.feedforward(before)
             if region != old_region:  # bumpless: the new law continues the old one's output
-                held = bumpless_integral(held, e, c.kp[old_region], kp, c.output_min,
+                held = bumpless_integral(held, e_p, c.kp[old_region], kp, c.output_min,
                                          c.output_max)
             integral = held + ki * ts / 2 * (e + e_prev)
-            p_term = kp * e
+            p_term = kp * e_p
             v = p_term + integral
             u = min(max(v, c.output_min), c.output_max)
             if v != u and (v - u) * e > 0:  # clamped, and the error pushes further out
                 integral = held
             integral = min(max(integral, c.output_min), c.output_max)
         self._u, self._integral, self._e_prev, self._region = u, integral, e, region
-        self._setpoint = setpoint
+        self._setpoint, self._y_prev = setpoint, measurement
         return ControlStep(output=u, region=region, error=e, proportional=p_term,
                            integral=integral, unsaturated=v, switched=region != old_region)

@@ -33,6 +33,9 @@ from .switching_pi import (FORMS, PAPER_FEEDFORWARD, ConfigError, SwitchingPI,
                            SwitchingPIConfig)
 
 DEFAULT_SETPOINT_LIMITS = (25.0, 70.0)
+#: Derivative on the measurement, a little under the plant's air-path lag plus delay (0.39 s):
+#: it removes most of the overshoot fast steps get from that lag (bench/control_quality.py).
+DEFAULT_DERIVATIVE_TIME = 0.2
 
 
 def config_from_parameters(values: dict) -> SwitchingPIConfig:
@@ -49,7 +52,9 @@ def config_from_parameters(values: dict) -> SwitchingPIConfig:
         feedforward_temperatures=(tuple(values["feedforward_temperatures"])
                                   if values["use_feedforward"] else ()),
         feedforward_inputs=(tuple(values["feedforward_inputs"])
-                            if values["use_feedforward"] else ()))
+                            if values["use_feedforward"] else ()),
+        derivative_time=float(values["derivative_time"]),
+        derivative_filter=float(values["derivative_filter"]))
 
 
 def check_setpoint_limits(limits) -> tuple[float, float]:
@@ -61,7 +66,7 @@ def check_setpoint_limits(limits) -> tuple[float, float]:
 
 CONTROLLER_PARAMETERS = ("kp", "ki", "region_bounds", "output_limits", "sample_time",
                          "hysteresis", "form", "use_feedforward", "feedforward_temperatures",
-                         "feedforward_inputs")
+                         "feedforward_inputs", "derivative_time", "derivative_filter")
 
 
 class SwitchingPINode(Node):
@@ -85,6 +90,10 @@ class SwitchingPINode(Node):
                 "Steady-state map: temperatures (degC), increasing")
         declare(self, "feedforward_inputs", list(PAPER_FEEDFORWARD[1]),
                 "Steady-state map: the input that holds each temperature (V)")
+        declare(self, "derivative_time", DEFAULT_DERIVATIVE_TIME,
+                "Td (s): the P path sees y + Td dy/dt (0 = the paper's PI)")
+        declare(self, "derivative_filter", d.derivative_filter,
+                "Tf (s): first-order filter of dy/dt")
         setpoint_limits = declare(self, "setpoint_limits", list(DEFAULT_SETPOINT_LIMITS),
                                   "Setpoints outside [min, max] degC are refused")
         self.setpoint_limits = check_setpoint_limits(setpoint_limits)
