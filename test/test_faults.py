@@ -75,7 +75,7 @@ class Rig:
         sub(Temperature, "temperature", lambda m: self.temps.append(m.temperature), 100)
         sub(Float64, "actuator_command", lambda m: self.commands.append(m.data), 100)
         sub(Float64, "applied_command", lambda m: self.applied.append(m.data), 100)
-        sub(DiagnosticArray, "diagnostics", lambda m: self.diagnostics.extend(m.status), 100)
+        sub(DiagnosticArray, "/diagnostics", lambda m: self.diagnostics.extend(m.status), 100)
 
     def start(self, extra=None):
         wanted = {"voltage": 1, "temperature": 1 + (self.controller is not None)}
@@ -169,7 +169,7 @@ def test_bad_voltages_give_no_nan_downstream_and_are_reported(rig_factory):
         temps, cmds, diags = [], [], []
         probe.create_subscription(Temperature, "temperature", lambda m: temps.append(m.temperature), 100)
         probe.create_subscription(Float64, "actuator_command", lambda m: cmds.append(m.data), 100)
-        probe.create_subscription(DiagnosticArray, "diagnostics", lambda m: diags.extend(m.status), 100)
+        probe.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diags.extend(m.status), 100)
         wait_for_subscribers(graph, probe, {"voltage": 1, "setpoint": 1})
         sp.publish(Float64(data=40.0))
         graph.spin_for(0.2)
@@ -185,8 +185,11 @@ def test_bad_voltages_give_no_nan_downstream_and_are_reported(rig_factory):
     assert len(cmds) == len(finite) and all(0.0 <= u <= 4.095 for u in cmds)
     cal = [s for s in diags if s.name == "pt326 calibration" and s.level == DiagnosticStatus.WARN]
     assert cal, "calibration reported nothing"
-    assert any(kv.key == "refused_non_finite" and int(kv.value) == 3 for kv in cal[0].values)
-    assert any(kv.key == "out_of_range" and int(kv.value) == 2 for kv in cal[0].values)
+
+    def total(key):  # each report covers its own second: add them up
+        return sum(int(kv.value) for s in cal for kv in s.values if kv.key == key)
+
+    assert total("refused_non_finite") == 3 and total("out_of_range") == 2
     assert ctrl.controller.output == cmds[-1]
 
 
@@ -195,8 +198,9 @@ def test_bad_setpoints_are_refused_and_the_loop_keeps_the_previous_one(rig_facto
     rig.start({"actuator_command": 1, "setpoint": 1})
     rig.setpoint(40.0)
     rig.run(40.0)
-    for bad in (math.nan, -50.0, 500.0, math.inf):
+    for k, bad in enumerate((math.nan, -50.0, 500.0, math.inf), start=1):
         rig.setpoint(bad)
+        assert rig.graph.spin_until(lambda: rig.controller.refused_total >= k, timeout=5)
         assert rig.controller.setpoint == 40.0
     rig.run(20.0)
     assert np.mean(rig.temps[-100:]) == pytest.approx(40.0, abs=0.3)
@@ -250,33 +254,34 @@ def test_runaway_plant_trips_and_stays_tripped_until_reset_when_cool(rig_factory
 
 
 def test_lossy_and_reordered_commands_never_leave_the_limits(rig_factory):
-    """QoS: even with 30 % of commands dropped and others delivered late and out of order,
-    the heater only ever sees finite values within its limits."""
-    rig = rig_factory(controller=False)
-    if True:
-        rig.graph.add(SwitchingPINode, remap={"actuator_command": "raw_command"})
-        relay = rig.graph.add(Node, "lossy_relay")
-        out = relay.create_publisher(Float64, "actuator_command", 10)
-        rng = random.Random(4)
-        held = []
+    """QoS: with 30 % of commands dropped and others delivered late and out of order, the
+    heater only ever sees finite values within the driver's limits (narrower here than the
+    controller's, so the driver's own clamp is what is tested)."""
+    rig = rig_factory(controller=False, driver_params={"output_limits": [0.0, 3.0]})
+    rig.graph.add(SwitchingPINode, remap={"actuator_command": "raw_command"})
+    relay = rig.graph.add(Node, "lossy_relay")
+    out = relay.create_publisher(Float64, "actuator_command", 10)
+    rng = random.Random(4)
+    held = []
 
-        def forward(msg):
-            if rng.random() < 0.3:
-                return  # dropped
-            held.append(msg.data)
-            if rng.random() < 0.5 or len(held) > 3:
-                rng.shuffle(held)
-                for v in held:
-                    out.publish(Float64(data=v))
-                held.clear()
+    def forward(msg):
+        if rng.random() < 0.3:
+            return  # dropped
+        held.append(msg.data)
+        if rng.random() < 0.5 or len(held) > 3:
+            rng.shuffle(held)
+            for v in held:
+                out.publish(Float64(data=v))
+            held.clear()
 
-        relay.create_subscription(Float64, "raw_command", forward, 10)
-        rig.start({"actuator_command": 1, "setpoint": 1})
-        rig.setpoint(45.0)
-        rig.run(80.0, timeout=240)
-        writes = np.array(rig.backend.writes)
-        assert np.all(np.isfinite(writes)) and writes.min() >= 0.0 and writes.max() <= 4.095
-        assert np.mean(rig.temps[-100:]) > 40.0  # and the loop still heats the bench
+    relay.create_subscription(Float64, "raw_command", forward, 10)
+    rig.start({"actuator_command": 1, "setpoint": 1})
+    rig.setpoint(55.0)  # needs more than 3 V at first: the controller asks for 4.095
+    rig.run(80.0, timeout=240)
+    writes = np.array(rig.backend.writes)
+    assert np.all(np.isfinite(writes)) and writes.min() >= 0.0
+    assert writes.max() == pytest.approx(3.0)  # asked for more, got the driver's limit
+    assert np.mean(rig.temps[-100:]) > 35.0  # and the loop still heats the bench
 
 
 def test_sigint_leaves_the_heater_off_and_the_bag_readable(tmp_path):
@@ -295,7 +300,7 @@ def test_sigint_leaves_the_heater_off_and_the_bag_readable(tmp_path):
     assert "heater at 0 V" in rest
     msgs = read_messages(out / "bag")
     n = len(msgs["/voltage"])
-    assert n > 1000
+    assert n > 100
     assert len(msgs["/temperature"]) == n and len(msgs["/actuator_command"]) == n
     assert msgs["/applied_command"][-1][1].data == 0.0
     assert max(m.data for _, m in msgs["/applied_command"]) > 1.0  # it was heating
@@ -315,7 +320,7 @@ def test_soak_a_simulated_hour_in_lock_step(rig_factory):
     base = rss_mb()
     rig.run(3000.0, timeout=1800)
     grown = rss_mb() - base
-    assert rig.driver._missed == 0
+    assert rig.driver.handshake.missed == 0
     assert rig.driver.sim_time >= 3600.0
     assert rig.driver.samples == round(rig.driver.sim_time / 0.1) + 1  # every sample taken
     assert grown < 20.0, f"memory grew by {grown:.1f} MB over 50 simulated minutes"

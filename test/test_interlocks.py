@@ -53,7 +53,9 @@ def test_over_temperature_trip_latches_until_reset_below_the_margin():
     assert il.tripped  # still latched after cooling
     ok, why = il.reset_trip()
     assert ok and not il.tripped
-    assert il.output() == 4.0
+    assert il.output() == 0.0  # no jump back to the old command
+    il.accept_command(2.0)
+    assert il.output() == 2.0
 
 
 def test_trip_uses_the_given_calibration():
@@ -70,3 +72,38 @@ def test_trip_uses_the_given_calibration():
 def test_bad_interlock_settings_are_refused(bad):
     with pytest.raises(ValueError):
         InterlockConfig(**bad)
+
+
+def test_a_broken_sensor_trips_instead_of_getting_full_heat():
+    """An open thermistor or a DAQ at its rail reads as very cold: without this check the
+    controller would ask for full heat and the over-temperature trip would never see it."""
+    il = HeaterInterlock(InterlockConfig(sensor_fault_samples=3))
+    il.accept_command(4.095)
+    for v in (-10.0, -10.0):
+        il.observe(v)
+        assert not il.tripped  # one or two bad readings: noise, a glitch
+    il.observe(math.nan)
+    assert il.tripped and il.output() == 0.0 and "sensor fault" in il.trip_reason
+    ok, why = il.reset_trip()
+    assert not ok and "implausible" in why
+    il.observe(COOL_V)
+    assert il.reset_trip()[0]
+
+
+def test_a_good_reading_restarts_the_sensor_fault_count():
+    il = HeaterInterlock(InterlockConfig(sensor_fault_samples=3))
+    for v in (-10.0, -10.0, COOL_V, -10.0, -10.0):
+        il.observe(v)
+    assert not il.tripped
+
+
+def test_lowered_limits_apply_to_the_command_already_held():
+    il = HeaterInterlock()
+    il.accept_command(4.0)
+    il.config = InterlockConfig(output_max=2.5)
+    assert il.output() == 2.5
+
+
+def test_trip_temperature_is_bounded():
+    with pytest.raises(ValueError, match="20..80"):
+        InterlockConfig(trip_temperature=1e6)

@@ -225,3 +225,48 @@ def test_without_derivative_time_the_filter_has_no_effect():
     b = SwitchingPI(PD.with_changes(derivative_time=0.0, derivative_filter=5.0))
     ys = 40 + np.sin(np.arange(50) / 3.0)
     assert [a.update(41.0, y).output for y in ys] == [b.update(41.0, y).output for y in ys]
+
+
+def test_integrator_holds_while_the_driver_holds_the_heater_off():
+    """The driver's watchdog or trip wrote 0 V instead of the law's output: no windup."""
+    ctrl = SwitchingPI()
+    ctrl.reset(1.5)
+    ctrl.update(45.0, 44.0)
+    # the first held sample may move it once (the region follows the applied 0 V, bumplessly)
+    before = ctrl.update(45.0, 44.0, applied=0.0).integral
+    for _ in range(600):  # a minute held at 0 V by the driver while the error stays
+        step = ctrl.update(45.0, 44.0, applied=0.0)
+    assert step.integral == pytest.approx(before)
+    free = SwitchingPI()
+    free.reset(1.5)
+    for _ in range(600):
+        last = free.update(45.0, 44.0)
+    assert last.integral > before + 0.5  # the same minute with the heater on integrates
+
+
+def test_region_is_chosen_by_the_applied_value():
+    ctrl = SwitchingPI()
+    ctrl.reset(2.5)  # the law thinks region III
+    assert ctrl.update(45.0, 44.0, applied=0.5).region == 0  # the bench held 0.5 V: region I
+
+
+def test_run_time_gain_change_is_bumpless_with_the_derivative_on():
+    cfg = SwitchingPIConfig().with_changes(derivative_time=0.2)
+    ctrl = SwitchingPI(cfg)
+    ctrl.reset(1.5)
+    for k in range(50):  # rising at 1 degC/s, region II
+        before = ctrl.update(50.0, 40.0 + 0.1 * k).output
+    ctrl.reconfigure(cfg.with_changes(kp=(1.5, 3.0, 3.0)))
+    after = ctrl.update(50.0, 45.0).output
+    ramp = 0.1 * 1.5  # what one more sample changes anyway (Kp * dy)
+    assert abs(after - before) < ramp + 0.05
+
+
+def test_forget_history_drops_the_derivative_across_a_gap():
+    cfg = PD
+    ctrl = SwitchingPI(cfg)
+    for _ in range(10):
+        ctrl.update(40.0, 40.0)
+    ctrl.forget_history()
+    step = ctrl.update(40.0, 40.5)  # a 0.5 degC jump after the gap: no derivative kick
+    assert step.proportional == pytest.approx(-0.5)

@@ -729,7 +729,7 @@ def test_the_driver_on_this_backend_survives_an_unplug_and_resumes_with_zero_vol
             command.publish(Float64(data=1.5))
 
         probe.create_subscription(Float64, "voltage", on_voltage, SAMPLE_QOS)
-        probe.create_subscription(DiagnosticArray, "diagnostics",
+        probe.create_subscription(DiagnosticArray, "/diagnostics",
                                   lambda m: statuses.extend(m.status), SAMPLE_QOS)
         assert graph.spin_until(lambda: box.aout_counts[0] == 1500 and len(voltages) > 10, 20)
         assert voltages[-1] == pytest.approx(2.0, abs=0.005)

@@ -94,17 +94,18 @@ def test_switching_pi_runs_as_its_own_process_with_the_params_file(install):
     from sensor_msgs.msg import Temperature
     from std_msgs.msg import Float64
 
-    domain = 150 + os.getpid() % 70
+    domain = 1 + os.getpid() % 101  # valid on Linux (<= 101); the namespace keeps runs apart
+    ns = f"/ws_test_{os.getpid()}"
     env = ros_env(install)
     env["ROS_DOMAIN_ID"] = str(domain)
     exe = ros2_run_path(install, "pt326_control", "switching_pi")
     proc = subprocess.Popen([str(exe), "--ros-args", "--params-file", str(PARAMS / "pt326.yaml"),
-                             "-p", "kp:=[2.0, 2.0, 2.0]"], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+                             "-p", "kp:=[2.0, 2.0, 2.0]", "-r", f"__ns:={ns}"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain)
     try:
-        node = rclpy.create_node("probe", context=ctx)
+        node = rclpy.create_node("probe", context=ctx, namespace=ns)
         commands = []
         node.create_subscription(Float64, "actuator_command", lambda m: commands.append(m.data), 10)
         temp_pub = node.create_publisher(Temperature, "temperature", 10)
@@ -122,13 +123,16 @@ def test_switching_pi_runs_as_its_own_process_with_the_params_file(install):
         assert spin_until(lambda: node.count_subscribers("temperature") > 0
                           and node.count_subscribers("setpoint") > 0
                           and node.count_publishers("actuator_command") > 0, 30), proc.poll()
-        assert spin_until(lambda: node.count_publishers("setpoint") > 0, 1)
-        sp_pub.publish(Float64(data=45.0))  # as `ros2 topic pub --once /setpoint ...`
-        spin_until(lambda: False, 0.5)
-        for _ in range(5):
+        # hand-shake: a setpoint, then temperatures until an answer that is not the 0 V the
+        # node gives before it has a setpoint (no fixed sleep for discovery)
+        def answered():
+            sp_pub.publish(Float64(data=45.0))  # as `ros2 topic pub --once /setpoint ...`
+            spin_until(lambda: False, 0.05)
             temp_pub.publish(Temperature(temperature=44.0))
-            spin_until(lambda: False, 0.1)
-        assert spin_until(lambda: len(commands) >= 1, 10)
+            return spin_until(lambda: any(c != 0.0 for c in commands), 0.2)
+
+        assert spin_until(answered, 20)
+        first = next(c for c in commands if c != 0.0)
         # kp 2.0 from the command line over the params file; region I's ki and the
         # feedforward map from the file: the first answer from rest, with e = 1 degC, is
         # kp e + ki Ts/2 e + u_ff(45) - u_ff(44) (the integrator preset from the measurement)
@@ -137,7 +141,7 @@ def test_switching_pi_runs_as_its_own_process_with_the_params_file(install):
         ff = SwitchingPIConfig(feedforward_temperatures=PAPER_FEEDFORWARD[0],
                                feedforward_inputs=PAPER_FEEDFORWARD[1]).feedforward
         expected = 2.0 * 1.0 + 0.11 * 0.1 / 2 * 1.0 + ff(45.0) - ff(44.0)
-        assert commands[0] == pytest.approx(expected, abs=1e-6)
+        assert first == pytest.approx(expected, abs=1e-6)
         executor.shutdown()
         node.destroy_node()
     finally:
@@ -157,3 +161,19 @@ def test_every_executable_is_on_path_in_the_virtual_environment():
     assert {"driver", "calibration", "switching_pi", "setpoint_profile"} <= set(names)
     for exe in names:
         assert (bindir / exe).is_file(), f"{exe} is not on PATH in {bindir}"
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_the_driver_process_writes_zero_volts_when_stopped(sig, tmp_path):
+    """Ctrl-C or SIGTERM to `driver`: it ends cleanly and says the heater is at 0 V."""
+    exe = Path(sys.executable).with_name("driver")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(1 + (os.getpid() + 7) % 101))
+    proc = subprocess.Popen([str(exe), "--ros-args", "-r", f"__ns:=/sig_{os.getpid()}"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    for line in proc.stdout:  # up and sampling
+        if "driver up" in line:
+            break
+    proc.send_signal(sig)
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    assert "heater at 0 V" in out

@@ -136,9 +136,12 @@ def _parse(argv):
     p.add_argument("--profile-file", default=None, help="CSV/YAML schedule instead of --setpoints")
     p.add_argument("--form", choices=("anti_windup", "paper"), default=None,
                    help="controller implementation (default: the parameters')")
-    p.add_argument("--seed", type=int, default=0, help="noise seed of the simulated plant")
-    p.add_argument("--sensor-position", type=int, choices=(1, 2, 3), default=1)
-    p.add_argument("--throttle", type=float, default=40.0, help="throttle angle, deg (20..90)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="noise seed of the simulated plant (default: the parameters', 0)")
+    p.add_argument("--sensor-position", type=int, choices=(1, 2, 3), default=None,
+                   help="sensor hole (default: the parameters', 1)")
+    p.add_argument("--throttle", type=float, default=None,
+                   help="throttle angle, deg, 20..90 (default: the parameters', 40)")
     return p.parse_args(argv)
 
 
@@ -160,8 +163,9 @@ def main(argv=None) -> int:
               "overwritten)", file=sys.stderr)
         return 2
     controller = {"form": args.form} if args.form else None
-    plant = {"seed": args.seed, "sensor_position": args.sensor_position,
+    given = {"seed": args.seed, "sensor_position": args.sensor_position,
              "throttle_deg": args.throttle}
+    plant = {k: v for k, v in given.items() if v is not None}  # the rest: the params file
 
     def progress(t, end):
         print(f"  sim time {t:6.1f} / {end:.0f} s", flush=True)

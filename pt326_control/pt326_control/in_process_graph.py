@@ -103,24 +103,43 @@ class InProcessGraph:
             self.executor.spin_once(timeout_sec=0.01)
 
     def close(self) -> None:
-        """Shut every node down (the driver writes 0 V, a recorder closes its bag), then ROS."""
+        """Shut every node down (the driver writes 0 V, a recorder closes its bag), then ROS.
+
+        Each node's shutdown runs even if another's fails: drivers first (the heater), then
+        the rest, then, after the messages in flight have arrived, recorders.
+        """
         if self._closed:
             return
         self._closed = True
         last = [n for n in self.nodes if getattr(n, "shutdown_last", False)]  # recorders
-        for node in reversed([n for n in self.nodes if n not in last]):
-            shutdown = getattr(node, "shutdown", None)
-            if shutdown is not None:
-                shutdown()
+        first = [n for n in self.nodes if getattr(n, "shutdown_first", False)]  # drivers
+        middle = [n for n in reversed(self.nodes) if n not in last and n not in first]
+        errors = []
+
+        def shut(nodes):
+            for node in nodes:
+                try:
+                    shutdown = getattr(node, "shutdown", None)
+                    if shutdown is not None:
+                        shutdown()
+                except Exception as exc:  # noqa: BLE001 - keep going: the others must stop too
+                    errors.append(exc)
+
+        shut(first)
+        shut(middle)
         if last:
-            self.spin_for(0.3)  # let recorders take what is in flight (the final 0 V)
-        for node in last:
-            node.shutdown()
+            try:
+                self.spin_for(0.3)  # let recorders take what is in flight (the final 0 V)
+            except Exception as exc:  # noqa: BLE001
+                errors.append(exc)
+        shut(last)
         for node in reversed(self.nodes):
             self.executor.remove_node(node)
             node.destroy_node()
         self.executor.shutdown()
         rclpy.try_shutdown(context=self.context)
+        if errors:
+            raise errors[0]
 
     def __enter__(self) -> "InProcessGraph":
         return self

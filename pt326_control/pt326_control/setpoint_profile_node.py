@@ -16,8 +16,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
-from pt326_driver.node_tools import (DIAGNOSTICS_QOS, OK, SAMPLE_QOS, declare, diagnostic_array,
-                                     run_node)
+from pt326_driver.node_tools import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, OK, SAMPLE_QOS, declare,
+                                     diagnostic_array, run_node)
 
 from .setpoint_profile import (PAPER_EXPERIMENT_SETPOINTS, PAPER_EXPERIMENT_STEP_S,
                                SetpointProfile)
@@ -33,7 +33,8 @@ class SetpointProfileNode(Node):
                             read_only=True)
         path = declare(self, "file", "", "CSV or YAML schedule; overrides setpoints/durations",
                        read_only=True)
-        self.repeat = bool(declare(self, "repeat", False, "Start again at the end"))
+        self.repeat = bool(declare(self, "repeat", False, "Start again at the end",
+                                   read_only=True))
         self.absolute_time = bool(declare(
             self, "absolute_time", False,
             "Read the schedule against the clock itself (a simulated clock that starts at 0) "
@@ -47,7 +48,8 @@ class SetpointProfileNode(Node):
         self._start = None
         self.finished = False
         self._pub = self.create_publisher(Float64, "setpoint", SAMPLE_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", DIAGNOSTICS_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                              DIAGNOSTICS_QOS)
         self._current: float | None = None
         self.create_timer(float(period), self._tick)
         self.create_timer(1.0, self._publish_diagnostics,

@@ -71,6 +71,10 @@ FORMS = ("anti_windup", "paper")
 #: The paper's staircase (section III) as a steady-state map: 0, 1, 2, 3 V held -> 29.6, 39.5,
 #: 48.7, 59.0 degC (the end of each 60 s step).
 PAPER_FEEDFORWARD = ((29.6, 39.5, 48.7, 59.0), (0.0, 1.0, 2.0, 3.0))
+#: Recommended derivative on the measurement, a little under the plant's air-path lag plus
+#: delay (0.39 s): it removes most of the overshoot fast steps get from that lag
+#: (bench/control_quality.py). The core's default is 0, the paper's PI.
+RECOMMENDED_DERIVATIVE_TIME = 0.2
 
 
 class ConfigError(ValueError):
@@ -223,7 +227,13 @@ class SwitchingPI:
         self._setpoint: float | None = None
         self._y_prev: float | None = None
         self._slope = 0.0  # filtered dy/dt (degC/s)
+        self._ep_prev: float | None = None  # the P path's last error (e - Td dy/dt)
         self._region = region_of(u, c.region_bounds, 0, 0.0)
+
+    def forget_history(self) -> None:
+        """After a gap in the samples: no derivative across the gap, no stale previous error
+        (the integrator, the setpoint and the region stay)."""
+        self._y_prev, self._slope, self._e_prev, self._ep_prev = None, 0.0, None, None
 
     @property
     def output(self) -> float:
@@ -246,20 +256,32 @@ class SwitchingPI:
         """Take new gains/bounds/limits at run time without a jump of the actuator."""
         old = self.config
         self.config = config
-        if self._e_prev is not None and config.form == "anti_windup":
+        if self._ep_prev is not None and config.form == "anti_windup":
             region = min(self._region, config.regions - 1)
             self._integral = bumpless_integral(
-                self._integral, self._e_prev, old.kp[min(self._region, old.regions - 1)],
+                self._integral, self._ep_prev, old.kp[min(self._region, old.regions - 1)],
                 config.kp[region], config.output_min, config.output_max)
         self._region = min(self._region, config.regions - 1)
         self._u = min(max(self._u, config.output_min), config.output_max)
 
-    def update(self, setpoint: float, measurement: float) -> ControlStep:
-        """One sample of the law. Non-finite inputs raise ValueError and change nothing."""
+    def update(self, setpoint: float, measurement: float,
+               applied: float | None = None) -> ControlStep:
+        """One sample of the law. Non-finite inputs raise ValueError and change nothing.
+
+        ``applied``: the actuator value the bench really held over the last sample, when known
+        (the driver's ``applied_command``). It is the "previous actuator value" the region is
+        chosen by, and when it differs from this law's last output (the driver's watchdog,
+        trip or limits cut it) the integrator does not move, so nothing winds up while the
+        heater is held off.
+        """
         if not (math.isfinite(setpoint) and math.isfinite(measurement)):
             raise ValueError(f"refusing non-finite input (setpoint={setpoint!r}, "
                              f"measurement={measurement!r}); controller state unchanged")
         c = self.config
+        limited = False
+        if applied is not None and math.isfinite(applied):
+            limited = abs(applied - self._u) > 1e-3
+            self._u = min(max(applied, c.output_min), c.output_max)
         e = setpoint - measurement
         e_prev = 0.0 if self._e_prev is None else self._e_prev  # from rest, as c2d assumes
         old_region = self._region
@@ -283,9 +305,10 @@ class SwitchingPI:
             p_term = kp * e_p
             v = p_term + integral
             u = min(max(v, c.output_min), c.output_max)
-            if v != u and (v - u) * e > 0:  # clamped, and the error pushes further out
-                integral = held
+            if limited or (v != u and (v - u) * e > 0):  # held off by the bench, or clamped
+                integral = held                          # with the error pushing further out
             integral = min(max(integral, c.output_min), c.output_max)
+            self._ep_prev = e_p
         self._u, self._integral, self._e_prev, self._region = u, integral, e, region
         self._setpoint, self._y_prev = setpoint, measurement
         return ControlStep(output=u, region=region, error=e, proportional=p_term,

@@ -1,7 +1,9 @@
 """The `switching_pi` node: the paper's switching PI controller (eq. 3) on ROS topics.
 
 Subscribes ``temperature`` (sensor_msgs/Temperature) and ``setpoint`` (std_msgs/Float64, degC).
-Publishes, once per temperature sample, ``actuator_command`` (std_msgs/Float64, DAQ volts)
+Subscribes ``applied_command`` (std_msgs/Float64) too: the value the driver really held, which
+is the "previous actuator value" regions are chosen by and which stops the integrator while
+the driver holds the heater off. Publishes, once per temperature sample, ``actuator_command`` (std_msgs/Float64, DAQ volts)
 and ``active_region`` (std_msgs/UInt8: 1, 2, 3 = region I, II, III); ``diagnostics`` once a
 second (setpoint, error, P and I parts, region, refused inputs).
 
@@ -26,16 +28,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64, UInt8
 
-from pt326_driver.node_tools import (DIAGNOSTICS_QOS, OK, SAMPLE_QOS, WARN, declare,
-                                     diagnostic_array, run_node)
+from pt326_driver.node_tools import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, OK, SAMPLE_QOS, WARN,
+                                     declare, diagnostic_array, run_node)
 
-from .switching_pi import (FORMS, PAPER_FEEDFORWARD, ConfigError, SwitchingPI,
-                           SwitchingPIConfig)
+from .switching_pi import (FORMS, PAPER_FEEDFORWARD, RECOMMENDED_DERIVATIVE_TIME, ConfigError,
+                           SwitchingPI, SwitchingPIConfig)
 
 DEFAULT_SETPOINT_LIMITS = (25.0, 70.0)
-#: Derivative on the measurement, a little under the plant's air-path lag plus delay (0.39 s):
-#: it removes most of the overshoot fast steps get from that lag (bench/control_quality.py).
-DEFAULT_DERIVATIVE_TIME = 0.2
 
 
 def config_from_parameters(values: dict) -> SwitchingPIConfig:
@@ -79,7 +78,8 @@ class SwitchingPINode(Node):
                 "Actuator volts between regions (one fewer than gains), increasing")
         declare(self, "output_limits", [d.output_min, d.output_max],
                 "Actuator limits [min, max] (V)")
-        declare(self, "sample_time", d.sample_time, "Sample time of the Tustin discretisation (s)")
+        declare(self, "sample_time", d.sample_time,
+                "Sample time of the Tustin discretisation (s): the driver's", read_only=True)
         declare(self, "hysteresis", d.hysteresis,
                 "Band around each region bound the previous actuator value must cross (V)")
         declare(self, "form", d.form,
@@ -90,7 +90,7 @@ class SwitchingPINode(Node):
                 "Steady-state map: temperatures (degC), increasing")
         declare(self, "feedforward_inputs", list(PAPER_FEEDFORWARD[1]),
                 "Steady-state map: the input that holds each temperature (V)")
-        declare(self, "derivative_time", DEFAULT_DERIVATIVE_TIME,
+        declare(self, "derivative_time", RECOMMENDED_DERIVATIVE_TIME,
                 "Td (s): the P path sees y + Td dy/dt (0 = the paper's PI)")
         declare(self, "derivative_filter", d.derivative_filter,
                 "Tf (s): first-order filter of dy/dt")
@@ -111,9 +111,13 @@ class SwitchingPINode(Node):
         self.stale = False
         self._refused = 0
         self._last_refusal = ""
+        self.applied: float | None = None  # what the driver really held (applied_command)
+        self.refused_total = 0
+        self.create_subscription(Float64, "applied_command", self._on_applied, SAMPLE_QOS)
         self._cmd_pub = self.create_publisher(Float64, "actuator_command", SAMPLE_QOS)
         self._region_pub = self.create_publisher(UInt8, "active_region", SAMPLE_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", DIAGNOSTICS_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                              DIAGNOSTICS_QOS)
         self.create_subscription(Temperature, "temperature", self._on_temperature, SAMPLE_QOS)
         self.create_subscription(Float64, "setpoint", self._on_setpoint, SAMPLE_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -141,8 +145,13 @@ class SwitchingPINode(Node):
         return SetParametersResult(successful=True)
 
     # ---- inputs -----------------------------------------------------------------------
+    def _on_applied(self, msg: Float64) -> None:
+        if math.isfinite(msg.data):
+            self.applied = msg.data
+
     def _refuse(self, what: str) -> None:
         self._refused += 1
+        self.refused_total += 1
         self._last_refusal = what
         self.get_logger().warn(what, throttle_duration_sec=1.0)
 
@@ -167,11 +176,12 @@ class SwitchingPINode(Node):
         self._last_temperature_at = time.monotonic()
         if self.stale:
             self.stale = False
+            self.controller.forget_history()
             self.get_logger().info("temperature samples are back")
         if self.setpoint is None:
             u, region = 0.0, self.controller.region
         else:
-            self.last_step = self.controller.update(self.setpoint, t)
+            self.last_step = self.controller.update(self.setpoint, t, self.applied)
             u, region = self.last_step.output, self.last_step.region
         self._cmd_pub.publish(Float64(data=u))
         self._region_pub.publish(UInt8(data=region + 1))

@@ -19,7 +19,8 @@ from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
 from .calibration import MEASURED_SIGNAL_RANGE, PAPER_COEFFICIENTS, Calibration, CalibrationError
-from .node_tools import DIAGNOSTICS_QOS, OK, SAMPLE_QOS, WARN, declare, diagnostic_array, run_node
+from .node_tools import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, OK, SAMPLE_QOS, WARN, declare,
+                         diagnostic_array, run_node)
 
 
 class CalibrationNode(Node):
@@ -40,7 +41,8 @@ class CalibrationNode(Node):
         self._published = 0
         self._last_problem = ""
         self._pub = self.create_publisher(Temperature, "temperature", SAMPLE_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", DIAGNOSTICS_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                              DIAGNOSTICS_QOS)
         self.create_subscription(Float64, "voltage", self._on_voltage, SAMPLE_QOS)
         self.create_timer(1.0, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))

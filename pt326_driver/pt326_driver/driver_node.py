@@ -26,6 +26,7 @@ second, 0 V written first); on shutdown 0 V.
 from __future__ import annotations
 
 import math
+import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -41,8 +42,9 @@ from pt326_sim.plant import PlantParams, PT326Plant
 from .backends.base import Backend, BackendError
 from .calibration import PAPER_COEFFICIENTS, Calibration
 from .interlocks import HEATER_OFF, HeaterInterlock, InterlockConfig
-from .node_tools import (CLOCK_QOS, DIAGNOSTICS_QOS, ERROR, OK, SAMPLE_QOS, WARN, declare,
-                         diagnostic_array, run_node)
+from .lockstep import LockstepHandshake
+from .node_tools import (CLOCK_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, ERROR, OK, SAMPLE_QOS,
+                         WARN, declare, diagnostic_array, run_node)
 
 BACKENDS = ("simulated", "usb1208fs")
 
@@ -85,6 +87,7 @@ def make_backend(node: Node, name: str) -> Backend:
 
 
 class DriverNode(Node):
+    shutdown_first = True  # an in-process graph stops the heater before anything else
     def __init__(self, backend: Backend | None = None, **node_kwargs) -> None:
         super().__init__("driver", **node_kwargs)
         name = declare(self, "backend", "simulated",
@@ -102,13 +105,20 @@ class DriverNode(Node):
                                  "Lock-step: start once a controller is connected", read_only=True))
         d = InterlockConfig()
         declare(self, "output_limits", [d.output_min, d.output_max],
-                "Lowest and highest DAQ output volts the driver will write")
+                "Lowest and highest command (V; DAQ output volts on the paper's bench) the "
+                "driver will write")
         declare(self, "command_timeout_samples", d.command_timeout_samples,
                 "Write 0 V when no command arrived for this many samples")
         declare(self, "trip_temperature", d.trip_temperature,
-                "Over-temperature trip (degC), from the raw signal: heater off, latched")
+                "Over-temperature trip (degC), from the raw signal: heater off, latched",
+                range_=(20.0, 80.0))
         declare(self, "trip_reset_margin", d.reset_margin,
                 "reset_trip works only below trip_temperature minus this (degC)")
+        declare(self, "sensor_signal_limits", list(d.signal_limits),
+                "Measured signal outside [min, max] V for sensor_fault_samples: sensor fault, "
+                "heater off, latched")
+        declare(self, "sensor_fault_samples", d.sensor_fault_samples,
+                "Consecutive implausible readings before the sensor-fault trip")
         declare(self, "calibration_coefficients", list(PAPER_COEFFICIENTS),
                 "T(V) for the trip, highest power first: the calibration node's coefficients")
         self.interlock = HeaterInterlock(*self._interlock_settings({}))
@@ -117,7 +127,7 @@ class DriverNode(Node):
         self.backend = backend or make_backend(self, name)
         if self.lockstep and not self.backend.simulated:
             raise ValueError("lockstep needs a simulated backend; real time cannot wait")
-        self._missed = 0
+        self.handshake = LockstepHandshake()
         self.samples = 0
         self.sim_time = 0.0
         self._waiting_since: float | None = None
@@ -129,7 +139,8 @@ class DriverNode(Node):
 
         self._voltage_pub = self.create_publisher(Float64, "voltage", SAMPLE_QOS)
         self._applied_pub = self.create_publisher(Float64, "applied_command", SAMPLE_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", DIAGNOSTICS_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                              DIAGNOSTICS_QOS)
         self._clock_pub = (self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
                            if self.lockstep else None)
         self.create_subscription(Float64, "actuator_command", self._on_command, SAMPLE_QOS)
@@ -158,10 +169,15 @@ class DriverNode(Node):
         limits = [float(v) for v in value("output_limits")]
         if len(limits) != 2:
             raise ValueError(f"output_limits must be [min, max], got {limits}")
+        signal = [float(v) for v in value("sensor_signal_limits")]
+        if len(signal) != 2:
+            raise ValueError(f"sensor_signal_limits must be [min, max], got {signal}")
         config = InterlockConfig(output_min=limits[0], output_max=limits[1],
                                  command_timeout_samples=int(value("command_timeout_samples")),
                                  trip_temperature=float(value("trip_temperature")),
-                                 reset_margin=float(value("trip_reset_margin")))
+                                 reset_margin=float(value("trip_reset_margin")),
+                                 signal_limits=(signal[0], signal[1]),
+                                 sensor_fault_samples=int(value("sensor_fault_samples")))
         return config, Calibration(tuple(value("calibration_coefficients")))
 
     def _on_set_parameters(self, params) -> SetParametersResult:
@@ -180,12 +196,13 @@ class DriverNode(Node):
     def _on_command(self, msg: Float64) -> None:
         if self._stopped:
             return  # shut down: the heater stays at 0 V whatever still arrives
+        answers_current = self.lockstep and self.handshake.command_received()
         if not self.interlock.accept_command(msg.data):
             self.get_logger().warn(f"refused non-finite actuator command {msg.data!r}",
                                    throttle_duration_sec=1.0)
             return
         self._write(self.interlock.output())
-        if self.lockstep and self._waiting_since is not None and not self._paused:
+        if answers_current and not self._paused:
             self._step()
 
     def _on_reset_trip(self, request, response):
@@ -254,7 +271,7 @@ class DriverNode(Node):
             return
         if self._waiting_since is not None and not self._paused and (
                 time.monotonic() - self._waiting_since > self.lockstep_timeout):
-            self._missed += 1
+            self.handshake.timed_out()
             self._step()
 
     def _on_timer(self) -> None:
@@ -284,11 +301,14 @@ class DriverNode(Node):
             return  # no made-up sample while the bench is unreachable
         was_tripped = self.interlock.tripped
         self.interlock.observe(volts)
+        if not math.isfinite(volts):
+            return  # counted by the interlock; nothing non-finite goes on the topic
         if self.interlock.tripped and not was_tripped:
             self.get_logger().error(self.interlock.trip_reason)
             self._write(HEATER_OFF)
         self._voltage_pub.publish(Float64(data=volts))
         self.samples += 1
+        self.handshake.sample_published()
 
     # ---- health -----------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
@@ -309,7 +329,8 @@ class DriverNode(Node):
                   "output_V": f"{self._applied:.4f}", "tripped": il.tripped,
                   "temperature_degC": ("-" if il.last_temperature is None
                                        else f"{il.last_temperature:.2f}"),
-                  "refused_commands": il.refused, "missed_lockstep_samples": self._missed,
+                  "refused_commands": il.refused,
+                  "missed_lockstep_samples": self.handshake.missed,
                   "sim_time_s": f"{self.sim_time:.1f}", **self.backend.describe()}
         il.refused = 0
         self._diag_pub.publish(diagnostic_array(self, "pt326 driver", level, message, values))
@@ -326,7 +347,10 @@ class DriverNode(Node):
         except BackendError as exc:
             self.get_logger().error(f"could not write 0 V on shutdown: {exc}")
         finally:
-            self.get_logger().info("driver stopped: heater at 0 V")
+            if self.context.ok():
+                self.get_logger().info("driver stopped: heater at 0 V")
+            else:  # ROS is already down (Ctrl-C, SIGTERM): its logger cannot publish any more
+                print("[driver] driver stopped: heater at 0 V", file=sys.stderr, flush=True)
 
 
 def main(args=None) -> int:

@@ -9,6 +9,10 @@
 * over-temperature trip: the raw measured signal, converted with the same calibration the
   calibration node uses, above ``trip_temperature`` -> 0 V, latched; only :meth:`reset_trip`
   clears it, and only once the temperature is below ``trip_temperature - reset_margin``;
+* sensor fault: the measured signal outside ``signal_limits`` (or not a number) for
+  ``sensor_fault_samples`` samples in a row -> 0 V, latched like the trip (a broken or
+  unplugged thermistor reads as very cold and would otherwise get full heat);
+* after a reset the heater stays off until the controller sends a fresh command;
 * an unknown bench state (I/O error, not yet opened) -> 0 V.
 """
 
@@ -29,6 +33,8 @@ class InterlockConfig:
     command_timeout_samples: int = 3
     trip_temperature: float = 75.0
     reset_margin: float = 5.0
+    signal_limits: tuple[float, float] = (-5.0, 9.5)  # eq. (1): about 10 degC .. 82 degC
+    sensor_fault_samples: int = 3
 
     def __post_init__(self) -> None:
         reason = self.problem()
@@ -36,7 +42,8 @@ class InterlockConfig:
             raise ValueError(reason)
 
     def problem(self) -> str | None:
-        nums = (self.output_min, self.output_max, self.trip_temperature, self.reset_margin)
+        nums = (self.output_min, self.output_max, self.trip_temperature, self.reset_margin,
+                *self.signal_limits)
         if not all(math.isfinite(v) for v in nums):
             return "interlock limits must be finite"
         if not 0.0 <= self.output_min < self.output_max <= 4.095:
@@ -46,6 +53,12 @@ class InterlockConfig:
             return "command_timeout_samples must be at least 1"
         if self.reset_margin < 0:
             return "trip reset_margin must not be negative"
+        if not 20.0 <= self.trip_temperature <= 80.0:
+            return f"trip_temperature must be within 20..80 degC, got {self.trip_temperature}"
+        if self.signal_limits[1] <= self.signal_limits[0]:
+            return f"sensor signal limits inverted: {list(self.signal_limits)}"
+        if self.sensor_fault_samples < 1:
+            return "sensor_fault_samples must be at least 1"
         return None
 
 
@@ -60,6 +73,8 @@ class HeaterInterlock:
         self.tripped = False
         self.trip_reason = ""
         self.last_temperature: float | None = None
+        self.last_signal: float | None = None
+        self.implausible_samples = 0
 
     # ---- inputs ---------------------------------------------------------------------------
     def accept_command(self, volts: float) -> bool:
@@ -76,10 +91,23 @@ class HeaterInterlock:
         """One sample went by (the watchdog counts these)."""
         self.samples_since_command += 1
 
+    def signal_plausible(self, v: float) -> bool:
+        lo, hi = self.config.signal_limits
+        return math.isfinite(v) and lo <= v <= hi
+
     def observe(self, measured_signal: float) -> None:
-        """A raw reading of the measured signal: check the over-temperature trip."""
-        if not math.isfinite(measured_signal):
+        """A raw reading of the measured signal: check the sensor and the temperature."""
+        self.last_signal = measured_signal
+        if not self.signal_plausible(measured_signal):
+            self.implausible_samples += 1
+            if self.implausible_samples >= self.config.sensor_fault_samples and not self.tripped:
+                lo, hi = self.config.signal_limits
+                self.tripped = True
+                self.trip_reason = (f"sensor fault: measured signal {measured_signal!r} V outside "
+                                    f"{lo}..{hi} V for {self.implausible_samples} samples; "
+                                    "heater off until reset")
             return
+        self.implausible_samples = 0
         t = self.calibration.temperature(measured_signal)
         self.last_temperature = t
         if t > self.config.trip_temperature and not self.tripped:
@@ -92,6 +120,9 @@ class HeaterInterlock:
         """Clear a latched trip if the bench has cooled enough; (done, explanation)."""
         if not self.tripped:
             return True, "no trip to reset"
+        if self.last_signal is None or not self.signal_plausible(self.last_signal):
+            return False, (f"the measured signal is still implausible ({self.last_signal!r} V): "
+                           "check the sensor")
         limit = self.config.trip_temperature - self.config.reset_margin
         t = self.last_temperature
         if t is None or t >= limit:
@@ -99,7 +130,8 @@ class HeaterInterlock:
             return False, f"still too hot to reset: {now}, must be below {limit:.1f} degC"
         self.tripped = False
         self.trip_reason = ""
-        return True, f"trip reset at {t:.1f} degC"
+        self.command = HEATER_OFF  # off until the controller sends a fresh command
+        return True, f"trip reset at {t:.1f} degC; heater off until the next command"
 
     # ---- output ---------------------------------------------------------------------------
     @property
@@ -110,4 +142,5 @@ class HeaterInterlock:
         """The volts to hold over the coming sample."""
         if self.tripped or self.watchdog_expired:
             return HEATER_OFF
-        return self.command
+        c = self.config
+        return min(max(self.command, c.output_min), c.output_max)  # limits may have moved

@@ -27,6 +27,9 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 DIAGNOSTICS_QOS = SAMPLE_QOS
+#: Absolute, as the ROS diagnostics tools expect; each status names its node, so benches in
+#: different namespaces stay apart on the one topic.
+DIAGNOSTICS_TOPIC = "/diagnostics"
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
@@ -43,8 +46,10 @@ def declare(node: Node, name: str, default, description: str, *, read_only: bool
 
 
 def diagnostic_array(node: Node, name: str, level: int, message: str,
-                     values: dict[str, object], hardware_id: str = "pt326") -> DiagnosticArray:
-    status = DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
+                     values: dict[str, object]) -> DiagnosticArray:
+    """One status, its hardware_id the node's full name (namespace included)."""
+    status = DiagnosticStatus(level=level, name=name, message=message,
+                              hardware_id=node.get_fully_qualified_name(),
                               values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
     msg = DiagnosticArray(status=[status])
     msg.header.stamp = node.get_clock().now().to_msg()
@@ -61,15 +66,20 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
     rclpy.init(args=args if args is not None else sys.argv)
     node = None
     try:
-        node = make_node()
         executor = SingleThreadedExecutor()
+        try:
+            node = make_node()
+        except (ValueError, BackendError) as exc:  # bad configuration or no bench: say it
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, BackendError) as exc:  # bad configuration or no bench: say it plainly
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    except Exception:
+        if rclpy.ok():
+            raise  # a real error
+        # else: Ctrl-C/SIGTERM arrived while starting; shut down as below
     finally:
         if node is not None:
             shutdown = getattr(node, "shutdown", None)

@@ -26,7 +26,7 @@ GRAPH_TOPICS = {
     "actuator_command": "std_msgs/msg/Float64",
     "applied_command": "std_msgs/msg/Float64",
     "active_region": "std_msgs/msg/UInt8",
-    "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 
 

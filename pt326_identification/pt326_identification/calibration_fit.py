@@ -196,10 +196,13 @@ def format_report(fit: CalibrationFit) -> str:
 
 
 def calibration_parameters(fit: CalibrationFit) -> dict:
-    """The calibration node's --params-file content for this fit."""
-    return params_file("calibration", {
-        "coefficients": [rounded(c, 8) for c in fit.coefficients],
-        "signal_range": [rounded(v, 8) for v in fit.signal_range]})
+    """The --params-file content for this fit: the calibration node's coefficients, and the
+    same coefficients for the driver's over-temperature trip (one source of truth)."""
+    coefficients = [rounded(c, 8) for c in fit.coefficients]
+    return {**params_file("calibration", {
+                "coefficients": coefficients,
+                "signal_range": [rounded(v, 8) for v in fit.signal_range]}),
+            **params_file("driver", {"calibration_coefficients": list(coefficients)})}  # no alias
 
 
 def _parse(argv):

@@ -30,7 +30,7 @@ RECORDED_TOPICS = {
     "temperature": "sensor_msgs/msg/Temperature",
     "actuator_command": "std_msgs/msg/Float64",
     "applied_command": "std_msgs/msg/Float64",
-    "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 
 

@@ -212,7 +212,6 @@ def feedforward_map(models: list[RegionModel]) -> tuple[tuple[float, ...], tuple
 
 
 #: Whether the controller core has the setpoint feedforward (the steady-state map).
-HAS_FEEDFORWARD = "feedforward_temperatures" in SwitchingPIConfig.field_names()
 
 
 # ---- design ------------------------------------------------------------------------------
@@ -360,7 +359,7 @@ def tune(models: list[RegionModel], bounds, spec: Specification | None = None,
     spec = spec or Specification()
     base = dict(controller or {})
     use_feedforward = base.pop("feedforward", True)
-    if HAS_FEEDFORWARD and "feedforward_temperatures" not in base:
+    if "feedforward_temperatures" not in base:
         temps, inputs = feedforward_map(models) if use_feedforward else ((), ())
         base.update(feedforward_temperatures=temps, feedforward_inputs=inputs)
 
@@ -480,13 +479,16 @@ def switching_pi_parameters(config: SwitchingPIConfig) -> dict:
         "region_bounds": [float(b) for b in config.region_bounds],
         "output_limits": [float(config.output_min), float(config.output_max)],
         "sample_time": float(config.sample_time), "hysteresis": float(config.hysteresis),
-        "form": config.form}
-    if HAS_FEEDFORWARD:
-        temps = [float(t) for t in config.feedforward_temperatures]
-        parameters["use_feedforward"] = bool(temps)
-        if temps:  # (an empty list has no type for ROS; without a map the node's stays unused)
-            parameters["feedforward_temperatures"] = temps
-            parameters["feedforward_inputs"] = [float(u) for u in config.feedforward_inputs]
+        "form": config.form,
+        # the loop deployed is the loop checked: the derivative too (the node's default is
+        # the recommended 0.2 s; tune's gains were checked with this value)
+        "derivative_time": float(config.derivative_time),
+        "derivative_filter": float(config.derivative_filter)}
+    temps = [float(t) for t in config.feedforward_temperatures]
+    parameters["use_feedforward"] = bool(temps)
+    if temps:  # (an empty list has no type for ROS; without a map the node's stays unused)
+        parameters["feedforward_temperatures"] = temps
+        parameters["feedforward_inputs"] = [float(u) for u in config.feedforward_inputs]
     return params_file("switching_pi", parameters)
 
 
@@ -517,10 +519,9 @@ def _parse(argv):
                    help="region switching hysteresis, V (default: %(default)s)")
     p.add_argument("--form", choices=("anti_windup", "paper"), default=c.form,
                    help="controller implementation (default: %(default)s)")
-    if HAS_FEEDFORWARD:
-        p.add_argument("--no-feedforward", action="store_true",
-                       help="do not give the controller the steady-state map (temperature -> "
-                            "input) from the identified steps")
+    p.add_argument("--no-feedforward", action="store_true",
+                   help="do not give the controller the steady-state map (temperature -> "
+                        "input) from the identified steps")
     p.add_argument("--sensor-position", type=int, choices=(1, 2, 3), default=1,
                    help="simulated bench for the realistic check: sensor hole (default: "
                         "%(default)s; use the bench the models came from)")
@@ -548,7 +549,7 @@ def main(argv=None) -> int:
             sensor_position=args.sensor_position, throttle_deg=float(args.throttle))
         controller = {"output_min": args.output_limits[0], "output_max": args.output_limits[1],
                       "hysteresis": args.hysteresis, "form": args.form,
-                      "feedforward": not getattr(args, "no_feedforward", False)}
+                      "feedforward": not args.no_feedforward}
         print(f"tune {args.models}: {len(models)} region(s): "
               + "; ".join(f"{r.name}: {r.model.describe()}" for r in models))
         result = tune(models, bounds, spec, bench, args.seed, controller)
