@@ -198,9 +198,8 @@ def verdict(table: dict) -> str:
 
 
 def run(quick: bool = False) -> dict:
-    profile = paper_experiment()
-    plants = dict(list(PLANTS.items())[:1]) if quick else PLANTS
-    results = {name: evaluate(over, profile) for name, over in plants.items()}
+    profile = paper_experiment()  # both plants even when quick: it takes seconds
+    results = {name: evaluate(over, profile) for name, over in PLANTS.items()}
     header = (f"Nonlinear simulated plant, profile {list(profile.values)} degC x "
               f"{profile.times[1]:.0f} s, noise on, seed {SEED}; machine: "
               f"{platform.processor() or platform.machine()}, Python {platform.python_version()}."
@@ -219,7 +218,7 @@ def describe(c: SwitchingPIConfig) -> str:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--quick", action="store_true", help="default plant only")
+    p.add_argument("--quick", action="store_true", help="the same (it is fast already)")
     p.add_argument("--json", help="also write the numbers here")
     args = p.parse_args(argv)
     res = run(args.quick)

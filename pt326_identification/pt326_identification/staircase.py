@@ -7,9 +7,10 @@ staircase comes back down (3 -> 2 -> 1 -> 0 V), which gives each region a second
 
 from __future__ import annotations
 
-import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+from pt326_control.setpoint_profile import SetpointProfile
 
 PAPER_LEVELS = (0.0, 1.0, 2.0, 3.0)
 PAPER_STEP_S = 60.0
@@ -24,6 +25,7 @@ class StaircaseError(ValueError):
 class Staircase:
     levels: tuple[float, ...]  # V, one per stair
     durations: tuple[float, ...]  # s, one per stair
+    schedule: SetpointProfile = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "levels", tuple(float(v) for v in self.levels))
@@ -39,6 +41,9 @@ class Staircase:
         if outside:
             raise StaircaseError(f"level(s) {outside} V outside the DAQ output range "
                                  f"{lo}..{hi} V")
+        # the timing is a piecewise-constant schedule like a setpoint profile's
+        object.__setattr__(self, "schedule", SetpointProfile.from_steps(self.levels,
+                                                                        self.durations))
 
     @classmethod
     def from_levels(cls, levels=PAPER_LEVELS, durations=(PAPER_STEP_S,),
@@ -61,17 +66,12 @@ class Staircase:
 
     @property
     def starts(self) -> tuple[float, ...]:
-        out, t = [], 0.0
-        for d in self.durations:
-            out.append(t)
-            t += d
-        return tuple(out)
+        return self.schedule.times
 
     @property
     def end(self) -> float:
-        return float(sum(self.durations))
+        return self.schedule.end
 
     def level_at(self, t: float) -> float:
         """The level in force at ``t`` s from the start (the last level from the end on)."""
-        i = bisect.bisect_right(self.starts, t) - 1
-        return self.levels[max(0, min(i, len(self.levels) - 1))]
+        return self.schedule.value_at(t)
