@@ -1,0 +1,144 @@
+"""One or more PT326 benches in one process, and the worker that runs one bench per process.
+
+A bench = ``driver`` (simulated backend, real time: its timer at 0.1 s on wall time; the
+instrumented subclass of bench/_timed_driver.py) + ``calibration`` + ``switching_pi`` +
+``setpoint_profile`` (35 -> 45 -> 55 -> 45 -> 35 degC, 20 s steps, repeating), all with
+``use_sim_time: false``, under the namespace ``/benchK``. Benches sharing a process share one
+:class:`InProcessGraph`: one rclpy context (one DDS participant) and one
+``SingleThreadedExecutor`` spinning every node; the graph's ``namespace`` is set before each
+bench's nodes are added (``InProcessGraph.add`` puts every node in ``graph.namespace``).
+
+As a script (the separate-process mode of bench/scale.py)::
+
+    python bench/_scale_bench.py NAMESPACE DURATION_S
+
+builds one bench, waits until it is connected and answering, prints ``ready {json}`` (pid,
+RSS), waits for a line ``go`` on stdin while the loop runs, then measures DURATION_S seconds
+and prints ``result {json}``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import select
+import statistics
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _common as C  # noqa: E402
+from _sleep_baseline import overlaps  # noqa: E402
+
+TS = 0.1
+WARMUP_ANSWERS = 5
+
+
+def quiet(namespaces) -> None:
+    """Keep the nodes' INFO lines out of the output (warnings and errors still show)."""
+    import rclpy.logging
+    for ns in namespaces:
+        for node in ("driver", "calibration", "switching_pi", "setpoint_profile"):
+            name = f"{ns.strip('/').replace('/', '.')}.{node}" if ns.strip("/") else node
+            rclpy.logging.set_logger_level(name, rclpy.logging.LoggingSeverity.WARN)
+
+
+def build_bench(graph, namespace: str):
+    """Add one bench's four nodes to ``graph`` under ``namespace``; return its driver."""
+    from pt326_control.setpoint_profile import SetpointProfile
+    from pt326_control.setpoint_profile_node import SetpointProfileNode
+    from pt326_control.switching_pi_node import SwitchingPINode
+    from pt326_driver.calibration_node import CalibrationNode
+    from _timed_driver import TimedDriverNode
+
+    graph.namespace = namespace
+    driver = graph.add(TimedDriverNode, use_sim_time=False, parameters={"lockstep": False})
+    graph.add(CalibrationNode, use_sim_time=False)
+    graph.add(SwitchingPINode, use_sim_time=False)
+    graph.add(SetpointProfileNode,
+              SetpointProfile.from_steps((35.0, 45.0, 55.0, 45.0, 35.0), [20.0]),
+              use_sim_time=False, parameters={"repeat": True})
+    return driver
+
+
+def wait_answering(graph, drivers, timeout: float) -> None:
+    """Spin until every driver's loop is connected and has had a few answers."""
+    ok = graph.spin_until(lambda: all(d.commands_received >= WARMUP_ANSWERS for d in drivers),
+                          timeout)
+    if not ok:
+        slow = sum(d.commands_received < WARMUP_ANSWERS for d in drivers)
+        raise TimeoutError(f"{slow} of {len(drivers)} benches not answering after {timeout} s")
+
+
+def measure(graph, drivers, duration: float) -> tuple[list[dict], float, float]:
+    """Record ``duration`` seconds of every bench: per-bench figures, CPU s, wall s."""
+    for d in drivers:
+        d.arm()
+    with C.CpuWindow() as w:
+        graph.spin_for(duration)
+    for d in drivers:
+        d.stop_recording()
+    graph.spin_for(0.3)  # answers in flight
+    return [bench_figures(d) for d in drivers], w.cpu_s, w.wall_s
+
+
+def bench_figures(d) -> dict:
+    """One bench's window: counts, periods, latencies and the interval of every missed
+    deadline (late: [sample out, next sample out]; skipped: [tick, next tick])."""
+    skips = d.skip_intervals()
+    misses = [[a, b, "late"] for a, b in d.late_intervals]
+    misses += [[a, b, "skipped"] for a, b, k in skips for _ in range(k)]
+    return {"ticks": len(d.timer_stamps), "skipped": sum(k for _, _, k in skips),
+            "late": d.late, "unanswered": d.unanswered(), "unmatched": d.unmatched,
+            "periods_ms": [1e3 * p for p in d.periods()],
+            "latencies_ms": [1e3 * v for v in d.latencies], "misses": misses}
+
+
+def pool(figures: list[dict], stalls: list) -> dict:
+    """Pool per-bench figures (from one process or many); ``stalls``: the bare sleep loop's
+    stall intervals over the same window."""
+    periods = [p for f in figures for p in f["periods_ms"]]
+    lat = [v for f in figures for v in f["latencies_ms"]]
+    dev = [abs(p - 1e3 * TS) for p in periods]
+    misses = [m for f in figures for m in f["misses"]]
+    in_stall = sum(1 for m in misses if overlaps(m[:2], stalls))
+    return {"benches": len(figures), "ticks": sum(f["ticks"] for f in figures),
+            "skipped": sum(f["skipped"] for f in figures),
+            "late": sum(f["late"] for f in figures),
+            "missed": len(misses), "missed_in_stall": in_stall,
+            "missed_outside_stall": len(misses) - in_stall,
+            "unanswered": sum(f["unanswered"] for f in figures),
+            "unmatched": sum(f["unmatched"] for f in figures),
+            "benches_missing": sum(1 for f in figures if f["late"] or f["skipped"]),
+            "missed_per_1000": 1000.0 * sum(f["late"] + f["skipped"] for f in figures)
+            / max(1, sum(f["ticks"] + f["skipped"] for f in figures)),
+            "period_std_ms": statistics.pstdev(periods) if len(periods) > 1 else float("nan"),
+            "period_max_dev_ms": max(dev) if dev else float("nan"),
+            "periods_over_1_5_Ts": sum(p > 1.5e3 * TS for p in periods),
+            "latency_median_ms": C.median(lat), "latency_p99_ms": C.percentile(lat, 99),
+            "latency_max_ms": max(lat) if lat else float("nan")}
+
+
+def worker(namespace: str, duration: float) -> int:
+    with C.make_graph(namespace=namespace) as graph:
+        quiet([namespace])
+        driver = build_bench(graph, namespace)
+        wait_answering(graph, [driver], 120.0)
+        print("ready " + json.dumps({"pid": os.getpid(), "rss_mb": C.proc_rss_mb(os.getpid())}),
+              flush=True)
+        graph.spin_until(lambda: bool(select.select([sys.stdin], [], [], 0)[0]), timeout=3600)
+        sys.stdin.readline()
+        for d in (driver,):
+            d.arm()
+        with C.CpuWindow() as w:
+            graph.spin_for(duration)
+        driver.stop_recording()
+        graph.spin_for(0.3)
+        result = bench_figures(driver)
+        result.update(cpu_s=w.cpu_s, wall_s=w.wall_s, rss_mb=C.proc_rss_mb(os.getpid()))
+        print("result " + json.dumps(result), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(worker(sys.argv[1], float(sys.argv[2])))
