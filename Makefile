@@ -6,7 +6,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 PKGS   := pt326_sim pt326_driver pt326_control pt326_identification
 STAMP  := $(VENV)/.installed
-OUT    ?= runs/latest
+OUT    ?=
 
 .PHONY: venv experiment test colcon clean
 
@@ -20,7 +20,7 @@ $(STAMP): requirements.txt $(foreach p,$(PKGS),$(p)/setup.py $(p)/setup.cfg $(p)
 	touch $@
 
 experiment: $(STAMP)
-	$(BIN)/closed_loop_experiment --output-dir $(OUT)
+	$(BIN)/closed_loop_experiment --params-file params/pt326.yaml $(if $(OUT),--output-dir $(OUT))
 
 test: $(STAMP)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
