@@ -24,6 +24,16 @@ class ProfileError(ValueError):
     """A schedule that cannot be followed; the message says why."""
 
 
+def step_durations(steps: int, durations, what: str = "setpoints") -> list[float]:
+    """One duration for all ``steps``, or one each, as a list of floats."""
+    durations = [float(d) for d in durations]
+    if len(durations) == 1:
+        durations = durations * steps
+    if len(durations) != steps:
+        raise ProfileError(f"{steps} {what} need 1 or {steps} durations, got {len(durations)}")
+    return durations
+
+
 @dataclass(frozen=True)
 class SetpointProfile:
     times: tuple[float, ...]  # start time of each step (s), strictly increasing, first 0
@@ -44,14 +54,9 @@ class SetpointProfile:
     @classmethod
     def from_steps(cls, setpoints, durations) -> "SetpointProfile":
         setpoints = [float(s) for s in setpoints]
-        durations = [float(d) for d in durations]
         if not setpoints:
             raise ProfileError("a profile needs at least one setpoint")
-        if len(durations) == 1:
-            durations = durations * len(setpoints)
-        if len(durations) != len(setpoints):
-            raise ProfileError(f"{len(setpoints)} setpoints need 1 or {len(setpoints)} "
-                               f"durations, got {len(durations)}")
+        durations = step_durations(len(setpoints), durations)
         if any(not d > 0 for d in durations):
             raise ProfileError("durations must be positive")
         starts = [0.0]

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-PAPER_COEFFICIENTS = (0.0720, -0.3033, 2.2459, 38.1792)
+from pt326_sim.paper import EQ1_COEFFICIENTS as PAPER_COEFFICIENTS  # eq. (1)
+
 MEASURED_SIGNAL_RANGE = (-3.0, 8.0)  # the interface circuit's output span (paper, sec. II)
 
 

@@ -18,7 +18,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
-from .calibration import MEASURED_SIGNAL_RANGE, PAPER_COEFFICIENTS, Calibration, CalibrationError
+from .calibration import (MEASURED_SIGNAL_RANGE, PAPER_COEFFICIENTS, Calibration,
+                          CalibrationError)
 from .node_tools import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, OK, SAMPLE_QOS, WARN, declare,
                          diagnostic_array, run_node)
 

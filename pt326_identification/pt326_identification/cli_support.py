@@ -54,6 +54,21 @@ def run_command(body: Callable[[], int]) -> int:
     return EXIT_BAD_INPUT
 
 
+def add_bench_arguments(parser, what: str = "simulated bench") -> None:
+    """--sensor-position, --throttle, --seed: the simulated bench a command runs or checks on
+    (check them with :func:`check_bench_arguments`)."""
+    parser.add_argument("--sensor-position", type=int, choices=(1, 2, 3), default=1,
+                        help=f"{what}: sensor hole (default: %(default)s)")
+    parser.add_argument("--throttle", type=float, default=40.0,
+                        help=f"{what}: throttle angle, 20..90 deg (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=0, help=f"{what}: noise seed")
+
+
+def check_bench_arguments(args) -> None:
+    if not 20.0 <= args.throttle <= 90.0:
+        raise InputError("--throttle must be within 20..90 deg")
+
+
 def params_file(node: str, parameters: dict) -> dict:
     """``{node: {"ros__parameters": parameters}}``: one node's section of a --params-file."""
     return {node: {"ros__parameters": parameters}}

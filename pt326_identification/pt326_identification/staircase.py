@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from pt326_control.setpoint_profile import SetpointProfile
+from pt326_control.setpoint_profile import ProfileError, SetpointProfile, step_durations
 
 PAPER_LEVELS = (0.0, 1.0, 2.0, 3.0)
 PAPER_STEP_S = 60.0
@@ -51,14 +51,12 @@ class Staircase:
         """Levels with one duration for all or one each; ``down_steps`` appends the way back
         (every level but the last again, in reverse)."""
         levels = [float(v) for v in levels]
-        durations = [float(d) for d in durations]
         if not levels:
             raise StaircaseError("a staircase needs at least one level")
-        if len(durations) == 1:
-            durations = durations * len(levels)
-        if len(durations) != len(levels):
-            raise StaircaseError(f"{len(levels)} levels need 1 or {len(levels)} durations, "
-                                 f"got {len(durations)}")
+        try:
+            durations = step_durations(len(levels), durations, "levels")
+        except ProfileError as exc:
+            raise StaircaseError(str(exc)) from None
         if down_steps:
             levels += levels[-2::-1]
             durations += durations[-2::-1]

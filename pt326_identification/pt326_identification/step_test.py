@@ -21,7 +21,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .cli_support import InputError, rounded, run_command, write_yaml
+from .cli_support import (InputError, add_bench_arguments, check_bench_arguments, rounded,
+                          run_command, write_yaml)
 from .staircase import PAPER_LEVELS, PAPER_STEP_S, Staircase, StaircaseError
 
 #: What the experiment records (names relative to the bench's namespace).
@@ -150,11 +151,7 @@ def _parse(argv):
                    help="rosbag2 storage (default: %(default)s)")
     p.add_argument("--backend", choices=("simulated", "usb1208fs"), default="simulated",
                    help="bench backend (default: %(default)s; usb1208fs runs in real time)")
-    p.add_argument("--sensor-position", type=int, choices=(1, 2, 3), default=1,
-                   help="simulated bench: sensor hole (default: %(default)s)")
-    p.add_argument("--throttle", type=float, default=40.0,
-                   help="simulated bench: throttle angle, 20..90 deg (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="simulated bench: noise seed")
+    add_bench_arguments(p)
     p.add_argument("--no-noise", action="store_true", help="simulated bench: no noise")
     p.add_argument("--calibration", metavar="YAML",
                    help="--params-file for the calibration node (e.g. from fit_calibration)")
@@ -174,8 +171,7 @@ def main(argv=None) -> int:
             raise InputError(str(exc)) from None
         if not 1e-3 <= args.sample_time <= 10.0:
             raise InputError("--sample-time must be within 0.001..10 s")
-        if not 20.0 <= args.throttle <= 90.0:
-            raise InputError("--throttle must be within 20..90 deg")
+        check_bench_arguments(args)
         if args.calibration and not Path(args.calibration).is_file():
             raise InputError(f"no such file: {args.calibration}")
         bag = Path(args.output_dir) / "bag"

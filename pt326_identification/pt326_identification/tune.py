@@ -63,8 +63,8 @@ from scipy.optimize import least_squares
 from pt326_control.switching_pi import ConfigError, SwitchingPIConfig
 from pt326_sim.plant import PlantParams
 
-from .cli_support import (EXIT_NOT_MET, InputError, params_file, read_yaml, rounded,
-                          run_command, write_yaml)
+from .cli_support import (EXIT_NOT_MET, InputError, add_bench_arguments, check_bench_arguments,
+                          params_file, read_yaml, rounded, run_command, write_yaml)
 from .closed_loop_checks import (ClosedLoopStep, LoopMetrics, bench_step_check,
                                  interpolated_rise_and_overshoot, linear_step_check)
 from .process_models import FirstOrderModel
@@ -522,12 +522,8 @@ def _parse(argv):
     p.add_argument("--no-feedforward", action="store_true",
                    help="do not give the controller the steady-state map (temperature -> "
                         "input) from the identified steps")
-    p.add_argument("--sensor-position", type=int, choices=(1, 2, 3), default=1,
-                   help="simulated bench for the realistic check: sensor hole (default: "
-                        "%(default)s; use the bench the models came from)")
-    p.add_argument("--throttle", type=float, default=40.0,
-                   help="simulated bench: throttle angle, deg (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="simulated bench: noise seed")
+    add_bench_arguments(p, "simulated bench for the realistic check (use the bench the models "
+                           "came from)")
     p.add_argument("--no-bench-check", action="store_true",
                    help="skip the check on the simulated bench (linear checks only)")
     p.add_argument("-o", "--output", metavar="FILE",
@@ -543,8 +539,7 @@ def main(argv=None) -> int:
         spec = Specification(args.rise_time, args.overshoot, args.max_gain_ratio,
                              args.sample_time)
         models, bounds = load_models(args.models)
-        if not 20.0 <= args.throttle <= 90.0:
-            raise InputError("--throttle must be within 20..90 deg")
+        check_bench_arguments(args)
         bench = None if args.no_bench_check else PlantParams(
             sensor_position=args.sensor_position, throttle_deg=float(args.throttle))
         controller = {"output_min": args.output_limits[0], "output_max": args.output_limits[1],

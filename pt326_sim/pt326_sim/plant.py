@@ -49,8 +49,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 from scipy.optimize import newton
 
-#: Eq. (1) of the paper, highest power first: T = 0.072 V^3 - 0.3033 V^2 + 2.2459 V + 38.1792.
-PAPER_CALIBRATION = (0.0720, -0.3033, 2.2459, 38.1792)
+from .paper import EQ1_COEFFICIENTS as PAPER_CALIBRATION  # eq. (1), the sensor's true curve
 
 DAQ_OUTPUT_MAX_V = 4.095  # USB-1208FS analog output full scale (4095 counts of 1 mV)
 DAQ_OUTPUT_COUNTS = 4095
