@@ -154,7 +154,7 @@ def make_graph(namespace: str = "", domain_id: int | None = None, discoverable: 
     ``executor="events"`` is a what-if, not the code as it is: the graph's
     ``SingleThreadedExecutor`` is replaced (before any node is added) by rclpy's
     ``rclpy.experimental.EventsExecutor``, to measure what the executor costs."""
-    from pt326_control.in_process_graph import InProcessGraph
+    from pt326_driver.in_process_graph import InProcessGraph
 
     kwargs = {"namespace": namespace, "domain_id": domain_id}
     if "isolated" in inspect.signature(InProcessGraph.__init__).parameters:

@@ -47,14 +47,14 @@ def build_bench(graph, namespace: str):
     """Add one bench's four nodes to ``graph`` under ``namespace``; return its driver."""
     from pt326_control.setpoint_profile import SetpointProfile
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_control.switching_pi_node import SwitchingPINode
+    from pt326_control.controller_node import ControllerNode
     from pt326_driver.calibration_node import CalibrationNode
     from _timed_driver import TimedDriverNode
 
     graph.namespace = namespace
     driver = graph.add(TimedDriverNode, use_sim_time=False, parameters={"lockstep": False})
     graph.add(CalibrationNode, use_sim_time=False)
-    graph.add(SwitchingPINode, use_sim_time=False)
+    graph.add(ControllerNode, use_sim_time=False)
     graph.add(SetpointProfileNode,
               SetpointProfile.from_steps((35.0, 45.0, 55.0, 45.0, 35.0), [20.0]),
               use_sim_time=False, parameters={"repeat": True})

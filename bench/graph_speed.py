@@ -59,9 +59,9 @@ def _profile(quick: bool):
 def graph_run(profile, workdir: Path, executor: str = "single") -> dict:
     """One lock-step run through the graph, built as run_closed_loop builds it
     (``executor="events"``: the what-if with rclpy's EventsExecutor)."""
-    from pt326_control.in_process_graph import wait_for_subscribers
+    from pt326_driver.in_process_graph import wait_for_subscribers
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_control.switching_pi_node import SwitchingPINode
+    from pt326_control.controller_node import ControllerNode
     from pt326_driver.calibration_node import CalibrationNode
     from pt326_driver.driver_node import DriverNode
     from pt326_driver.recorder_node import BagRecorderNode
@@ -71,7 +71,7 @@ def graph_run(profile, workdir: Path, executor: str = "single") -> dict:
         driver = graph.add(DriverNode, use_sim_time=False,
                            parameters={"lockstep": True, "autostart": False})
         graph.add(CalibrationNode)
-        graph.add(SwitchingPINode)
+        graph.add(ControllerNode)
         graph.add(SetpointProfileNode, profile, parameters={"absolute_time": True})
         recorder = graph.add(BagRecorderNode, bag)
         wait_for_subscribers(graph, driver, {"voltage": 2, "temperature": 2, "setpoint": 2,

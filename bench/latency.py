@@ -119,9 +119,9 @@ def _record(graph, driver, samples: int) -> tuple[float, dict]:
 
 
 def in_process(samples: int) -> dict:
-    from pt326_control.in_process_graph import wait_for_subscribers
+    from pt326_driver.in_process_graph import wait_for_subscribers
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_control.switching_pi_node import SwitchingPINode
+    from pt326_control.controller_node import ControllerNode
     from pt326_driver.calibration_node import CalibrationNode
     from _timed_driver import TimedDriverNode
 
@@ -129,7 +129,7 @@ def in_process(samples: int) -> dict:
         _quiet(["driver", "calibration", "switching_pi", "setpoint_profile"])
         driver = graph.add(TimedDriverNode, use_sim_time=False, parameters={"lockstep": False})
         graph.add(CalibrationNode, use_sim_time=False)
-        graph.add(SwitchingPINode, use_sim_time=False)
+        graph.add(ControllerNode, use_sim_time=False)
         graph.add(SetpointProfileNode, _profile(), use_sim_time=False,
                   parameters={"repeat": True})
         wait_for_subscribers(graph, driver, {"voltage": 1, "actuator_command": 1})

@@ -1,15 +1,23 @@
 # Parameters of the PT326 graph: the paper's bench (sensor position 1) and controller (eq. 3).
 # Load with:  ros2 run <pkg> <node> --ros-args --params-file params/pt326.yaml
 # Every node reads its own section; numbers must be floats where the node expects floats.
-driver:
+# Keys are /**/<node>: they apply at the root and in any namespace (-r __ns:=/bench2).
+# Generated reference of every parameter: docs/parameters.md.
+
+# Values the driver and the controller must share, set once for every node of the bench:
+/**:
+  ros__parameters:
+    sample_time: 0.1            # s, the paper's
+    output_limits: [0.0, 4.095] # DAQ analog output, V: what the driver writes at most and
+                                # the controller's actuator limits
+
+/**/driver:
   ros__parameters:
     backend: simulated          # or usb1208fs (the real DAQ)
-    sample_time: 0.1            # s, the paper's
-    output_limits: [0.0, 4.095] # DAQ analog output, V
     command_timeout_samples: 3  # heater to 0 V when no command arrived for this many samples
     trip_temperature: 75.0      # degC: over-temperature trip (latched; call reset_trip)
     trip_reset_margin: 5.0      # degC below the limit before reset_trip is accepted
-    calibration_coefficients: [0.0720, -0.3033, 2.2459, 38.1792]  # keep equal to calibration's
+    calibration_coefficients: [0.0720, -0.3033, 2.2459, 38.1792]  # must equal calibration's
     sim:
       sensor_position: 1
       throttle_deg: 40.0
@@ -17,20 +25,18 @@ driver:
       noise: true
       seed: 0
 
-calibration:
+/**/calibration:
   ros__parameters:
-    coefficients: [0.0720, -0.3033, 2.2459, 38.1792]  # eq. (1), highest power first
+    coefficients: [0.0720, -0.3033, 2.2459, 38.1792]  # eq. (1), highest power first; = driver's
     signal_range: [-3.0, 8.0]                          # measured signal, V
 
-switching_pi:
+/**/switching_pi:
   ros__parameters:
     kp: [1.3, 1.5, 1.8]        # eq. (3), regions I, II, III (V/degC)
     ki: [0.11, 0.13, 0.12]     # eq. (3) (V/(degC s))
     region_bounds: [1.0, 2.0]  # previous actuator value, V
     hysteresis: 0.05           # V around each bound
-    output_limits: [0.0, 4.095]
-    sample_time: 0.1
-    form: anti_windup          # or: paper (the literal velocity form, for comparison)
+    form: positional           # or: velocity (the paper's literal eq. 3, for comparison)
     # steady-state feedforward: the input that holds each temperature. Default: the paper's
     # staircase (section III: 0, 1, 2, 3 V -> 29.6, 39.5, 48.7, 59.0 degC); `tune` writes it
     # from your own bench's identification.
@@ -42,7 +48,7 @@ switching_pi:
     setpoint_limits: [25.0, 70.0]  # degC; others are refused and the previous one kept
     temperature_timeout: 1.0       # s without a temperature sample: stop integrating, WARN
 
-setpoint_profile:
+/**/setpoint_profile:
   ros__parameters:
     setpoints: [35.0, 45.0, 55.0, 45.0, 35.0]
     durations: [100.0]

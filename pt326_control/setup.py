@@ -18,7 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'switching_pi = pt326_control.switching_pi_node:main',
+            'switching_pi = pt326_control.controller_node:main',
             'setpoint_profile = pt326_control.setpoint_profile_node:main',
             'closed_loop_experiment = pt326_control.experiment:main',
         ],

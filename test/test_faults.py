@@ -26,8 +26,8 @@ from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from pt326_control.in_process_graph import InProcessGraph, wait_for_subscribers
-from pt326_control.switching_pi_node import SwitchingPINode
+from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
+from pt326_control.controller_node import ControllerNode
 from pt326_driver.backends.simulated import SimulatedBackend
 from pt326_driver.calibration_node import CalibrationNode
 from pt326_driver.driver_node import DriverNode
@@ -66,7 +66,7 @@ class Rig:
         self.driver = g.add(DriverNode, self.backend, use_sim_time=False,
                             parameters={**params, **(driver_params or {})})
         self.calibration = g.add(CalibrationNode)
-        self.controller = g.add(SwitchingPINode) if controller else None
+        self.controller = g.add(ControllerNode) if controller else None
         self.probe = g.add(Node, "probe")
         self.setpoint_pub = self.probe.create_publisher(Float64, "setpoint", 10)
         self.temps, self.commands, self.applied, self.diagnostics = (
@@ -162,7 +162,7 @@ def test_bad_voltages_give_no_nan_downstream_and_are_reported(rig_factory):
     graph = InProcessGraph()
     try:
         graph.add(CalibrationNode)
-        ctrl = graph.add(SwitchingPINode)
+        ctrl = graph.add(ControllerNode)
         probe = graph.add(Node, "probe")
         volts = probe.create_publisher(Float64, "voltage", 10)
         sp = probe.create_publisher(Float64, "setpoint", 10)
@@ -200,8 +200,8 @@ def test_bad_setpoints_are_refused_and_the_loop_keeps_the_previous_one(rig_facto
     rig.run(40.0)
     for k, bad in enumerate((math.nan, -50.0, 500.0, math.inf), start=1):
         rig.setpoint(bad)
-        assert rig.graph.spin_until(lambda: rig.controller.refused_total >= k, timeout=5)
-        assert rig.controller.setpoint == 40.0
+        assert rig.graph.spin_until(lambda: rig.controller.loop.refused_total >= k, timeout=5)
+        assert rig.controller.loop.setpoint == 40.0
     rig.run(20.0)
     assert np.mean(rig.temps[-100:]) == pytest.approx(40.0, abs=0.3)
     assert all(math.isfinite(u) for u in rig.commands)
@@ -258,7 +258,7 @@ def test_lossy_and_reordered_commands_never_leave_the_limits(rig_factory):
     heater only ever sees finite values within the driver's limits (narrower here than the
     controller's, so the driver's own clamp is what is tested)."""
     rig = rig_factory(controller=False, driver_params={"output_limits": [0.0, 3.0]})
-    rig.graph.add(SwitchingPINode, remap={"actuator_command": "raw_command"})
+    rig.graph.add(ControllerNode, remap={"actuator_command": "raw_command"})
     relay = rig.graph.add(Node, "lossy_relay")
     out = relay.create_publisher(Float64, "actuator_command", 10)
     rng = random.Random(4)

@@ -12,9 +12,9 @@ from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Float64
 
 from pt326_control.experiment import run_closed_loop
-from pt326_control.in_process_graph import InProcessGraph, wait_for_subscribers
+from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
 from pt326_control.setpoint_profile import SetpointProfile
-from pt326_control.switching_pi_node import SwitchingPINode
+from pt326_control.controller_node import ControllerNode
 from pt326_driver.calibration_node import CalibrationNode
 from pt326_driver.driver_node import DriverNode
 from pt326_driver.recording import read_messages, scalar_series
@@ -77,7 +77,7 @@ class Bench:
         self.driver = g.add(DriverNode, use_sim_time=False,
                             parameters={"lockstep": True, "autostart": False})
         g.add(CalibrationNode)
-        self.controller = g.add(SwitchingPINode)
+        self.controller = g.add(ControllerNode)
         self.operator = g.add(Node, "operator")  # a separate node, as `ros2 topic pub` is
         self.setpoint_pub = self.operator.create_publisher(Float64, "setpoint", 10)
         self.temps = []
@@ -113,7 +113,7 @@ def bench():
 
 def test_a_setpoint_from_a_separate_node_moves_the_loop(bench):
     bench.run(5.0)
-    assert bench.controller.setpoint is None
+    assert bench.controller.loop.setpoint is None
     assert bench.mean_temperature(2.0) == pytest.approx(29.6, abs=0.3)  # heater off
     bench.publish_setpoint(40.0)
     bench.run(60.0)
@@ -135,7 +135,7 @@ def test_gains_changed_at_run_time_take_effect(bench):
     assert bench.controller.controller.config.kp == (0.4, 0.5, 0.6)
     bench.publish_setpoint(44.0)
     bench.run(0.5)
-    step = bench.controller.last_step
+    step = bench.controller.loop.last_step
     new_kp = (0.4, 0.5, 0.6)[step.region]
     assert step.proportional == pytest.approx(new_kp * step.error)
 

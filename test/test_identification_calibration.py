@@ -44,7 +44,7 @@ def test_command_prints_residuals_and_writes_a_params_file(tmp_path, capsys):
 
 
 def test_the_calibration_node_loads_the_written_file(tmp_path):
-    from pt326_control.in_process_graph import InProcessGraph
+    from pt326_driver.in_process_graph import InProcessGraph
     from pt326_driver.calibration_node import CalibrationNode
 
     out = tmp_path / "calibration.yaml"

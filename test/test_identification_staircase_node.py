@@ -5,7 +5,7 @@ import pytest
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
-from pt326_control.in_process_graph import InProcessGraph
+from pt326_driver.in_process_graph import InProcessGraph
 from pt326_identification.staircase_node import StaircaseInputNode
 
 

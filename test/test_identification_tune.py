@@ -48,14 +48,14 @@ def test_neighbouring_gains_are_close(eq2_tuned):
 
 
 def test_the_switching_pi_node_loads_the_written_file(eq2_models, tmp_path):
-    from pt326_control.in_process_graph import InProcessGraph
-    from pt326_control.switching_pi_node import SwitchingPINode
+    from pt326_driver.in_process_graph import InProcessGraph
+    from pt326_control.controller_node import ControllerNode
 
     out = tmp_path / "switching_pi.yaml"
     assert tune.main([str(eq2_models), "--no-bench-check", "-o", str(out)]) == 0
     written = yaml.safe_load(out.read_text())["switching_pi"]["ros__parameters"]
     with InProcessGraph() as graph:
-        config = graph.add(SwitchingPINode, params_file=out).controller.config
+        config = graph.add(ControllerNode, params_file=out).controller.config
     assert config.kp == tuple(written["kp"]) and config.ki == tuple(written["ki"])
     assert config.regions == 3 and config.region_bounds == (1.0, 2.0)
     assert config.sample_time == TS and config.output_max == pytest.approx(4.095)

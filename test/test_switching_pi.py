@@ -6,17 +6,21 @@ import control
 import numpy as np
 import pytest
 
-from pt326_control.switching_pi import ConfigError, SwitchingPI, SwitchingPIConfig, region_of
+from pt326_control.controllers import controller_class
+from pt326_control.controllers.base import ConfigError
+from pt326_control.controllers.positional_pi import PositionalSwitchingPI as SwitchingPI
+from pt326_control.controllers.switching_pi import SwitchingPIConfig, region_of
+from pt326_control.controllers.velocity_pi import VelocitySwitchingPI
 
 TS = 0.1
 
 
 def single_region(kp, ki, form, limits=(-1e9, 1e9)):
-    return SwitchingPI(SwitchingPIConfig(kp=(kp,), ki=(ki,), region_bounds=(), form=form,
+    return controller_class(form)(SwitchingPIConfig(kp=(kp,), ki=(ki,), region_bounds=(),
                                          output_min=limits[0], output_max=limits[1]))
 
 
-@pytest.mark.parametrize("form", ["anti_windup", "paper"])
+@pytest.mark.parametrize("form", ["positional", "velocity"])
 @pytest.mark.parametrize("kp,ki", [(1.3, 0.11), (1.5, 0.13), (1.8, 0.12)])
 def test_unsaturated_law_equals_control_c2d_tustin(form, kp, ki):
     pi = control.tf([kp, ki], [1, 0])
@@ -55,7 +59,7 @@ def test_controller_uses_the_gains_of_the_active_region():
 
 def drive_through_a_switch(form):
     """Ramp the output up through the region I/II bound; return (outputs, switch index)."""
-    ctrl = SwitchingPI(SwitchingPIConfig(form=form, hysteresis=0.0))
+    ctrl = controller_class(form)(SwitchingPIConfig(hysteresis=0.0))
     ctrl.reset(0.0)
     outs, switch_at = [], None
     for k in range(400):
@@ -67,7 +71,7 @@ def drive_through_a_switch(form):
 
 
 def test_no_actuator_jump_at_a_region_switch():
-    outs, k = drive_through_a_switch("anti_windup")
+    outs, k = drive_through_a_switch("positional")
     assert k is not None
     ramp = np.median(np.diff(outs[:k]))  # the output's normal change per sample
     jump = outs[k] - outs[k - 1]
@@ -90,7 +94,7 @@ def test_no_windup_while_saturated():
 def test_paper_form_discards_the_proportional_excess():
     """The literal velocity form: after a saturated rise, the output collapses far below
     the positional law's (the reason the default form exists)."""
-    paper = SwitchingPI(SwitchingPIConfig(form="paper"))
+    paper = VelocitySwitchingPI(SwitchingPIConfig())
     ours = SwitchingPI()
     for ctrl in (paper, ours):
         ctrl.reset(0.5)
@@ -132,11 +136,15 @@ def test_non_finite_inputs_are_refused_and_change_nothing(sp, y):
     (dict(sample_time=0.0), "sample_time"),
     (dict(hysteresis=-0.1), "hysteresis"),
     (dict(hysteresis=0.6), "hysteresis"),
-    (dict(form="velocity"), "form"),
 ])
 def test_bad_configurations_are_refused_with_a_reason(changes, reason):
     with pytest.raises(ConfigError, match=reason):
         SwitchingPIConfig().with_changes(**changes)
+
+
+def test_an_unknown_form_is_refused_naming_the_known_ones():
+    with pytest.raises(ConfigError, match="unknown controller form 'anti_windup'.*positional"):
+        controller_class("anti_windup")
 
 
 def test_run_time_gain_change_is_bumpless():

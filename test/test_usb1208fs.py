@@ -544,7 +544,7 @@ def test_blink_daq_blinks_only_the_chosen_box(capsys):
 def test_backend_from_node_declares_read_only_parameters():
     from rclpy.node import Node
 
-    from pt326_control.in_process_graph import InProcessGraph
+    from pt326_driver.in_process_graph import InProcessGraph
     from pt326_driver.backends.usb1208fs import backend_from_node
 
     bus = EmulatedBus()
@@ -590,7 +590,7 @@ def isolated_graph():
     """
     from rclpy.parameter import Parameter
 
-    from pt326_control.in_process_graph import InProcessGraph
+    from pt326_driver.in_process_graph import InProcessGraph
 
     namespace = f"/usb1208fs_test_{uuid.uuid4().hex[:12]}"
     with InProcessGraph(namespace=namespace) as graph:
@@ -612,10 +612,10 @@ def run_closed_loop(backend):
     from rclpy.node import Node
     from sensor_msgs.msg import Temperature
 
-    from pt326_control.in_process_graph import wait_for_subscribers
+    from pt326_driver.in_process_graph import wait_for_subscribers
     from pt326_control.setpoint_profile import SetpointProfile
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_control.switching_pi_node import SwitchingPINode
+    from pt326_control.controller_node import ControllerNode
     from pt326_driver.calibration_node import CalibrationNode
     from pt326_driver.driver_node import DriverNode
     from pt326_driver.node_tools import SAMPLE_QOS
@@ -635,7 +635,7 @@ def run_closed_loop(backend):
         driver = add(DriverNode, backend=backend, use_sim_time=False,
                      parameters={"lockstep": True, "autostart": False})
         add(CalibrationNode)
-        add(SwitchingPINode)
+        add(ControllerNode)
         add(SetpointProfileNode, profile, parameters={"absolute_time": True})
         probe = add(TemperatureProbe)
         wait_for_subscribers(graph, driver, {"voltage": 1, "temperature": 2, "setpoint": 1,
@@ -780,7 +780,7 @@ def test_real_hidapi_without_a_device_lists_nothing_and_fails_clearly(capsys):
 
 def test_real_hidapi_driver_start_without_a_device_fails_with_the_message():
     real_hidapi_or_skip()
-    from pt326_control.in_process_graph import InProcessGraph
+    from pt326_driver.in_process_graph import InProcessGraph
     from pt326_driver.driver_node import DriverNode
 
     with InProcessGraph() as graph:

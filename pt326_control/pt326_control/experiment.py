@@ -25,12 +25,15 @@ from pt326_driver.recorder_node import BagRecorderNode
 from pt326_driver.recording import read_messages, scalar_series
 
 from .figures import closed_loop_figure
-from .in_process_graph import InProcessGraph, wait_for_subscribers
+from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
 from .setpoint_profile import (PAPER_EXPERIMENT_SETPOINTS, PAPER_EXPERIMENT_STEP_S, ProfileError,
                                SetpointProfile)
 from .setpoint_profile_node import SetpointProfileNode
 from .step_metrics import StepMetrics, format_table, step_metrics
-from .switching_pi_node import SwitchingPINode
+from pt326_driver.params_files import ParamsFileError, read_params_file, shared_value_problems
+
+from .controller_node import ControllerNode
+from .controllers import forms
 
 
 @dataclass
@@ -65,7 +68,7 @@ def run_closed_loop(output_dir: str | Path, profile: SetpointProfile,
                            parameters={"lockstep": True, "autostart": False,
                                        **{f"sim.{k}": v for k, v in (plant or {}).items()}})
         graph.add(CalibrationNode, params_file=params_file)
-        graph.add(SwitchingPINode, params_file=params_file, parameters=controller)
+        graph.add(ControllerNode, params_file=params_file, parameters=controller)
         graph.add(SetpointProfileNode, profile, parameters={"absolute_time": True})
         recorder = graph.add(BagRecorderNode, bag)
         wait_for_subscribers(graph, driver, {"voltage": 2, "temperature": 2, "setpoint": 2,
@@ -134,8 +137,9 @@ def _parse(argv):
     p.add_argument("--step-duration", type=float, nargs="+", default=[PAPER_EXPERIMENT_STEP_S],
                    help="seconds per step: one for all, or one per step (default: %(default)s)")
     p.add_argument("--profile-file", default=None, help="CSV/YAML schedule instead of --setpoints")
-    p.add_argument("--form", choices=("anti_windup", "paper"), default=None,
-                   help="controller implementation (default: the parameters')")
+    p.add_argument("--form", choices=forms(), default=None,
+                   help="controller law (default: the parameters', positional; velocity = "
+                        "the paper's literal eq. 3)")
     p.add_argument("--seed", type=int, default=None,
                    help="noise seed of the simulated plant (default: the parameters', 0)")
     p.add_argument("--sensor-position", type=int, choices=(1, 2, 3), default=None,
@@ -153,9 +157,15 @@ def main(argv=None) -> int:
     except ProfileError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    if args.params_file and not Path(args.params_file).is_file():
-        print(f"error: no parameter file {args.params_file}", file=sys.stderr)
-        return 2
+    if args.params_file:
+        try:
+            problems = shared_value_problems(read_params_file(args.params_file))
+        except ParamsFileError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        if problems:
+            print(f"error: {args.params_file}: {problems[0]}", file=sys.stderr)
+            return 2
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     out = Path(args.output_dir) if args.output_dir else Path("runs") / stamp
     if (out / "bag").exists():

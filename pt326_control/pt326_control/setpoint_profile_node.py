@@ -16,44 +16,52 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
-from pt326_driver.node_tools import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, OK, SAMPLE_QOS, declare,
+from pt326_driver.node_parameters import NodeParameters
+from pt326_driver.node_tools import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, OK, SAMPLE_QOS,
                                      diagnostic_array, run_node)
+from pt326_driver.parameter_schema import Param, Schema
 
 from .setpoint_profile import (PAPER_EXPERIMENT_SETPOINTS, PAPER_EXPERIMENT_STEP_S,
                                SetpointProfile)
+
+PARAMETERS = Schema((
+    Param("setpoints", list(PAPER_EXPERIMENT_SETPOINTS), "Setpoint of each step (degC)",
+          read_only=True),
+    Param("durations", [PAPER_EXPERIMENT_STEP_S], "Duration of each step (s): one value for "
+          "all, or one per step", read_only=True, bounds=(0.0, None)),
+    Param("file", "", "CSV or YAML schedule; overrides setpoints/durations", read_only=True),
+    Param("repeat", False, "Start again at the end", read_only=True),
+    Param("absolute_time", False, "Read the schedule against the clock itself (a simulated "
+          "clock that starts at 0) instead of from the first tick", read_only=True),
+    Param("publish_period", 0.1, "Seconds between publications", read_only=True,
+          bounds=(1e-3, 60.0)),
+), "setpoint profile")
+
+
+def build(values: dict) -> SetpointProfile:
+    if values["file"]:
+        return SetpointProfile.from_file(values["file"])
+    return SetpointProfile.from_steps(values["setpoints"], values["durations"])
 
 
 class SetpointProfileNode(Node):
     def __init__(self, profile: SetpointProfile | None = None, **node_kwargs) -> None:
         super().__init__("setpoint_profile", **node_kwargs)
-        setpoints = declare(self, "setpoints", list(PAPER_EXPERIMENT_SETPOINTS),
-                            "Setpoint of each step (degC)", read_only=True)
-        durations = declare(self, "durations", [PAPER_EXPERIMENT_STEP_S],
-                            "Duration of each step (s): one value for all, or one per step",
-                            read_only=True)
-        path = declare(self, "file", "", "CSV or YAML schedule; overrides setpoints/durations",
-                       read_only=True)
-        self.repeat = bool(declare(self, "repeat", False, "Start again at the end",
-                                   read_only=True))
-        self.absolute_time = bool(declare(
-            self, "absolute_time", False,
-            "Read the schedule against the clock itself (a simulated clock that starts at 0) "
-            "instead of from the first tick", read_only=True))
-        period = declare(self, "publish_period", 0.1, "Seconds between publications",
-                         read_only=True, range_=(1e-3, 60.0))
-        if profile is None:
-            profile = (SetpointProfile.from_file(path) if path
-                       else SetpointProfile.from_steps(setpoints, durations))
-        self.profile = profile
+        self.params = NodeParameters(self, PARAMETERS, build)
+        self.profile = profile or self.params.config
+        self.repeat = self.params["repeat"]
+        self.absolute_time = self.params["absolute_time"]
         self._start = None
         self.finished = False
         self._pub = self.create_publisher(Float64, "setpoint", SAMPLE_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                               DIAGNOSTICS_QOS)
         self._current: float | None = None
-        self.create_timer(float(period), self._tick)
+        self.create_timer(self.params["publish_period"], self._tick)
         self.create_timer(1.0, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"setpoint profile up: {list(self.profile.values)} degC, "
+                               f"{self.profile.end:g} s")
 
     def elapsed(self) -> float:
         now = self.get_clock().now().nanoseconds * 1e-9

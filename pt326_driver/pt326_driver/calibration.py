@@ -11,9 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pt326_sim.paper import EQ1_COEFFICIENTS as PAPER_COEFFICIENTS  # eq. (1)
-
-MEASURED_SIGNAL_RANGE = (-3.0, 8.0)  # the interface circuit's output span (paper, sec. II)
+from pt326_sim.facts import EQ1_COEFFICIENTS, MEASURED_SIGNAL_RANGE
 
 
 class CalibrationError(ValueError):
@@ -22,7 +20,7 @@ class CalibrationError(ValueError):
 
 @dataclass(frozen=True)
 class Calibration:
-    coefficients: tuple[float, ...] = PAPER_COEFFICIENTS
+    coefficients: tuple[float, ...] = EQ1_COEFFICIENTS
     signal_range: tuple[float, float] = MEASURED_SIGNAL_RANGE
 
     def __post_init__(self) -> None:

@@ -12,31 +12,38 @@ from __future__ import annotations
 import math
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
-from .calibration import (MEASURED_SIGNAL_RANGE, PAPER_COEFFICIENTS, Calibration,
-                          CalibrationError)
-from .node_tools import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, OK, SAMPLE_QOS, WARN, declare,
+from pt326_sim.facts import EQ1_COEFFICIENTS, MEASURED_SIGNAL_RANGE
+
+from .calibration import Calibration
+from .node_parameters import NodeParameters
+from .node_tools import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, OK, SAMPLE_QOS, WARN,
                          diagnostic_array, run_node)
+from .parameter_schema import Param, Schema
+
+PARAMETERS = Schema((
+    Param("coefficients", list(EQ1_COEFFICIENTS), "Polynomial T(V), highest power first "
+          "(eq. 1: 0.072, -0.3033, 2.2459, 38.1792); must increase over signal_range"),
+    Param("signal_range", list(MEASURED_SIGNAL_RANGE), "Measured-signal range the "
+          "calibration holds for (V); values outside are converted but flagged", size=2),
+    Param("frame_id", "pt326_sensor", "frame_id of the temperature"),
+    Param("variance", 0.0, "Temperature variance to report (degC^2); 0 = unknown",
+          bounds=(0.0, None)),
+), "calibration")
+
+
+def build(values: dict) -> Calibration:
+    return Calibration(tuple(values["coefficients"]), tuple(values["signal_range"]))
 
 
 class CalibrationNode(Node):
     def __init__(self, **node_kwargs) -> None:
         super().__init__("calibration", **node_kwargs)
-        coefficients = declare(self, "coefficients", list(PAPER_COEFFICIENTS),
-                               "Polynomial T(V), highest power first (eq. 1: 0.072, -0.3033, "
-                               "2.2459, 38.1792)")
-        signal_range = declare(self, "signal_range", list(MEASURED_SIGNAL_RANGE),
-                               "Measured-signal range the calibration holds for (V)")
-        self.frame_id = declare(self, "frame_id", "pt326_sensor", "frame_id of the temperature")
-        self.variance = float(declare(self, "variance", 0.0,
-                                      "Temperature variance to report (degC^2); 0 = unknown"))
-        self.calibration = Calibration(tuple(coefficients), tuple(signal_range))
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.params = NodeParameters(self, PARAMETERS, build)
         self._refused = 0
         self._out_of_range = 0
         self._published = 0
@@ -47,21 +54,12 @@ class CalibrationNode(Node):
         self.create_subscription(Float64, "voltage", self._on_voltage, SAMPLE_QOS)
         self.create_timer(1.0, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info("calibration up: T(V) = polynomial "
+                               f"{list(self.calibration.coefficients)}")
 
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        changes = {p.name: p.value for p in params}
-        try:
-            cal = Calibration(
-                tuple(changes.get("coefficients", self.calibration.coefficients)),
-                tuple(changes.get("signal_range", self.calibration.signal_range)))
-            variance = float(changes.get("variance", self.variance))
-            if not (math.isfinite(variance) and variance >= 0):
-                raise CalibrationError("variance must be a finite number >= 0")
-        except (CalibrationError, TypeError, ValueError) as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        self.calibration, self.variance = cal, variance
-        self.frame_id = changes.get("frame_id", self.frame_id)
-        return SetParametersResult(successful=True)
+    @property
+    def calibration(self) -> Calibration:
+        return self.params.config
 
     def _on_voltage(self, msg: Float64) -> None:
         v = msg.data
@@ -75,9 +73,10 @@ class CalibrationNode(Node):
             lo, hi = self.calibration.signal_range
             self._last_problem = f"measured signal {v:.3f} V outside the calibrated {lo}..{hi} V"
             self.get_logger().warn(self._last_problem, throttle_duration_sec=1.0)
-        out = Temperature(temperature=self.calibration.temperature(v), variance=self.variance)
+        out = Temperature(temperature=self.calibration.temperature(v),
+                          variance=self.params["variance"])
         out.header.stamp = self.get_clock().now().to_msg()
-        out.header.frame_id = self.frame_id
+        out.header.frame_id = self.params["frame_id"]
         self._pub.publish(out)
         self._published += 1
 

@@ -88,3 +88,8 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def health_array(node: Node, name: str, health) -> DiagnosticArray:
+    """A core's :class:`~.health.Health` as the node's diagnostics message."""
+    return diagnostic_array(node, name, bytes([health.level]), health.message, health.values)

@@ -23,7 +23,8 @@ it, and the node's error says to write ``1.0``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from array import array
+from dataclasses import dataclass, field, replace
 from typing import Any, Iterable, Mapping
 
 SCALAR_TYPES = {bool: "bool", int: "integer", float: "double", str: "string"}
@@ -100,6 +101,8 @@ class Param:
             return v
 
         if self._array:
+            if isinstance(value, array):  # how rclpy hands over double and integer arrays
+                value = value.tolist()
             if not isinstance(value, (list, tuple)):
                 raise ParameterError(f"{self.name} must be a list of "
                                      f"{SCALAR_TYPES[self._type]}s, got {value!r}")
@@ -132,7 +135,7 @@ class Param:
                 if isinstance(v, float) and math.isnan(v):
                     continue
                 if (lo is not None and v < lo) or (hi is not None and v > hi):
-                    return f"{self.name} must be within {self._bounds_text()}, got {v!r}"
+                    return f"{self.name} {self._bounds_text()}, got {v!r}"
         if self.choices is not None:
             for v in items:
                 if v not in self.choices:
@@ -142,11 +145,14 @@ class Param:
     def _bounds_text(self) -> str:
         lo, hi = self.bounds
         unit = f" {self.unit}" if self.unit else ""
+        each = "values " if self._array else ""
+        if lo == 0 and hi is None:
+            return f"{each}must not be negative"
         if lo is None:
-            return f"at most {hi:g}{unit}"
+            return f"{each}must be at most {hi:g}{unit}"
         if hi is None:
-            return f"at least {lo:g}{unit}"
-        return f"{lo:g}..{hi:g}{unit}"
+            return f"{each}must be at least {lo:g}{unit}"
+        return f"{each}must be within {lo:g}..{hi:g}{unit}"
 
     def constraints(self) -> str:
         """The validation in words (the descriptor's additional_constraints, and the docs)."""
@@ -154,7 +160,7 @@ class Param:
         if self.size is not None:
             parts.append(f"{self.size} values")
         if self.bounds is not None:
-            parts.append(("each " if self._array else "") + self._bounds_text())
+            parts.append(self._bounds_text())
         if self.choices is not None:
             parts.append("one of " + ", ".join(self.choices))
         return "; ".join(parts)
@@ -201,8 +207,8 @@ class Schema:
 
     def prefixed(self, prefix: str) -> "Schema":
         """The same parameters under ``prefix`` (e.g. ``sim.``)."""
-        return Schema(tuple(Param(**{**p.__dict__, "name": prefix + p.name})
-                            for p in self.params), self.title)
+        return Schema(tuple(replace(p, name=prefix + p.name) for p in self.params),
+                      self.title)
 
     def defaults(self) -> dict[str, Any]:
         return {p.name: p.default for p in self.params}

@@ -58,7 +58,7 @@ def run_step_test(bag: str | Path, staircase: Staircase, bench: dict | None = No
     ``fit_calibration``); default eq. (1).
     """
     # ROS is imported here so the package's plain-Python cores never load it
-    from pt326_control.in_process_graph import InProcessGraph, wait_for_subscribers
+    from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
     from pt326_driver.calibration_node import CalibrationNode
     from pt326_driver.driver_node import DriverNode
     from pt326_driver.recorder_node import BagRecorderNode

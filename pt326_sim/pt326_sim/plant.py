@@ -49,12 +49,10 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 from scipy.optimize import newton
 
-from .paper import EQ1_COEFFICIENTS as PAPER_CALIBRATION  # eq. (1), the sensor's true curve
+from .facts import ADC_FULL_SCALE_V, ADC_MAX_COUNT, DAQ_OUTPUT_RANGE
+from .facts import EQ1_COEFFICIENTS as PAPER_CALIBRATION  # eq. (1), the sensor's true curve
 
-DAQ_OUTPUT_MAX_V = 4.095  # USB-1208FS analog output full scale (4095 counts of 1 mV)
-DAQ_OUTPUT_COUNTS = 4095
-ADC_FULL_SCALE_V = 10.0  # differential +-10 V range
-ADC_MAX_COUNT = 2047  # signed 12-bit: -2048..2047
+DAQ_OUTPUT_MAX_V = DAQ_OUTPUT_RANGE[1]
 
 
 @dataclass(frozen=True)

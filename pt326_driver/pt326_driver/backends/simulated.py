@@ -1,10 +1,42 @@
-"""The simulated PT326 (pt326_sim) behind the driver's backend interface."""
+"""The simulated PT326 (pt326_sim) behind the driver's backend interface, and its parameters
+(declared by the driver as ``sim.*``)."""
 
 from __future__ import annotations
 
-from pt326_sim.plant import PT326Plant
+import math
+
+from pt326_driver.parameter_schema import Param, Schema
+from pt326_sim.plant import PlantParams, PT326Plant
 
 from .base import Backend
+
+_d = PlantParams()
+PARAMETERS = Schema((
+    Param("sensor_position", _d.sensor_position, "Sensor hole 1, 2 or 3 (28, 140, 279 mm "
+          "from the heater)", read_only=True, bounds=(1, 3)),
+    Param("throttle_deg", _d.throttle_deg, "Inlet throttle angle, 20..90 deg (air flow "
+          "disturbance)", read_only=True, bounds=(20.0, 90.0)),
+    Param("ambient_temperature", _d.ambient_temperature, "Temperature at the sensor with the "
+          "heater at 0 V (degC)", read_only=True),
+    Param("noise", True, "Measurement noise on (growing with temperature)", read_only=True),
+    Param("seed", 0, "Seed of the measurement noise", read_only=True),
+    Param("initial_temperature", math.nan, "Initial temperature (degC); NaN: the ambient "
+          "temperature", read_only=True, allow_nan=True),
+), "simulated bench")
+
+
+def backend_from_parameters(values: dict, log=None) -> "SimulatedBackend":
+    d = PlantParams()
+    noise = values["noise"]
+    params = PlantParams(sensor_position=int(values["sensor_position"]),
+                         throttle_deg=float(values["throttle_deg"]),
+                         ambient_temperature=float(values["ambient_temperature"]),
+                         noise_base=d.noise_base if noise else 0.0,
+                         noise_per_degree=d.noise_per_degree if noise else 0.0)
+    initial = float(values["initial_temperature"])
+    plant = PT326Plant(params, seed=int(values["seed"]),
+                       initial_temperature=None if math.isnan(initial) else initial)
+    return SimulatedBackend(plant)
 
 
 class SimulatedBackend(Backend):

@@ -1,0 +1,85 @@
+"""The closed loop in one Python loop: bench, interlock, calibration, controller, profile.
+
+Plain Python; no ROS. :func:`simulate` runs exactly what the lock-step graph runs, with the
+same cores in the same order (``BenchLoop`` with its interlock on a simulated backend ->
+``Calibration`` -> ``ControlLoop`` with any registered controller -> back to the bench), so
+the benchmarks, ``tune``'s checks and anything else that simulates use one loop, and a test
+holds it equal to the graph sample for sample (same seed).
+
+The order of one sample, as the graph delivers it in lock-step: the driver publishes
+``applied_command`` for the sample that passed, then the new sample; the calibration node
+converts it; the controller answers it with the setpoint it holds, which is the profile's
+value at the *previous* sample's time (the profile node publishes when the simulated clock
+ticks, after the controller has answered); the answer advances the bench.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pt326_driver.backends.base import Backend
+from pt326_driver.bench_loop import BenchLoop
+from pt326_driver.calibration import Calibration
+from pt326_driver.interlocks import HeaterInterlock, InterlockConfig
+
+from .control_loop import ControlLoop, LoopConfig
+from .controllers.base import Controller
+from .setpoint_profile import SetpointProfile
+
+
+@dataclass(frozen=True)
+class ClosedLoopRun:
+    """One value per sample k (t = k Ts)."""
+
+    t: np.ndarray  # s
+    voltage: np.ndarray  # measured signal V[k]
+    temperature: np.ndarray  # T[k], degC
+    setpoint: np.ndarray  # the setpoint the controller held at sample k (NaN: none yet)
+    command: np.ndarray  # u[k], the controller's answer
+    applied: np.ndarray  # the volts the bench held over [t_k, t_k + Ts]
+    region: np.ndarray  # the active region, 1-based
+    switched: np.ndarray  # the region changed at sample k
+
+    def as_dict(self) -> dict[str, np.ndarray]:
+        return {"t": self.t, "y": self.temperature, "u": self.command, "r": self.setpoint,
+                "switched": self.switched}
+
+
+def simulate(backend: Backend, controller: Controller, profile: SetpointProfile,
+             duration: float | None = None, sample_time: float = 0.1,
+             interlock: InterlockConfig | None = None,
+             calibration: Calibration | None = None,
+             loop_config: LoopConfig | None = None) -> ClosedLoopRun:
+    """Run the loop for ``duration`` simulated seconds (default: the profile's end)."""
+    calibration = calibration or Calibration()
+    bench = BenchLoop(backend, HeaterInterlock(interlock or InterlockConfig(), calibration),
+                      sample_time, lockstep=True)
+    control = ControlLoop(controller, loop_config or LoopConfig())
+    n = int(round((profile.end if duration is None else duration) / sample_time))
+    cols = {name: np.full(n, np.nan) for name in
+            ("voltage", "temperature", "setpoint", "command", "applied", "region")}
+    switched = np.zeros(n, bool)
+    bench.open()
+    tick = bench.start(0.0)
+    for k in range(n):
+        if tick.applied is not None:
+            control.offer_applied(tick.applied)
+        if k > 0:
+            control.offer_setpoint(profile.value_at((k - 1) * sample_time))
+        v = tick.voltage
+        temperature = calibration.temperature(v)
+        answer = control.on_temperature(temperature, float(k))
+        step = control.last_step
+        _store(cols, k, v, temperature, control.setpoint, answer.output, answer.region)
+        switched[k] = bool(getattr(step, "switched", False)) and control.setpoint is not None
+        tick = bench.command(answer.output, float(k))
+        cols["applied"][k] = bench.applied
+    return ClosedLoopRun(t=np.arange(n) * sample_time, switched=switched, **cols)
+
+
+def _store(cols, k, v, temperature, setpoint, output, region) -> None:
+    cols["voltage"][k], cols["temperature"][k] = v, temperature
+    cols["setpoint"][k] = np.nan if setpoint is None else setpoint
+    cols["command"][k], cols["region"][k] = output, region + 1

@@ -1,0 +1,160 @@
+"""The controller node's loop policy, for any controller, as plain Python (no ROS).
+
+:class:`ControlLoop` stands between the topics and a :class:`~.controllers.base.Controller`:
+
+* a setpoint that is not finite or lies outside ``setpoint_limits`` is refused (the previous
+  one stays); until a first setpoint arrives every sample is answered with 0 V;
+* a non-finite temperature is refused and never integrated;
+* the law runs once per temperature sample, so with no samples it does not integrate; after
+  ``temperature_timeout`` seconds without one the loop is *stale*, and when samples return the
+  law forgets its history (no derivative or previous error across the gap);
+* the driver's ``applied_command`` is passed on as the value the bench really held;
+* a new law (``form`` changed at run time) starts from the old one's output (bumpless).
+
+Each answer says what to publish and what to log; :meth:`health` is the diagnostics status.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pt326_driver.health import OK, WARN, Health
+from pt326_driver.parameter_schema import Param, Schema
+
+from .controllers import DEFAULT_FORM, ConfigError, Controller, forms
+
+
+def loop_parameters() -> Schema:
+    """The node's own parameters (the controller's come from the registry)."""
+    return Schema((
+        Param("form", DEFAULT_FORM, "Controller law (positional: ours; velocity: the paper's "
+              "literal eq. 3)", choices=forms()),
+        Param("setpoint_limits", [25.0, 70.0], "Setpoints outside [min, max] degC are refused",
+              size=2),
+        Param("temperature_timeout", 1.0, "Seconds (wall) without a temperature sample before "
+              "the loop is reported stale", bounds=(0.01, 3600.0)),
+    ), "control loop")
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    setpoint_limits: tuple[float, float] = (25.0, 70.0)
+    temperature_timeout: float = 1.0
+
+    def __post_init__(self) -> None:
+        lo, hi = self.setpoint_limits
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ConfigError(f"setpoint_limits must be two finite degC, low < high; got "
+                              f"{list(self.setpoint_limits)}")
+        if not (math.isfinite(self.temperature_timeout) and self.temperature_timeout > 0):
+            raise ConfigError("temperature_timeout must be a positive number of seconds")
+
+    @classmethod
+    def from_parameters(cls, values: dict) -> "LoopConfig":
+        limits = [float(v) for v in values["setpoint_limits"]]
+        if len(limits) != 2:
+            raise ConfigError(f"setpoint_limits must be [min, max], got {limits}")
+        return cls((limits[0], limits[1]), float(values["temperature_timeout"]))
+
+
+@dataclass(frozen=True)
+class Answer:
+    """What one temperature sample gives: the command to publish (None: publish nothing) and
+    a line to log (None: nothing to say)."""
+
+    output: float | None
+    region: int = 0
+    log: str | None = None
+    warn: str | None = None
+
+
+class ControlLoop:
+    def __init__(self, controller: Controller, config: LoopConfig | None = None) -> None:
+        self.controller = controller
+        self.config = config or LoopConfig()
+        self.setpoint: float | None = None
+        self.applied: float | None = None  # what the driver really held (applied_command)
+        self.last_step = None
+        self.stale = False
+        self._last_sample_at: float | None = None
+        self.refused = 0  # since the last health report
+        self.refused_total = 0
+        self.last_refusal = ""
+
+    # ---- inputs ---------------------------------------------------------------------------
+    def _refuse(self, what: str) -> str:
+        self.refused += 1
+        self.refused_total += 1
+        self.last_refusal = what
+        return what
+
+    def offer_setpoint(self, value: float) -> tuple[bool, str | None]:
+        """(accepted, a line to log: the new setpoint or why it was refused)."""
+        lo, hi = self.config.setpoint_limits
+        if not math.isfinite(value):
+            return False, self._refuse(f"refused non-finite setpoint {value!r}; keeping "
+                                       f"{self.setpoint}")
+        if not lo <= value <= hi:
+            return False, self._refuse(f"refused setpoint {value} degC outside {lo}..{hi} "
+                                       f"degC; keeping {self.setpoint}")
+        changed = value != self.setpoint
+        self.setpoint = value
+        return True, f"setpoint {value} degC" if changed else None
+
+    def offer_applied(self, value: float) -> None:
+        if math.isfinite(value):
+            self.applied = value
+
+    def on_temperature(self, temperature: float, now: float) -> Answer:
+        """One sample at monotonic time ``now``: the command that answers it."""
+        if not math.isfinite(temperature):
+            return Answer(None, warn=self._refuse(f"refused non-finite temperature "
+                                                  f"{temperature!r}; not integrated"))
+        self._last_sample_at = now
+        log = None
+        if self.stale:
+            self.stale = False
+            self.controller.forget_history()
+            log = "temperature samples are back"
+        if self.setpoint is None:
+            return Answer(0.0, self.controller.region, log)
+        self.last_step = self.controller.update(self.setpoint, temperature, self.applied)
+        return Answer(self.last_step.output, self.last_step.region, log)
+
+    def watch(self, now: float) -> str | None:
+        """Call periodically: a warning when the samples have stopped."""
+        last = self._last_sample_at
+        if last is not None and not self.stale and (
+                now - last > self.config.temperature_timeout):
+            self.stale = True
+            return (f"no temperature for {self.config.temperature_timeout} s: not "
+                    "integrating, not commanding")
+        return None
+
+    # ---- configuration ------------------------------------------------------------------
+    def replace_controller(self, controller: Controller) -> None:
+        """A new law, starting from the old one's output (no jump)."""
+        controller.reset(output=self.controller.output)
+        self.controller = controller
+        self.last_step = None
+
+    # ---- health -------------------------------------------------------------------------
+    def health(self, form: str) -> Health:
+        """The status for diagnostics; the refusal count starts again after each report."""
+        timeout = self.config.temperature_timeout
+        if self.stale:
+            message = f"no temperature for more than {timeout} s: not integrating"
+        elif self.setpoint is None:
+            message = "waiting for a setpoint (answering 0 V)"
+        elif self.refused:
+            message = self.last_refusal
+        else:
+            message = f"controlling, region {self.controller.region + 1}"
+        values = {"setpoint_degC": self.setpoint, "form": form,
+                  "region": self.controller.region + 1, "refused_inputs": self.refused}
+        if self.last_step is not None:
+            values.update(self.last_step.telemetry())
+        level = WARN if (self.refused or self.stale) else OK
+        self.refused = 0
+        return Health(level, message, values)

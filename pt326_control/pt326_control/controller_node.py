@@ -1,0 +1,109 @@
+"""The controller node: any registered controller law on ROS topics (``switching_pi``).
+
+Subscribes ``temperature`` (sensor_msgs/Temperature), ``setpoint`` (std_msgs/Float64, degC)
+and ``applied_command`` (std_msgs/Float64: what the driver really held); publishes, once per
+temperature sample, ``actuator_command`` (std_msgs/Float64, DAQ volts) and ``active_region``
+(std_msgs/UInt8: 1, 2, 3 = region I, II, III), and ``/diagnostics`` once a second.
+
+The law is the registry's ``form`` (``controllers/__init__.py``); the loop policy (setpoint
+limits, 0 V until a setpoint, staleness) is ``control_loop.py``; the parameters are the loop's
+and every registered law's schemas, validated as a whole set. This module only moves messages.
+"""
+
+from __future__ import annotations
+
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import Temperature
+from std_msgs.msg import Float64, UInt8
+
+from pt326_driver.node_parameters import NodeParameters
+from pt326_driver.node_tools import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, SAMPLE_QOS,
+                                     health_array, run_node)
+
+from .control_loop import ControlLoop, LoopConfig, loop_parameters
+from .controllers import all_parameters, controller_class
+
+
+def build(values: dict) -> tuple[LoopConfig, str, object]:
+    """The whole parameter set -> (loop config, form, the law's config); raises with the
+    reason."""
+    form = values["form"]
+    return (LoopConfig.from_parameters(values), form,
+            controller_class(form).config_from_parameters(values))
+
+
+class ControllerNode(Node):
+    def __init__(self, node_name: str = "switching_pi", **node_kwargs) -> None:
+        super().__init__(node_name, **node_kwargs)
+        self.params = NodeParameters(self, loop_parameters() + all_parameters(), build,
+                                     self._apply)
+        loop_config, form, config = self.params.config
+        self.form = form
+        self.loop = ControlLoop(controller_class(form)(config), loop_config)
+        self.create_subscription(Float64, "applied_command", self._on_applied, SAMPLE_QOS)
+        self._cmd_pub = self.create_publisher(Float64, "actuator_command", SAMPLE_QOS)
+        self._region_pub = self.create_publisher(UInt8, "active_region", SAMPLE_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                              DIAGNOSTICS_QOS)
+        self.create_subscription(Temperature, "temperature", self._on_temperature, SAMPLE_QOS)
+        self.create_subscription(Float64, "setpoint", self._on_setpoint, SAMPLE_QOS)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self.create_timer(0.1, self._watch_temperature, clock=steady)
+        self.get_logger().info(f"controller up: form {form}, waiting for a setpoint")
+
+    @property
+    def controller(self):
+        return self.loop.controller
+
+    def _apply(self, configs, changed: set[str]) -> None:
+        loop_config, form, config = configs
+        self.loop.config = loop_config
+        if form != self.form:
+            self.loop.replace_controller(controller_class(form)(config))
+            self.form = form
+            self.get_logger().info(f"controller form {form}")
+        else:
+            self.loop.controller.reconfigure(config)
+
+    def _on_applied(self, msg: Float64) -> None:
+        self.loop.offer_applied(msg.data)
+
+    def _on_setpoint(self, msg: Float64) -> None:
+        accepted, line = self.loop.offer_setpoint(msg.data)
+        if line and accepted:
+            self.get_logger().info(line)
+        elif line:
+            self.get_logger().warn(line, throttle_duration_sec=1.0)
+
+    def _on_temperature(self, msg: Temperature) -> None:
+        answer = self.loop.on_temperature(msg.temperature, time.monotonic())
+        if answer.warn:
+            self.get_logger().warn(answer.warn, throttle_duration_sec=1.0)
+        if answer.log:
+            self.get_logger().info(answer.log)
+        if answer.output is None:
+            return
+        self._cmd_pub.publish(Float64(data=answer.output))
+        self._region_pub.publish(UInt8(data=answer.region + 1))
+
+    def _watch_temperature(self) -> None:
+        warning = self.loop.watch(time.monotonic())
+        if warning:
+            self.get_logger().warn(warning)
+
+    def _publish_diagnostics(self) -> None:
+        self._diag_pub.publish(health_array(self, f"pt326 {self.get_name()}",
+                                            self.loop.health(self.form)))
+
+
+def main(args=None) -> int:
+    return run_node(ControllerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

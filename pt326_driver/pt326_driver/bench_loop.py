@@ -1,0 +1,234 @@
+"""The driver's loop as plain Python (no ROS): one sample after another, safely.
+
+:class:`BenchLoop` owns the bench (a :class:`~.backends.base.Backend`), the heater interlock
+(``interlocks.py``), the lock-step handshake (``lockstep.py``) and the fault/reopen state
+machine. The driver node only moves messages: it hands commands, timer ticks and service calls
+to the loop, and publishes what the loop returns (a :class:`Tick`) and logs its lines.
+
+Timing. Sample k: the measured signal V[k] is published; the command that answers it is
+written as soon as it arrives and held over [t_k, t_k + Ts]; then V[k+1].
+
+* lock-step (simulated backends only): the loop advances the plant one sample when the command
+  answering the newest sample arrives (:meth:`command`), or after ``lockstep_timeout`` wall
+  seconds without it (:meth:`watch`), and reports the simulated time to publish on /clock;
+* real time: the node's timer calls :meth:`step` every ``sample_time``.
+
+Faults. A backend error (I/O, unplugged DAQ) -> 0 V attempted, the device closed, no samples
+(nothing made up) until :meth:`reopen_if_faulted` (called once a second) opens it again, 0 V
+first. The interlock decides what reaches the heater in every state; after :meth:`shutdown`
+nothing does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .backends.base import Backend, BackendError
+from .health import ERROR, OK, WARN, Health
+from .interlocks import HEATER_OFF, HeaterInterlock
+from .lockstep import LockstepHandshake
+
+
+@dataclass
+class Tick:
+    """What the node publishes after a call, in this order, and the lines it logs."""
+
+    applied: float | None = None  # applied_command: the volts held over the sample that passed
+    clock: float | None = None  # /clock (lock-step): the simulated time of the new sample
+    voltage: float | None = None  # voltage: the new sample
+    logs: list[tuple[str, str]] = field(default_factory=list)  # (info|warn|error, text)
+
+    def log(self, level: str, text: str) -> None:
+        self.logs.append((level, text))
+
+
+class BenchLoop:
+    def __init__(self, backend: Backend, interlock: HeaterInterlock, sample_time: float,
+                 lockstep: bool = False, lockstep_timeout: float = 0.5) -> None:
+        if lockstep and not backend.simulated:
+            raise ValueError("lockstep needs a simulated backend; real time cannot wait")
+        self.backend, self.interlock = backend, interlock
+        self.sample_time, self.lockstep = sample_time, lockstep
+        self.lockstep_timeout = lockstep_timeout
+        self.handshake = LockstepHandshake()
+        self.samples = 0
+        self.sim_time = 0.0
+        self.started = False
+        self.paused = False
+        self.stopped = False
+        self.fault: str | None = None
+        self.applied = HEATER_OFF  # the volts the bench holds now, as far as we know
+        self._waiting_since: float | None = None
+        self._watchdog_reported = False
+
+    # ---- life cycle ---------------------------------------------------------------------
+    def open(self) -> None:
+        """Connect the bench and write 0 V (BackendError: no bench, with what to do)."""
+        self.backend.open()
+
+    def start(self, now: float) -> Tick:
+        """Begin: the first sample (lock-step) or only mark the loop running (real time)."""
+        tick = Tick()
+        if not self.started:
+            self.started = True
+            if self.lockstep:
+                self._sample(tick, now)
+        return tick
+
+    def pause(self) -> None:
+        """Lock-step: take no further sample after the current one (commands still apply),
+        so a run can end with every published sample answered and recorded."""
+        self.paused = True
+
+    def shutdown(self) -> tuple[bool, str]:
+        """Heater to 0 V and release the bench; nothing is written after this. Safe to call
+        twice. (True, line) when 0 V was written, (False, why) when it could not be."""
+        self.stopped = self.paused = True
+        try:
+            self.backend.close()
+        except BackendError as exc:
+            return False, f"could not write 0 V on shutdown: {exc}"
+        self.applied = HEATER_OFF
+        return True, "driver stopped: heater at 0 V"
+
+    # ---- inputs ---------------------------------------------------------------------------
+    def command(self, volts: float, now: float) -> Tick:
+        """A command from ``actuator_command``."""
+        tick = Tick()
+        if self.stopped:
+            return tick  # shut down: the heater stays at 0 V whatever still arrives
+        answers_current = self.lockstep and self.handshake.command_received()
+        if not self.interlock.accept_command(volts):
+            tick.log("warn", f"refused non-finite actuator command {volts!r}")
+            return tick
+        self._write(self.interlock.output(), tick)
+        if self._watchdog_reported and not self.interlock.watchdog_expired:
+            self._watchdog_reported = False
+            tick.log("info", "actuator_command is back: heater follows it again")
+        if answers_current and not self.paused:
+            self._advance(tick, now)
+        return tick
+
+    def reset_trip(self) -> tuple[bool, str]:
+        return self.interlock.reset_trip()
+
+    # ---- time -----------------------------------------------------------------------------
+    def step(self, now: float) -> Tick:
+        """Real time: one sample period has passed (the node's timer)."""
+        tick = Tick()
+        if not self.stopped:
+            self._advance(tick, now)
+        return tick
+
+    def watch(self, now: float) -> Tick:
+        """Lock-step: move on when the answer to the newest sample is overdue."""
+        tick = Tick()
+        if (self.started and not self.paused and self._waiting_since is not None
+                and now - self._waiting_since > self.lockstep_timeout):
+            self.handshake.timed_out()
+            self._advance(tick, now)
+        return tick
+
+    def _advance(self, tick: Tick, now: float) -> None:
+        """Hold the output over one sample, let it pass, take the next sample."""
+        il = self.interlock
+        il.sample_passed()
+        if il.watchdog_expired and not self._watchdog_reported and not il.tripped:
+            self._watchdog_reported = True
+            tick.log("warn", f"no actuator_command for {il.samples_since_command} samples: "
+                             "heater held at 0 V")
+        u = il.output()
+        self._write(u, tick)
+        if self.fault is None:
+            tick.applied = u
+        self.backend.advance(self.sample_time)
+        self.sim_time += self.sample_time
+        self._sample(tick, now)
+
+    def _sample(self, tick: Tick, now: float) -> None:
+        if self.lockstep:
+            tick.clock = self.sim_time
+        volts = self._read(tick)
+        self._waiting_since = now if self.lockstep else None
+        if volts is None:
+            return  # no made-up sample while the bench is unreachable
+        was_tripped = self.interlock.tripped
+        self.interlock.observe(volts)
+        if not math.isfinite(volts):
+            return  # counted by the interlock; nothing non-finite goes on the topic
+        if self.interlock.tripped and not was_tripped:
+            tick.log("error", self.interlock.trip_reason)
+            self._write(HEATER_OFF, tick)
+        tick.voltage = volts
+        self.samples += 1
+        self.handshake.sample_published()
+
+    # ---- bench I/O, with faults turned into a safe state ----------------------------------
+    def _write(self, volts: float, tick: Tick) -> None:
+        if self.fault is None:
+            try:
+                self.backend.write_output(volts)
+                self.applied = volts
+            except BackendError as exc:
+                self._set_fault(str(exc), tick)
+
+    def _read(self, tick: Tick) -> float | None:
+        if self.fault is not None:
+            return None
+        try:
+            return self.backend.read_input()
+        except BackendError as exc:
+            self._set_fault(str(exc), tick)
+            return None
+
+    def _set_fault(self, reason: str, tick: Tick) -> None:
+        self.fault = reason
+        tick.log("error", f"bench I/O failed: {reason}; no samples until it is back, "
+                          "retrying once a second")
+        try:
+            self.backend.close()  # best effort: 0 V if the device still listens
+        except BackendError:
+            pass
+        self.applied = HEATER_OFF
+
+    def reopen_if_faulted(self) -> Tick:
+        """Once a second: try to reach the bench again after a fault (0 V written first)."""
+        tick = Tick()
+        if self.fault is None or self.stopped:
+            return tick
+        try:
+            self.backend.open()
+        except BackendError as exc:
+            self.fault = str(exc)
+            return tick
+        self.fault = None
+        self.applied = HEATER_OFF
+        tick.log("info", "bench back: 0 V written, sampling resumes")
+        return tick
+
+    # ---- health -----------------------------------------------------------------------------
+    def health(self) -> Health:
+        """The driver's status; the refused-command count starts again after each report."""
+        il = self.interlock
+        level, message = OK, "sampling"
+        if self.fault is not None:
+            level, message = ERROR, f"bench unreachable: {self.fault}"
+        elif il.tripped:
+            level, message = ERROR, il.trip_reason
+        elif not self.started:
+            level, message = WARN, "waiting for a controller to connect"
+        elif il.watchdog_expired:
+            level, message = WARN, (f"no actuator_command for {il.samples_since_command} "
+                                    "samples: heater held at 0 V")
+        elif il.refused:
+            level, message = WARN, f"refused {il.refused} non-finite commands"
+        values = {"samples": self.samples, "command_V": f"{il.command:.4f}",
+                  "output_V": f"{self.applied:.4f}", "tripped": il.tripped,
+                  "temperature_degC": ("-" if il.last_temperature is None
+                                       else f"{il.last_temperature:.2f}"),
+                  "refused_commands": il.refused,
+                  "missed_lockstep_samples": self.handshake.missed,
+                  "sim_time_s": f"{self.sim_time:.1f}", **self.backend.describe()}
+        il.refused = 0
+        return Health(level, message, values)

@@ -1,0 +1,113 @@
+"""ROS 2 ``--params-file`` YAML, read and written as rcl does, in plain Python (no ROS).
+
+A section applies to a node when its key matches the node: ``/**`` (every node), ``/**/name``
+(that node in any namespace: what this project writes, so a file serves every bench),
+``name`` and ``/name`` (the root namespace only), ``/ns/name``. Later, more specific keys
+win, as in rcl: ``/**`` < ``/**/name`` < ``name`` / ``/ns/name``.
+
+Some values must agree between nodes (:data:`SHARED`): the driver's and the controller's
+sample time and output limits, the driver's trip calibration and the calibration node's.
+Set them once in the ``/**`` section where the names are the same; :func:`shared_value_problems`
+says where a file makes them disagree, and the tools that start a graph refuse such a file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+#: (what, (node, parameter), (node, parameter)): values two nodes must hold equal.
+SHARED = (
+    ("sample time", ("driver", "sample_time"), ("switching_pi", "sample_time")),
+    ("output limits", ("driver", "output_limits"), ("switching_pi", "output_limits")),
+    ("calibration", ("driver", "calibration_coefficients"), ("calibration", "coefficients")),
+)
+
+
+class ParamsFileError(ValueError):
+    """A file that is not a usable ROS 2 params file; the message says why."""
+
+
+def read_params_file(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise ParamsFileError(f"no parameter file {path}")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ParamsFileError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise ParamsFileError(f"{path}: expected a mapping of node names at the top level")
+    return data
+
+
+def _matches(key: str, name: str, namespace: str) -> int | None:
+    """How specifically ``key`` names the node (higher wins), or None."""
+    full = f"{namespace.rstrip('/')}/{name}" if namespace not in ("", "/") else f"/{name}"
+    if key in ("/**", "**"):
+        return 0
+    if key == f"/**/{name}":
+        return 1
+    if key in (name, full) or (namespace in ("", "/") and key == f"/{name}"):
+        return 2
+    return None
+
+
+def node_values(data: dict, name: str, namespace: str = "") -> dict[str, Any]:
+    """The parameters a node ``name`` in ``namespace`` takes from the file (nested keys
+    flattened with dots, as ROS does: ``sim: {seed: 1}`` -> ``sim.seed``)."""
+    ranked = sorted((rank, key) for key in data
+                    if (rank := _matches(str(key), name, namespace)) is not None)
+    out: dict[str, Any] = {}
+    for _, key in ranked:
+        section = data[key]
+        params = section.get("ros__parameters") if isinstance(section, dict) else None
+        if isinstance(params, dict):
+            out.update(_flatten(params))
+    return out
+
+
+def _flatten(params: dict, prefix: str = "") -> dict[str, Any]:
+    out = {}
+    for k, v in params.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def shared_value_problems(data: dict, namespace: str = "") -> list[str]:
+    """Where the file gives two nodes different values of what they must share (a value one
+    of them leaves at its default is not compared: the defaults agree)."""
+    problems = []
+    for what, (node_a, name_a), (node_b, name_b) in SHARED:
+        a = node_values(data, node_a, namespace).get(name_a)
+        b = node_values(data, node_b, namespace).get(name_b)
+        if a is not None and b is not None and _as_floats(a) != _as_floats(b):
+            problems.append(f"{what}: {node_a}.{name_a} is {a} but {node_b}.{name_b} is {b}; "
+                            "set it once (the /** section) or make them equal")
+    return problems
+
+
+def _as_floats(v):
+    return [float(x) for x in v] if isinstance(v, list) else float(v)
+
+
+def section(node: str, parameters: dict) -> dict:
+    """``{"/**/node": {"ros__parameters": parameters}}``: one node's part of a params file,
+    applying in any namespace."""
+    return {f"/**/{node}": {"ros__parameters": parameters}}
+
+
+def write_params_file(path: str | Path, data: dict, header: str = "") -> Path:
+    """Write ``data`` as block-style YAML after ``header`` lines as comments."""
+    path = Path(path)
+    if path.is_dir():
+        raise ParamsFileError(f"{path} is a directory; give a file name")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    comments = "".join(f"# {line}\n" if line else "#\n" for line in header.splitlines())
+    path.write_text(comments + yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
+    return path
