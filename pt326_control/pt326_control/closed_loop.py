@@ -10,7 +10,8 @@ The order of one sample, as the graph delivers it in lock-step: the driver publi
 ``applied_command`` for the sample that passed, then the new sample; the calibration node
 converts it; the controller answers it with the setpoint it holds, which is the profile's
 value at the *previous* sample's time (the profile node publishes when the simulated clock
-ticks, after the controller has answered); the answer advances the bench.
+ticks, after the controller has answered; its first tick is at Ts); the answer advances the
+bench.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ def simulate(backend: Backend, controller: Controller, profile: SetpointProfile,
     for k in range(n):
         if tick.applied is not None:
             control.offer_applied(tick.applied)
-        if k > 0:
+        if k > 1:  # the profile node's first tick is at Ts, heard from the next sample on
             control.offer_setpoint(profile.value_at((k - 1) * sample_time))
         v = tick.voltage
         temperature = calibration.temperature(v)
