@@ -29,7 +29,7 @@ def eq2_models(tmp_path_factory):
 def eq2_tuned(eq2_models, tmp_path_factory):
     out = tmp_path_factory.mktemp("gains") / "switching_pi.yaml"
     assert tune.main([str(eq2_models), "-o", str(out)]) == 0
-    return yaml.safe_load(out.read_text())["switching_pi"]["ros__parameters"]
+    return yaml.safe_load(out.read_text())["/**/switching_pi"]["ros__parameters"]
 
 
 def test_gains_meet_the_specification_on_each_eq2_model(eq2_tuned):
@@ -48,12 +48,12 @@ def test_neighbouring_gains_are_close(eq2_tuned):
 
 
 def test_the_switching_pi_node_loads_the_written_file(eq2_models, tmp_path):
-    from pt326_driver.in_process_graph import InProcessGraph
     from pt326_control.controller_node import ControllerNode
+    from pt326_driver.in_process_graph import InProcessGraph
 
     out = tmp_path / "switching_pi.yaml"
     assert tune.main([str(eq2_models), "--no-bench-check", "-o", str(out)]) == 0
-    written = yaml.safe_load(out.read_text())["switching_pi"]["ros__parameters"]
+    written = yaml.safe_load(out.read_text())["/**/switching_pi"]["ros__parameters"]
     with InProcessGraph() as graph:
         config = graph.add(ControllerNode, params_file=out).controller.config
     assert config.kp == tuple(written["kp"]) and config.ki == tuple(written["ki"])

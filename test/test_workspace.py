@@ -136,10 +136,11 @@ def test_switching_pi_runs_as_its_own_process_with_the_params_file(install):
         # kp 2.0 from the command line over the params file; region I's ki and the
         # feedforward map from the file: the first answer from rest, with e = 1 degC, is
         # kp e + ki Ts/2 e + u_ff(45) - u_ff(44) (the integrator preset from the measurement)
-        from pt326_control.switching_pi import PAPER_FEEDFORWARD, SwitchingPIConfig
+        from pt326_control.controllers.switching_pi import SwitchingPIConfig
+        from pt326_sim.facts import STAIRCASE_INPUTS, STAIRCASE_TEMPERATURES
 
-        ff = SwitchingPIConfig(feedforward_temperatures=PAPER_FEEDFORWARD[0],
-                               feedforward_inputs=PAPER_FEEDFORWARD[1]).feedforward
+        ff = SwitchingPIConfig(feedforward_temperatures=STAIRCASE_TEMPERATURES,
+                               feedforward_inputs=STAIRCASE_INPUTS).feedforward
         expected = 2.0 * 1.0 + 0.11 * 0.1 / 2 * 1.0 + ff(45.0) - ff(44.0)
         assert first == pytest.approx(expected, abs=1e-6)
         executor.shutdown()

@@ -52,12 +52,20 @@ def simulate(backend: Backend, controller: Controller, profile: SetpointProfile,
              duration: float | None = None, sample_time: float = 0.1,
              interlock: InterlockConfig | None = None,
              calibration: Calibration | None = None,
-             loop_config: LoopConfig | None = None) -> ClosedLoopRun:
-    """Run the loop for ``duration`` simulated seconds (default: the profile's end)."""
+             loop_config: LoopConfig | None = None,
+             initial_setpoint: float | None = None) -> ClosedLoopRun:
+    """Run the loop for ``duration`` simulated seconds (default: the profile's end).
+
+    ``initial_setpoint``: the setpoint the controller already holds at the start (a loop
+    that is running, e.g. at rest at that temperature); None: the graph's start, 0 V until the
+    profile's first setpoint arrives.
+    """
     calibration = calibration or Calibration()
     bench = BenchLoop(backend, HeaterInterlock(interlock or InterlockConfig(), calibration),
                       sample_time, lockstep=True)
     control = ControlLoop(controller, loop_config or LoopConfig())
+    if initial_setpoint is not None:
+        control.offer_setpoint(initial_setpoint)
     n = int(round((profile.end if duration is None else duration) / sample_time))
     cols = {name: np.full(n, np.nan) for name in
             ("voltage", "temperature", "setpoint", "command", "applied", "region")}

@@ -51,7 +51,7 @@ class LoopConfig:
             raise ConfigError("temperature_timeout must be a positive number of seconds")
 
     @classmethod
-    def from_parameters(cls, values: dict) -> "LoopConfig":
+    def from_parameters(cls, values: dict) -> LoopConfig:
         limits = [float(v) for v in values["setpoint_limits"]]
         if len(limits) != 2:
             raise ConfigError(f"setpoint_limits must be [min, max], got {limits}")

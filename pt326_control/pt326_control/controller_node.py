@@ -21,8 +21,13 @@ from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64, UInt8
 
 from pt326_driver.node_parameters import NodeParameters
-from pt326_driver.node_tools import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, SAMPLE_QOS,
-                                     health_array, run_node)
+from pt326_driver.node_tools import (
+    DIAGNOSTICS_QOS,
+    DIAGNOSTICS_TOPIC,
+    SAMPLE_QOS,
+    health_array,
+    run_node,
+)
 
 from .control_loop import ControlLoop, LoopConfig, loop_parameters
 from .controllers import all_parameters, controller_class

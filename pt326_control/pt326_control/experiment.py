@@ -14,26 +14,29 @@ import json
 import sys
 import time
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
 from pt326_driver.calibration_node import CalibrationNode
 from pt326_driver.driver_node import DriverNode
+from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
+from pt326_driver.params_files import ParamsFileError, read_params_file, shared_value_problems
 from pt326_driver.recorder_node import BagRecorderNode
 from pt326_driver.recording import read_messages, scalar_series
 
-from .figures import closed_loop_figure
-from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
-from .setpoint_profile import (PAPER_EXPERIMENT_SETPOINTS, PAPER_EXPERIMENT_STEP_S, ProfileError,
-                               SetpointProfile)
-from .setpoint_profile_node import SetpointProfileNode
-from .step_metrics import StepMetrics, format_table, step_metrics
-from pt326_driver.params_files import ParamsFileError, read_params_file, shared_value_problems
-
 from .controller_node import ControllerNode
 from .controllers import forms
+from .figures import closed_loop_figure
+from .setpoint_profile import (
+    PAPER_EXPERIMENT_SETPOINTS,
+    PAPER_EXPERIMENT_STEP_S,
+    ProfileError,
+    SetpointProfile,
+)
+from .setpoint_profile_node import SetpointProfileNode
+from .step_metrics import StepMetrics, format_table, step_metrics
 
 
 @dataclass
@@ -166,7 +169,7 @@ def main(argv=None) -> int:
         if problems:
             print(f"error: {args.params_file}: {problems[0]}", file=sys.stderr)
             return 2
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     out = Path(args.output_dir) if args.output_dir else Path("runs") / stamp
     if (out / "bag").exists():
         print(f"error: {out / 'bag'} exists; choose another --output-dir (runs are never "

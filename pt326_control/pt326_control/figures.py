@@ -7,8 +7,8 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 REGION_COLOURS = {1: "#dbe9f6", 2: "#fde7c8", 3: "#f6d5d5"}
 REGION_NAMES = {1: "region I", 2: "region II", 3: "region III"}

@@ -52,7 +52,7 @@ class SetpointProfile:
             raise ProfileError("step start times must increase and the end must follow them")
 
     @classmethod
-    def from_steps(cls, setpoints, durations) -> "SetpointProfile":
+    def from_steps(cls, setpoints, durations) -> SetpointProfile:
         setpoints = [float(s) for s in setpoints]
         if not setpoints:
             raise ProfileError("a profile needs at least one setpoint")
@@ -65,7 +65,7 @@ class SetpointProfile:
         return cls(tuple(starts), tuple(setpoints), starts[-1] + durations[-1])
 
     @classmethod
-    def from_file(cls, path: str | Path) -> "SetpointProfile":
+    def from_file(cls, path: str | Path) -> SetpointProfile:
         path = Path(path)
         try:
             text = path.read_text()

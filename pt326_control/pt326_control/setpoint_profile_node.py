@@ -17,12 +17,17 @@ from rclpy.node import Node
 from std_msgs.msg import Float64
 
 from pt326_driver.node_parameters import NodeParameters
-from pt326_driver.node_tools import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, OK, SAMPLE_QOS,
-                                     diagnostic_array, run_node)
+from pt326_driver.node_tools import (
+    DIAGNOSTICS_QOS,
+    DIAGNOSTICS_TOPIC,
+    OK,
+    SAMPLE_QOS,
+    diagnostic_array,
+    run_node,
+)
 from pt326_driver.parameter_schema import Param, Schema
 
-from .setpoint_profile import (PAPER_EXPERIMENT_SETPOINTS, PAPER_EXPERIMENT_STEP_S,
-                               SetpointProfile)
+from .setpoint_profile import PAPER_EXPERIMENT_SETPOINTS, PAPER_EXPERIMENT_STEP_S, SetpointProfile
 
 PARAMETERS = Schema((
     Param("setpoints", list(PAPER_EXPERIMENT_SETPOINTS), "Setpoint of each step (degC)",

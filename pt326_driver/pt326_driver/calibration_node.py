@@ -21,8 +21,15 @@ from pt326_sim.facts import EQ1_COEFFICIENTS, MEASURED_SIGNAL_RANGE
 
 from .calibration import Calibration
 from .node_parameters import NodeParameters
-from .node_tools import (DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, OK, SAMPLE_QOS, WARN,
-                         diagnostic_array, run_node)
+from .node_tools import (
+    DIAGNOSTICS_QOS,
+    DIAGNOSTICS_TOPIC,
+    OK,
+    SAMPLE_QOS,
+    WARN,
+    diagnostic_array,
+    run_node,
+)
 from .parameter_schema import Param, Schema
 
 PARAMETERS = Schema((

@@ -24,12 +24,23 @@ from std_srvs.srv import Trigger
 
 from .backends.base import Backend
 from .bench_loop import BenchLoop, Tick
-from .driver_parameters import (PARAMETERS, backend_module, backend_parameters, backend_values,
-                                interlock_settings)
+from .driver_parameters import (
+    PARAMETERS,
+    backend_module,
+    backend_parameters,
+    backend_values,
+    interlock_settings,
+)
 from .interlocks import HEATER_OFF, HeaterInterlock
 from .node_parameters import NodeParameters, declare_schema
-from .node_tools import (CLOCK_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, SAMPLE_QOS,
-                         health_array, run_node)
+from .node_tools import (
+    CLOCK_QOS,
+    DIAGNOSTICS_QOS,
+    DIAGNOSTICS_TOPIC,
+    SAMPLE_QOS,
+    health_array,
+    run_node,
+)
 from .parameter_schema import Schema, params_in
 
 

@@ -19,8 +19,8 @@ import os
 import random
 import signal
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import rclpy
 from rclpy.context import Context
@@ -122,7 +122,7 @@ class InProcessGraph:
                     shutdown = getattr(node, "shutdown", None)
                     if shutdown is not None:
                         shutdown()
-                except Exception as exc:  # noqa: BLE001 - keep going: the others must stop too
+                except Exception as exc:
                     errors.append(exc)
 
         shut(first)
@@ -130,7 +130,7 @@ class InProcessGraph:
         if last:
             try:
                 self.spin_for(0.3)  # let recorders take what is in flight (the final 0 V)
-            except Exception as exc:  # noqa: BLE001
+            except Exception as exc:
                 errors.append(exc)
         shut(last)
         for node in reversed(self.nodes):
@@ -141,7 +141,7 @@ class InProcessGraph:
         if errors:
             raise errors[0]
 
-    def __enter__(self) -> "InProcessGraph":
+    def __enter__(self) -> InProcessGraph:
         return self
 
     def __exit__(self, *exc) -> None:

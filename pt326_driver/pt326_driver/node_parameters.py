@@ -12,10 +12,15 @@ callback), as ``ros2/demos`` and ros2_controllers do.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Generic, TypeVar
+from collections.abc import Callable
+from typing import Any, Generic, TypeVar
 
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 
@@ -45,7 +50,7 @@ def declare_schema(node: Node, schema: Schema) -> dict[str, Any]:
     for p in schema:
         try:
             value = node.declare_parameter(p.name, p.default, descriptor(p)).value
-        except InvalidParameterTypeException as exc:
+        except InvalidParameterTypeException:
             raise ParameterError(f"parameter {p.name} {p.type_requirement()}") from None
         except ParameterException as exc:  # outside its descriptor's range
             raise ParameterError(f"parameter {p.name}: {exc}") from None

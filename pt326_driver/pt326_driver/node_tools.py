@@ -6,11 +6,10 @@ The four packages' nodes all use these, so the conventions live in one place.
 from __future__ import annotations
 
 import sys
-from typing import Callable
+from collections.abc import Callable
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -35,14 +34,6 @@ OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.E
 LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
 
 
-def declare(node: Node, name: str, default, description: str, *, read_only: bool = False,
-            range_: tuple[float, float] | None = None):
-    """Declare a parameter with a descriptor and return its value."""
-    descriptor = ParameterDescriptor(name=name, description=description, read_only=read_only)
-    if range_ is not None:
-        descriptor.floating_point_range = [FloatingPointRange(from_value=float(range_[0]),
-                                                              to_value=float(range_[1]))]
-    return node.declare_parameter(name, default, descriptor).value
 
 
 def diagnostic_array(node: Node, name: str, level: int, message: str,

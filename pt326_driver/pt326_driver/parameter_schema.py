@@ -24,8 +24,9 @@ from __future__ import annotations
 
 import math
 from array import array
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 SCALAR_TYPES = {bool: "bool", int: "integer", float: "double", str: "string"}
 
@@ -189,7 +190,7 @@ class Schema:
             raise TypeError(f"parameters declared twice: {sorted(dup)}")
         object.__setattr__(self, "_by_name", {p.name: p for p in self.params})
 
-    def __add__(self, other: "Schema") -> "Schema":
+    def __add__(self, other: Schema) -> Schema:
         return Schema(self.params + other.params, self.title or other.title)
 
     def __contains__(self, name: str) -> bool:
@@ -205,7 +206,7 @@ class Schema:
     def names(self) -> tuple[str, ...]:
         return tuple(self._by_name)
 
-    def prefixed(self, prefix: str) -> "Schema":
+    def prefixed(self, prefix: str) -> Schema:
         """The same parameters under ``prefix`` (e.g. ``sim.``)."""
         return Schema(tuple(replace(p, name=prefix + p.name) for p in self.params),
                       self.title)

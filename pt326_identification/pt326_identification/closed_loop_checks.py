@@ -18,8 +18,9 @@ polynomials with ``scipy.signal.lfilter`` (a thousand times faster than building
 
 **Bench check** (the realistic one). The nonlinear simulated PT326 (``pt326_sim.PT326Plant``:
 input-scheduled dynamics, transport delay, measurement noise, the DAQ's 0-4.095 V output)
-under the switching controller core (``pt326_control.SwitchingPI``: all regions' gains,
-region switching on the previous actuator value, anti-windup), sampled at Ts. The loop starts
+under the switching controller (``pt326_control.controllers``: all regions' gains,
+region switching on the previous actuator value, anti-windup), sampled at Ts, through the
+one closed-loop simulation (``pt326_control.closed_loop``: with the driver's interlock). The loop starts
 at rest at ``T_from`` (the input that holds it there, the integrator at that input) and
 steps the setpoint to ``T_to``; the metrics are
 ``pt326_control.step_metrics`` of the step (as the closed-loop experiment reports them).
@@ -35,8 +36,14 @@ import numpy as np
 from scipy.optimize import brentq
 from scipy.signal import lfilter
 
+from pt326_control.closed_loop import simulate
+from pt326_control.controllers import DEFAULT_FORM, controller_class
+from pt326_control.controllers.switching_pi import SwitchingPIConfig
+from pt326_control.setpoint_profile import SetpointProfile
 from pt326_control.step_metrics import step_metrics
-from pt326_control.switching_pi import SwitchingPI, SwitchingPIConfig
+from pt326_driver.backends.simulated import SimulatedBackend
+from pt326_driver.calibration import Calibration
+from pt326_driver.interlocks import InterlockConfig
 from pt326_sim.plant import PlantParams, PT326Plant
 
 from .process_models import FirstOrderModel
@@ -145,31 +152,29 @@ class BenchStep:
 
 def bench_step_check(config: SwitchingPIConfig, t_from: float, t_to: float,
                      plant_params: PlantParams | None = None, seed: int = 0,
-                     duration_s: float = 40.0) -> BenchStep:
+                     duration_s: float = 40.0, form: str = DEFAULT_FORM) -> BenchStep:
     """The switching controller on the nonlinear simulated bench, setpoint ``t_from`` ->
-    ``t_to`` degC, from rest at ``t_from``."""
+    ``t_to`` degC, from rest at ``t_from``, through the one closed-loop simulation."""
     params = plant_params or PlantParams()
     probe = PT326Plant(params, seed=seed)
     u0 = steady_input_for(probe, t_from)
     steady_input_for(probe, t_to)  # raises if the bench cannot get there
     plant = PT326Plant(params, seed=seed, initial_temperature=t_from)
     plant.set_input(u0)
-    controller = SwitchingPI(config)
+    controller = controller_class(form)(config)
     controller.reset(output=u0)
-    calibration = np.poly1d(params.calibration)
     ts = config.sample_time
     # two samples at t_from, then the step: step_metrics skips a stretch this short and
     # measures the step from exactly t_from (the loop starts at rest there)
     n_hold = 2
-    n = n_hold + int(round(duration_s / ts)) + 1
-    t = np.arange(n) * ts
-    r = np.where(np.arange(n) < n_hold, t_from, t_to)
-    y, u = np.empty(n), np.empty(n)
-    for k in range(n):
-        y[k] = float(calibration(plant.measure()))
-        u[k] = controller.update(r[k], y[k]).output
-        plant.set_input(u[k])
-        plant.step(ts)
+    profile = SetpointProfile.from_steps([t_from, t_to], [ts, duration_s])
+    run = simulate(SimulatedBackend(plant), controller, profile,
+                   duration=(n_hold + int(round(duration_s / ts)) + 1) * ts, sample_time=ts,
+                   interlock=InterlockConfig(output_min=config.output_min,
+                                             output_max=config.output_max),
+                   calibration=Calibration(params.calibration), initial_setpoint=t_from)
+    t, y, r, u = run.t, run.temperature, run.setpoint, run.command
+    n = len(t)
     try:
         m = step_metrics(t, y, r)[-1]
     except (IndexError, ValueError):  # control.step_info: the response never got going

@@ -21,31 +21,41 @@ from rclpy.node import Node
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
-from pt326_driver.node_tools import SAMPLE_QOS, declare, run_node
+from pt326_driver.node_parameters import NodeParameters
+from pt326_driver.node_tools import SAMPLE_QOS, run_node
+from pt326_driver.parameter_schema import Param, Schema
+from pt326_sim.facts import DAQ_OUTPUT_RANGE
 
 from .staircase import PAPER_LEVELS, PAPER_STEP_S, Staircase
 
 ANSWERS = ("temperature", "voltage", "timer")
+PARAMETERS = Schema((
+    Param("levels", list(PAPER_LEVELS), "Input levels (DAQ V)", read_only=True,
+          bounds=DAQ_OUTPUT_RANGE),
+    Param("durations", [PAPER_STEP_S], "Seconds per level: one for all, or one per level",
+          read_only=True, bounds=(0.0, None)),
+    Param("down_steps", False, "Come back down the staircase at the end", read_only=True),
+    Param("answer", "temperature", "Publish on each temperature sample, voltage sample or "
+          "timer tick", read_only=True, choices=ANSWERS),
+    Param("publish_period", 0.1, "Timer mode: seconds between commands", read_only=True,
+          bounds=(1e-3, 60.0)),
+    Param("final_level", 0.0, "Command after the end (V)", read_only=True,
+          bounds=DAQ_OUTPUT_RANGE),
+), "input staircase")
+
+
+def build(values: dict) -> Staircase:
+    return Staircase.from_levels(values["levels"], values["durations"], values["down_steps"])
 
 
 class StaircaseInputNode(Node):
     def __init__(self, staircase: Staircase | None = None, **node_kwargs) -> None:
         super().__init__("input_staircase", **node_kwargs)
-        levels = declare(self, "levels", list(PAPER_LEVELS), "Input levels (DAQ V)",
-                         read_only=True)
-        durations = declare(self, "durations", [PAPER_STEP_S],
-                            "Seconds per level: one for all, or one per level", read_only=True)
-        down = declare(self, "down_steps", False, "Come back down the staircase at the end",
-                       read_only=True)
-        self.answer = declare(self, "answer", "temperature",
-                              f"Publish on each: {', '.join(ANSWERS)}", read_only=True)
-        period = declare(self, "publish_period", 0.1, "Timer mode: seconds between commands",
-                         read_only=True, range_=(1e-3, 60.0))
-        self.final_level = float(declare(self, "final_level", 0.0,
-                                         "Command after the end (V)", read_only=True))
-        if self.answer not in ANSWERS:
-            raise ValueError(f"answer must be one of {', '.join(ANSWERS)}, got {self.answer!r}")
-        self.staircase = staircase or Staircase.from_levels(levels, durations, bool(down))
+        self.params = NodeParameters(self, PARAMETERS, build)
+        self.answer = self.params["answer"]
+        self.final_level = self.params["final_level"]
+        period = self.params["publish_period"]
+        self.staircase = staircase or self.params.config
         self.finished = False
         self.published = 0
         self._start: float | None = None

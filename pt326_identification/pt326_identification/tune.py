@@ -60,18 +60,34 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from pt326_control.switching_pi import ConfigError, SwitchingPIConfig
+from pt326_control.control_loop import loop_parameters
+from pt326_control.controllers import DEFAULT_FORM, ConfigError, all_parameters, forms
+from pt326_control.controllers.switching_pi import SwitchingPIConfig
+from pt326_sim.facts import EQ3_KI, EQ3_KP
 from pt326_sim.plant import PlantParams
 
-from .cli_support import (EXIT_NOT_MET, InputError, add_bench_arguments, check_bench_arguments,
-                          params_file, read_yaml, rounded, run_command, write_yaml)
-from .closed_loop_checks import (ClosedLoopStep, LoopMetrics, bench_step_check,
-                                 interpolated_rise_and_overshoot, linear_step_check)
+from .cli_support import (
+    EXIT_NOT_MET,
+    InputError,
+    add_bench_arguments,
+    check_bench_arguments,
+    read_yaml,
+    rounded,
+    run_command,
+    write_yaml,
+)
+from .closed_loop_checks import (
+    ClosedLoopStep,
+    LoopMetrics,
+    bench_step_check,
+    interpolated_rise_and_overshoot,
+    linear_step_check,
+)
 from .process_models import FirstOrderModel
 
 LN9 = math.log(9.0)
 #: The paper's eq. (3): (Kp, Ki) of regions I, II, III.
-PAPER_GAINS = ((1.3, 0.11), (1.5, 0.13), (1.8, 0.12))
+PAPER_GAINS = tuple(zip(EQ3_KP, EQ3_KI))
 LAMBDA_RISE_FRACTION = 0.75  # the start aims at 75 % of the rise-time limit
 RISE_MARGIN = 0.85  # the optimiser keeps the rise time below 85 % of the limit ...
 OVERSHOOT_MARGIN = 0.6  # ... and the overshoot below 60 % of it
@@ -139,6 +155,7 @@ class TuningResult:
     paper: list[RegionResult] | None = None
     config: SwitchingPIConfig | None = None
     ratios: dict = field(default_factory=dict)
+    form: str = DEFAULT_FORM  # the controller law the gains were checked with
 
     @property
     def met(self) -> bool:
@@ -281,7 +298,8 @@ def neighbour_ratios(gains: list[tuple[float, float]]) -> dict[str, list[float]]
 
 def evaluate(models: list[RegionModel], gains: list[tuple[float, float]],
              config: SwitchingPIConfig, spec: Specification,
-             bench: PlantParams | None, seed: int = 0) -> list[RegionResult]:
+             bench: PlantParams | None, seed: int = 0,
+             form: str = DEFAULT_FORM) -> list[RegionResult]:
     """Linear and bench checks of one gain set (bench: None to skip it)."""
     horizon = _horizon(spec, models)
     out = []
@@ -291,7 +309,8 @@ def evaluate(models: list[RegionModel], gains: list[tuple[float, float]],
         if bench is not None and step is not None:
             try:
                 bench_metrics = bench_step_check(config, step[0], step[1], bench, seed,
-                                                 duration_s=10.0 * spec.rise_time).metrics
+                                                 duration_s=10.0 * spec.rise_time,
+                                                 form=form).metrics
             except ValueError as exc:
                 raise TuningError(f"region {r.name}: the bench check step {step[0]:.1f} -> "
                                   f"{step[1]:.1f} degC cannot be run: {exc} (models of another "
@@ -354,10 +373,12 @@ def tune(models: list[RegionModel], bounds, spec: Specification | None = None,
     """Gains for every region meeting ``spec``, or the problems that prevent it.
 
     ``bench``: the simulated bench for the realistic check (None: linear checks only).
-    ``controller``: other SwitchingPIConfig fields (output limits, hysteresis, form).
+    ``controller``: other SwitchingPIConfig fields (output limits, hysteresis) and ``form``
+    (the registry's controller law).
     """
     spec = spec or Specification()
     base = dict(controller or {})
+    form = base.pop("form", DEFAULT_FORM)
     use_feedforward = base.pop("feedforward", True)
     if "feedforward_temperatures" not in base:
         temps, inputs = feedforward_map(models) if use_feedforward else ((), ())
@@ -379,7 +400,7 @@ def tune(models: list[RegionModel], bounds, spec: Specification | None = None,
         raw = optimise_gains(models, spec, margins, kp_limits)
         gains = [(rounded(kp, GAIN_DIGITS), rounded(ki, GAIN_DIGITS)) for kp, ki in raw]
         config = config_for(gains)
-        results = evaluate(models, gains, config, spec, bench, seed)
+        results = evaluate(models, gains, config, spec, bench, seed, form)
         ratios = neighbour_ratios(gains)
         problems = _problems(models, results, spec, ratios)
         bench_short = [i for i, res in enumerate(results) if res.bench is not None and not
@@ -407,8 +428,8 @@ def tune(models: list[RegionModel], bounds, spec: Specification | None = None,
     paper = None
     if len(models) == len(PAPER_GAINS):
         paper_config = config_for(PAPER_GAINS)
-        paper = evaluate(models, list(PAPER_GAINS), paper_config, spec, bench, seed)
-    return TuningResult(results, problems, paper, None if problems else config, ratios)
+        paper = evaluate(models, list(PAPER_GAINS), paper_config, spec, bench, seed, form)
+    return TuningResult(results, problems, paper, None if problems else config, ratios, form)
 
 
 def _explain_linear_limits(models, spec, results, ratios) -> list[str]:
@@ -473,23 +494,16 @@ def format_report(models: list[RegionModel], result: TuningResult, spec: Specifi
     return "\n".join(lines)
 
 
-def switching_pi_parameters(config: SwitchingPIConfig) -> dict:
-    parameters = {
-        "kp": [float(v) for v in config.kp], "ki": [float(v) for v in config.ki],
-        "region_bounds": [float(b) for b in config.region_bounds],
-        "output_limits": [float(config.output_min), float(config.output_max)],
-        "sample_time": float(config.sample_time), "hysteresis": float(config.hysteresis),
-        "form": config.form,
-        # the loop deployed is the loop checked: the derivative too (the node's default is
-        # the recommended 0.2 s; tune's gains were checked with this value)
-        "derivative_time": float(config.derivative_time),
-        "derivative_filter": float(config.derivative_filter)}
-    temps = [float(t) for t in config.feedforward_temperatures]
-    parameters["use_feedforward"] = bool(temps)
-    if temps:  # (an empty list has no type for ROS; without a map the node's stays unused)
-        parameters["feedforward_temperatures"] = temps
-        parameters["feedforward_inputs"] = [float(u) for u in config.feedforward_inputs]
-    return params_file("switching_pi", parameters)
+def switching_pi_parameters(config: SwitchingPIConfig, form: str = DEFAULT_FORM) -> dict:
+    """The ``switching_pi`` section of a params file (``/**/switching_pi``: any namespace)
+    for these gains, checked against the node's own parameter schema. The loop deployed is
+    the loop checked: the derivative too (tune's gains were checked with this value)."""
+    try:
+        return (loop_parameters() + all_parameters()).section(
+            "switching_pi", {"form": form, **config.to_parameters()})
+    except ValueError as exc:  # e.g. one region: no bounds, which ROS cannot hold empty
+        raise TuningError(f"the gains cannot be written for the switching_pi node: {exc}") \
+            from None
 
 
 # ---- command -----------------------------------------------------------------------------
@@ -517,8 +531,9 @@ def _parse(argv):
                    metavar=("MIN", "MAX"), help="actuator limits, V (default: %(default)s)")
     p.add_argument("--hysteresis", type=float, default=c.hysteresis,
                    help="region switching hysteresis, V (default: %(default)s)")
-    p.add_argument("--form", choices=("anti_windup", "paper"), default=c.form,
-                   help="controller implementation (default: %(default)s)")
+    p.add_argument("--form", choices=forms(), default=DEFAULT_FORM,
+                   help="controller law (default: %(default)s; velocity = the paper's "
+                        "literal eq. 3)")
     p.add_argument("--no-feedforward", action="store_true",
                    help="do not give the controller the steady-state map (temperature -> "
                         "input) from the identified steps")
@@ -565,7 +580,7 @@ def main(argv=None) -> int:
                              + (f"; bench rise {_fmt(r.bench.rise_time_s)} s, overshoot "
                                 f"{_fmt(r.bench.overshoot_pct, '.1f')} %" if r.bench else ""))
             lines.append("Load with: --ros-args --params-file THIS_FILE (node: switching_pi)")
-            path = write_yaml(args.output, switching_pi_parameters(result.config),
+            path = write_yaml(args.output, switching_pi_parameters(result.config, result.form),
                               header="\n".join(lines))
             print(f"wrote {path}")
         return 0

@@ -28,10 +28,17 @@ from dataclasses import dataclass, fields, replace
 from scipy.interpolate import interp1d
 
 from pt326_driver.parameter_schema import Param, Schema
-from pt326_sim.facts import (DAQ_OUTPUT_RANGE, EQ3_KI, EQ3_KP, REGION_BOUNDS, SAMPLE_TIME,
-                             STAIRCASE_INPUTS, STAIRCASE_TEMPERATURES)
+from pt326_sim.facts import (
+    DAQ_OUTPUT_RANGE,
+    EQ3_KI,
+    EQ3_KP,
+    REGION_BOUNDS,
+    SAMPLE_TIME,
+    STAIRCASE_INPUTS,
+    STAIRCASE_TEMPERATURES,
+)
 
-from .base import ConfigError, ControlStep, Controller, clamp
+from .base import ConfigError, Controller, ControlStep, clamp
 
 #: Recommended derivative on the measurement, a little under the plant's air-path lag plus
 #: delay (0.39 s): it removes most of the overshoot fast steps get from that lag
@@ -88,7 +95,7 @@ class SwitchingPIConfig:
             raise ConfigError(reason)
 
     @classmethod
-    def from_parameters(cls, values: dict) -> "SwitchingPIConfig":
+    def from_parameters(cls, values: dict) -> SwitchingPIConfig:
         """The node's parameter values (see :data:`PARAMETERS`) -> a validated config."""
         limits = [float(v) for v in values["output_limits"]]
         if len(limits) != 2:
@@ -182,7 +189,7 @@ class SwitchingPIConfig:
     def regions(self) -> int:
         return len(self.kp)
 
-    def with_changes(self, **changes) -> "SwitchingPIConfig":
+    def with_changes(self, **changes) -> SwitchingPIConfig:
         """A new validated config; raises :class:`ConfigError` with the reason if it is bad."""
         return replace(self, **changes)
 

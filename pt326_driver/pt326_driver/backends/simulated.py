@@ -25,7 +25,7 @@ PARAMETERS = Schema((
 ), "simulated bench")
 
 
-def backend_from_parameters(values: dict, log=None) -> "SimulatedBackend":
+def backend_from_parameters(values: dict, log=None) -> SimulatedBackend:
     d = PlantParams()
     noise = values["noise"]
     params = PlantParams(sensor_position=int(values["sensor_position"]),
