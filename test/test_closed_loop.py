@@ -71,7 +71,7 @@ class FixedGainP(Controller):
     def reconfigure(self, config):
         self.config = config
 
-    def reset(self, output=0.0):
+    def reset(self, output=0.0, error=None):
         self._u = output
 
     def forget_history(self):

@@ -134,8 +134,10 @@ class ControlLoop:
 
     # ---- configuration ------------------------------------------------------------------
     def replace_controller(self, controller: Controller) -> None:
-        """A new law, starting from the old one's output (no jump)."""
-        controller.reset(output=self.controller.output)
+        """A new law, continuing from the old one's output and last error (no jump)."""
+        last = self.last_step
+        controller.reset(output=self.controller.output,
+                         error=None if last is None else last.error)
         self.controller = controller
         self.last_step = None
 

@@ -18,11 +18,16 @@ from typing import Any
 
 import yaml
 
-#: (what, (node, parameter), (node, parameter)): values two nodes must hold equal.
+from pt326_sim.facts import DAQ_OUTPUT_RANGE, EQ1_COEFFICIENTS, SAMPLE_TIME
+
+#: (what, (node, parameter), (node, parameter), both nodes' default): values two nodes must
+#: hold equal.
 SHARED = (
-    ("sample time", ("driver", "sample_time"), ("switching_pi", "sample_time")),
-    ("output limits", ("driver", "output_limits"), ("switching_pi", "output_limits")),
-    ("calibration", ("driver", "calibration_coefficients"), ("calibration", "coefficients")),
+    ("sample time", ("driver", "sample_time"), ("switching_pi", "sample_time"), SAMPLE_TIME),
+    ("output limits", ("driver", "output_limits"), ("switching_pi", "output_limits"),
+     list(DAQ_OUTPUT_RANGE)),
+    ("calibration", ("driver", "calibration_coefficients"), ("calibration", "coefficients"),
+     list(EQ1_COEFFICIENTS)),
 )
 
 
@@ -80,13 +85,13 @@ def _flatten(params: dict, prefix: str = "") -> dict[str, Any]:
 
 
 def shared_value_problems(data: dict, namespace: str = "") -> list[str]:
-    """Where the file gives two nodes different values of what they must share (a value one
-    of them leaves at its default is not compared: the defaults agree)."""
+    """Where the file gives two nodes different values of what they must share (a value the
+    file leaves out is the node's default)."""
     problems = []
-    for what, (node_a, name_a), (node_b, name_b) in SHARED:
-        a = node_values(data, node_a, namespace).get(name_a)
-        b = node_values(data, node_b, namespace).get(name_b)
-        if a is not None and b is not None and _as_floats(a) != _as_floats(b):
+    for what, (node_a, name_a), (node_b, name_b), default in SHARED:
+        a = node_values(data, node_a, namespace).get(name_a, default)
+        b = node_values(data, node_b, namespace).get(name_b, default)
+        if _as_floats(a) != _as_floats(b):
             problems.append(f"{what}: {node_a}.{name_a} is {a} but {node_b}.{name_b} is {b}; "
                             "set it once (the /** section) or make them equal")
     return problems

@@ -70,8 +70,9 @@ class Controller(ABC):
         """Take a new config at run time without a jump of the actuator."""
 
     @abstractmethod
-    def reset(self, output: float = 0.0) -> None:
-        """Start again from ``output`` volts with no history."""
+    def reset(self, output: float = 0.0, error: float | None = None) -> None:
+        """Start again from ``output`` volts; ``error``: the last sample's error, to continue
+        without a jump from another law (None: from rest, no history)."""
 
     @abstractmethod
     def forget_history(self) -> None:

@@ -59,13 +59,15 @@ def bumpless_integral(integral: float, error: float, kp_old: float, kp_new: floa
 class PositionalSwitchingPI(SwitchingLaw):
     """Switching PI, positional form; call :meth:`update` once per sample."""
 
-    def reset(self, output: float = 0.0) -> None:
-        super().reset(output)
-        self._integral = self._u
+    def reset(self, output: float = 0.0, error: float | None = None) -> None:
+        super().reset(output, error)
+        kp = self.config.kp[self._region]
+        # with a previous error, the integrator that gives ``output`` from it (bumpless)
+        self._integral = self.config.clamp(self._u - (0.0 if error is None else kp * error))
         self._setpoint: float | None = None
         self._y_prev: float | None = None
         self._slope = 0.0  # filtered dy/dt (degC/s)
-        self._ep_prev: float | None = None  # the P path's last error (e - Td dy/dt)
+        self._ep_prev: float | None = error  # the P path's last error (e - Td dy/dt)
 
     def forget_history(self) -> None:
         """No derivative across the gap, no stale previous error (the integrator, the

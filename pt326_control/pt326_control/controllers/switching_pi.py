@@ -238,11 +238,12 @@ class SwitchingLaw(Controller):
         super().__init__(config or SwitchingPIConfig())
         self.reset()
 
-    def reset(self, output: float = 0.0) -> None:
-        """Start again from ``output`` volts (clamped), no stored error, region of that output."""
+    def reset(self, output: float = 0.0, error: float | None = None) -> None:
+        """Start again from ``output`` volts (clamped) in the region of that output, with
+        ``error`` as the previous error (None: from rest)."""
         c = self.config
         self._u = c.clamp(float(output))
-        self._e_prev: float | None = None
+        self._e_prev: float | None = error
         self._region = region_of(self._u, c.region_bounds, 0, 0.0)
 
     def forget_history(self) -> None:

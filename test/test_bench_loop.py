@@ -1,0 +1,136 @@
+"""The driver's loop without ROS: sequencing, lock-step, watchdog, faults and reopen, shutdown."""
+
+import math
+
+import pytest
+
+from pt326_driver.backends.base import Backend, BackendError
+from pt326_driver.backends.simulated import SimulatedBackend
+from pt326_driver.bench_loop import BenchLoop
+from pt326_driver.interlocks import HeaterInterlock, InterlockConfig
+from pt326_sim.plant import PT326Plant
+
+
+class FlakyBackend(Backend):
+    """A bench that records writes and fails on demand."""
+
+    simulated = True
+
+    def __init__(self):
+        self.writes, self.fail, self.opens, self.closes = [], False, 0, 0
+
+    def open(self):
+        if self.fail:
+            raise BackendError("still unplugged")
+        self.opens += 1
+        self.writes.append(0.0)
+
+    def write_output(self, volts):
+        if self.fail:
+            raise BackendError("unplugged")
+        self.writes.append(volts)
+
+    def read_input(self):
+        if self.fail:
+            raise BackendError("unplugged")
+        return 1.0
+
+    def close(self):
+        self.closes += 1
+
+
+def loop(backend=None, lockstep=True, **interlock):
+    b = backend or SimulatedBackend(PT326Plant(seed=0))
+    bench = BenchLoop(b, HeaterInterlock(InterlockConfig(**interlock)), 0.1, lockstep, 0.5)
+    bench.open()
+    return bench
+
+
+def test_lockstep_publishes_the_first_sample_and_advances_only_on_its_answer():
+    bench = loop()
+    tick = bench.start(now=0.0)
+    assert tick.clock == 0.0 and tick.voltage is not None and tick.applied is None
+    tick = bench.command(2.0, now=0.01)
+    # the answer: the held command for the sample that passed, then /clock, then the sample
+    assert tick.applied == 2.0 and tick.clock == pytest.approx(0.1) and bench.samples == 2
+    bench.pause()  # the end of a run: commands still reach the heater, no new sample
+    last = bench.command(3.0, now=0.02)
+    assert last.voltage is None and bench.samples == 2 and bench.backend.plant.command == 3.0
+
+
+def test_a_missing_answer_times_out_and_is_counted():
+    bench = loop()
+    bench.start(now=0.0)
+    assert bench.watch(now=0.4).voltage is None
+    tick = bench.watch(now=0.6)
+    assert tick.voltage is not None and bench.handshake.missed == 1
+
+
+def test_the_watchdog_cuts_the_heater_and_says_so_once():
+    bench = loop(lockstep=False, command_timeout_samples=3)
+    bench.start(0.0)
+    bench.command(3.0, 0.0)
+    applied, warnings = [], []
+    for k in range(6):
+        tick = bench.step(0.1 * k)
+        applied.append(tick.applied)
+        warnings += [t for level, t in tick.logs if level == "warn"]
+    assert applied == [3.0, 3.0, 0.0, 0.0, 0.0, 0.0]
+    assert len(warnings) == 1 and "heater held at 0 V" in warnings[0]
+    tick = bench.command(1.0, 1.0)
+    assert any("back" in t for _, t in tick.logs) and bench.applied == 1.0
+
+
+def test_an_io_error_turns_the_heater_off_and_stops_the_samples_until_reopened():
+    b = FlakyBackend()
+    bench = loop(b, lockstep=False)
+    bench.start(0.0)
+    bench.command(2.0, 0.0)
+    b.fail = True
+    tick = bench.step(0.1)
+    assert bench.fault and tick.voltage is None and tick.applied is None
+    assert any(level == "error" for level, _ in tick.logs) and bench.applied == 0.0
+    assert bench.health().level == 2
+    assert bench.reopen_if_faulted().logs == [] and bench.fault  # still unplugged
+    b.fail = False
+    tick = bench.reopen_if_faulted()
+    assert bench.fault is None and b.writes[-1] == 0.0 and "0 V written" in tick.logs[0][1]
+    assert bench.step(0.2).voltage == 1.0
+
+
+def test_an_over_temperature_sample_trips_and_writes_zero_before_publishing():
+    b = FlakyBackend()
+    bench = loop(b, lockstep=False, trip_temperature=40.0)
+    bench.start(0.0)
+    bench.command(4.0, 0.0)
+    b.read_input = lambda: 2.0  # eq. (1): 42.5 degC
+    tick = bench.step(0.1)
+    assert bench.interlock.tripped and b.writes[-1] == 0.0 and tick.voltage == 2.0
+    assert any("over-temperature" in t for level, t in tick.logs if level == "error")
+
+
+def test_a_non_finite_command_is_refused_and_changes_nothing():
+    bench = loop(lockstep=False)
+    bench.start(0.0)
+    bench.command(1.5, 0.0)
+    tick = bench.command(math.nan, 0.0)
+    assert tick.logs[0][0] == "warn" and bench.applied == 1.5
+
+
+def test_shutdown_writes_zero_once_and_nothing_after_it():
+    b = FlakyBackend()
+    bench = loop(b, lockstep=False)
+    bench.start(0.0)
+    bench.command(3.0, 0.0)
+    assert bench.shutdown() == (True, "driver stopped: heater at 0 V")
+    assert bench.shutdown()[0]  # safe to call twice
+    n = len(b.writes)
+    assert bench.command(4.0, 1.0).applied is None and bench.step(1.0).voltage is None
+    assert len(b.writes) == n and bench.applied == 0.0
+
+
+def test_lockstep_needs_a_simulated_bench():
+    b = FlakyBackend()
+    b.simulated = False
+    with pytest.raises(ValueError, match="simulated backend"):
+        BenchLoop(b, HeaterInterlock(), 0.1, lockstep=True)
