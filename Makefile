@@ -8,7 +8,7 @@ PKGS   := pt326_sim pt326_driver pt326_control pt326_identification
 STAMP  := $(VENV)/.installed
 OUT    ?=
 
-.PHONY: venv experiment test colcon clean
+.PHONY: venv experiment test lint docs colcon clean
 
 venv: $(STAMP)
 
@@ -22,8 +22,15 @@ $(STAMP): requirements.txt $(foreach p,$(PKGS),$(p)/setup.py $(p)/setup.cfg $(p)
 experiment: $(STAMP)
 	$(BIN)/closed_loop_experiment --params-file params/pt326.yaml $(if $(OUT),--output-dir $(OUT))
 
-test: $(STAMP)
+test: $(STAMP) lint
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+# Regenerate docs/parameters.md from the nodes' parameter schemas (a test checks it is current).
+docs: $(STAMP)
+	$(BIN)/python -m pt326_control.parameter_docs
 
 # Build the packages as a ROS 2 workspace would (install/<pkg>/lib/<pkg>/<executable>).
 colcon: $(STAMP)
