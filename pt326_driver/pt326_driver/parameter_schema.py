@@ -23,7 +23,7 @@ it, and the node's error says to write ``1.0``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Iterable, Mapping
 
 SCALAR_TYPES = {bool: "bool", int: "integer", float: "double", str: "string"}
@@ -201,8 +201,8 @@ class Schema:
 
     def prefixed(self, prefix: str) -> "Schema":
         """The same parameters under ``prefix`` (e.g. ``sim.``)."""
-        return Schema(tuple(Param(**{**p.__dict__, "name": prefix + p.name})
-                            for p in self.params), self.title)
+        return Schema(tuple(replace(p, name=prefix + p.name) for p in self.params),
+                      self.title)
 
     def defaults(self) -> dict[str, Any]:
         return {p.name: p.default for p in self.params}
