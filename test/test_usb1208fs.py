@@ -20,9 +20,10 @@ from usb1208fs_emulator import EmulatedBus, EmulatorMisuse, FakeClock  # noqa: E
 
 from pt326_driver.backends import usb1208fs_protocol as proto  # noqa: E402
 from pt326_driver.backends.base import BackendError  # noqa: E402
-from pt326_driver.backends.usb1208fs import (Usb1208fsBackend, Usb1208fsConfig,  # noqa: E402
-                                             Usb1208fsDevice, available_hid_modules,
-                                             find_boxes, udev_rules_path)
+from pt326_driver.backends.usb1208fs import Usb1208fsBackend, Usb1208fsConfig  # noqa: E402
+from pt326_driver.backends.usb1208fs_device import Usb1208fsDevice  # noqa: E402
+from pt326_driver.backends.usb1208fs_help import udev_rules_path  # noqa: E402
+from pt326_driver.backends.usb1208fs_hid import available_hid_modules, find_boxes  # noqa: E402
 from pt326_driver.daq_tools import blink_daq_main, list_daq_main  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -545,7 +546,7 @@ def test_backend_from_node_declares_read_only_parameters():
     from rclpy.node import Node
 
     from pt326_control.in_process_graph import InProcessGraph
-    from pt326_driver.backends.usb1208fs import backend_from_node
+    from pt326_driver.backends.usb1208fs import PARAMETERS, backend_from_node
 
     bus = EmulatedBus()
     three_boxes(bus)
@@ -563,7 +564,7 @@ def test_backend_from_node_declares_read_only_parameters():
                                                  ain_range="single_ended_10v",
                                                  signal_scale=2.0)
         names = [n for n in node._parameters if n.startswith("usb1208fs.")]
-        assert len(names) == 9
+        assert sorted(names) == sorted(PARAMETERS.prefixed("usb1208fs.").names)
         assert all(node.describe_parameter(n).read_only for n in names)
         bad = graph.add(Bare, use_sim_time=False,
                         parameters={"usb1208fs.serial_number": 1234567})  # unquoted digits

@@ -18,8 +18,10 @@ import sys
 from typing import Any, Sequence
 
 from .backends.base import BackendError
-from .backends.usb1208fs import (HID_MODULE_CHOICES, Usb1208fsDevice, find_boxes,
-                                 no_device_message, resolve_hid_modules, select_box)
+from .backends.usb1208fs_device import Usb1208fsDevice
+from .backends.usb1208fs_help import no_device_message
+from .backends.usb1208fs_hid import (HID_MODULE_CHOICES, find_boxes, resolve_hid_modules,
+                                     select_box)
 from .backends.usb1208fs_protocol import DEVICE_ID_TEXT
 
 
