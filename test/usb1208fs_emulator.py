@@ -43,11 +43,29 @@ The host side (cython-hidapi 0.15, as the notes and a check without a device say
 Faults: :meth:`EmulatedBox.inject_report` (stale reports), :meth:`~EmulatedBox.drop_replies`
 (timeouts), :meth:`~EmulatedBox.fail_writes`, ``spam_report`` (a report returned by every
 read), ``deny_open`` (no permission), :meth:`~EmulatedBox.unplug` / :meth:`~EmulatedBox.replug`.
+
+A box that is plugged but hung (in real time, on the caller's thread, as the kernel does)
+    * :meth:`~EmulatedBox.hang_writes`: the next writes stall (the firmware does not take the
+      control transfer). A stalled write blocks until :meth:`~EmulatedBox.release` (it then
+      completes late: the command takes effect), a :meth:`~EmulatedBox.port_reset`, an
+      unplug, or the kernel's timeout (``EmulatedBus.kernel_timeout``: 5 s hidraw, 1 s
+      libusb, as usbhid and hidapi-libusb); then it returns -1 and did nothing.
+    * Writes go through the box's one control endpoint in order: a write behind a stalled one
+      waits for it (up to the kernel's timeout, then -1).
+    * ``firmware_dead = True``: every write stalls, whatever is done, until the box loses
+      power (unplug / replug).
+    * :meth:`~EmulatedBox.hang_reads`: the next reads block past their own timeout, until
+      released, reset, unplugged or the kernel's timeout; then ``[]``.
+    * :meth:`~EmulatedBox.port_reset` (USBDEVFS_RESET): stalled calls return with an error,
+      handles die, the box is re-configured (a new connection, new paths). Whether the real
+      box's DAC goes to 0 V on a bus reset is unknown, so by default it keeps its value
+      (``bus_reset_zeroes_outputs``). :meth:`EmulatedBus.port_reset` finds the box by path.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -138,12 +156,23 @@ class EmulatedBox:
         self._drop = 0
         self._write_failures = 0
         self._handles: list["EmulatedDevice"] = []
+        # hangs
+        self.firmware_dead = False
+        self.bus_reset_zeroes_outputs = False
+        self.port_resets = 0
+        self.stalled_calls = 0  # calls that stalled, in total
+        self._hang_writes = 0
+        self._hang_reads = 0
+        self._unstick = threading.Event()
+        self._wake_reason = ""
+        self._ep0 = threading.Lock()  # the control endpoint: one transfer at a time
 
     # ---- plugging ------------------------------------------------------------------------
     def replug(self) -> None:
         """Plug in (again): a new connection, new paths, the DACs at 0 (power-on)."""
         if self.plugged:
             self.unplug()
+        self.firmware_dead = False
         self.plugged = True
         self.connection += 1
         self.paths = self.bus._allocate_paths()
@@ -153,6 +182,7 @@ class EmulatedBox:
         """Pull the cable: open handles die, the box loses power (outputs at 0 V)."""
         self.plugged = False
         self._handles.clear()
+        self._wake("unplugged")
         self._set_outputs_to_zero()
 
     def _set_outputs_to_zero(self) -> None:
@@ -176,6 +206,58 @@ class EmulatedBox:
     def fail_writes(self, n: int = 1) -> None:
         """The next ``n`` writes fail (write() returns -1) though the box stays plugged."""
         self._write_failures += n
+
+    def hang_writes(self, n: int = 1) -> None:
+        """The next ``n`` writes stall (see the module docstring)."""
+        self._hang_writes = n
+
+    def hang_reads(self, n: int = 1) -> None:
+        """The next ``n`` reads block past their timeout (see the module docstring)."""
+        self._hang_reads = n
+
+    def release(self) -> None:
+        """The stall ends by itself: stalled writes complete (late), stalled reads return."""
+        self._hang_writes = self._hang_reads = 0
+        self._wake("released")
+
+    def port_reset(self) -> None:
+        """A USB port reset (USBDEVFS_RESET) of this box; see the module docstring."""
+        self.port_resets += 1
+        self._hang_writes = self._hang_reads = 0
+        self._wake("reset")
+        if not self.plugged:
+            raise OSError("No such device")
+        self._handles.clear()
+        self.connection += 1
+        self.paths = self.bus._allocate_paths()
+        if self.bus_reset_zeroes_outputs:
+            self._set_outputs_to_zero()
+
+    def _wake(self, reason: str) -> None:
+        self._wake_reason = reason
+        self._unstick.set()
+        self._unstick = threading.Event()  # later stalls wait again
+
+    def _stall(self, timeout: float) -> str:
+        """Block like a transfer the device does not answer: why it ended."""
+        self.stalled_calls += 1
+        if not self._unstick.wait(timeout):
+            return "timeout"
+        return self._wake_reason
+
+    def _next_write_stalls(self) -> bool:
+        if self.firmware_dead:
+            return True
+        if self._hang_writes > 0:
+            self._hang_writes -= 1
+            return True
+        return False
+
+    def _next_read_stalls(self) -> bool:
+        if self._hang_reads > 0:
+            self._hang_reads -= 1
+            return True
+        return False
 
     # ---- what a test looks at ------------------------------------------------------------
     def aout_writes(self, connection: int | None = None,
@@ -246,9 +328,10 @@ class EmulatedBus:
     """The USB bus: boxes that can be plugged and unplugged, seen through hidapi modules."""
 
     def __init__(self, sleep: Callable[[float], None] = time.sleep,
-                 reverse_order: bool = False) -> None:
+                 reverse_order: bool = False, kernel_timeout: float | None = None) -> None:
         self.sleep = sleep
         self.reverse_order = reverse_order
+        self._kernel_timeout = kernel_timeout
         self.boxes: list[EmulatedBox] = []
         self._next_node = 0
         self._next_port = 2
@@ -263,6 +346,21 @@ class EmulatedBus:
     def module(self, name: str = "hidraw", visible: bool = True) -> "EmulatedHidModule":
         """The bus as seen through cython-hidapi's ``hidraw`` or ``hid`` module."""
         return EmulatedHidModule(self, name, visible)
+
+    def kernel_timeout(self, module_name: str) -> float:
+        """Real seconds the kernel lets a transfer block: usbhid's USB_CTRL_SET_TIMEOUT (5 s)
+        for hidraw, hidapi-libusb's 1 s for hid; one value for both if given."""
+        if self._kernel_timeout is not None:
+            return self._kernel_timeout
+        return 5.0 if module_name == "hidraw" else 1.0
+
+    def port_reset(self, path: bytes) -> str:
+        """Reset the box that has ``path`` (as the driver's usbfs reset does); OSError if none."""
+        for box in self.boxes:
+            if box.plugged and any(path in paths.values() for paths in box.paths.values()):
+                box.port_reset()
+                return f"emulated reset of {box.serial}"
+        raise OSError(f"no USB device for {path!r}")
 
     def _allocate_paths(self) -> dict[str, dict[int, bytes]]:
         port = self._next_port
@@ -383,6 +481,24 @@ class EmulatedDevice:
         if not self._libusb and len(data) < 2:
             self._error = "Invalid argument"  # hidraw: "passed too short report"
             return -1
+        timeout = self._module.bus.kernel_timeout(self._module.__name__)
+        if not box._ep0.acquire(timeout=timeout):  # queued behind a stalled transfer
+            self._error = "Connection timed out" if not self._libusb else ""
+            return -1
+        try:
+            return self._write_on_ep0(box, data, timeout)
+        finally:
+            box._ep0.release()
+
+    def _write_on_ep0(self, box: EmulatedBox, data: bytes, timeout: float) -> int:
+        if box._next_write_stalls():
+            why = box._stall(timeout)
+            if why != "released":
+                self._error = {"timeout": "Connection timed out"}.get(why, "No such device")
+                return -1
+        if not self._alive():
+            self._error = "No such device" if not self._libusb else ""
+            return -1
         if box._write_failures > 0:
             box._write_failures -= 1
             self._error = "Broken pipe" if not self._libusb else ""
@@ -395,6 +511,11 @@ class EmulatedDevice:
         self.reads += 1
         if not self._alive():
             raise OSError("read error")
+        if box._next_read_stalls():
+            box._stall(self._module.bus.kernel_timeout(self._module.__name__))
+            if not self._alive():
+                raise OSError("read error")
+            return []
         if self._queue:
             return list(self._queue.popleft()[:max_length])
         if box.spam_report is not None and self.interface == 0:
