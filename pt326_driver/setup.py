@@ -9,7 +9,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/udev', ['udev/70-pt326-usb1208fs.rules']),
+        ('share/' + package_name + '/udev', ['udev/70-pt326-usb1208fs.rules',
+                                                 'udev/70-pt326-usb1208fs-plugdev.rules']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -22,12 +22,13 @@ from pt326_driver.backends import usb1208fs_protocol as proto  # noqa: E402
 from pt326_driver.backends.base import BackendError  # noqa: E402
 from pt326_driver.backends.usb1208fs import Usb1208fsBackend, Usb1208fsConfig  # noqa: E402
 from pt326_driver.backends.usb1208fs_device import Usb1208fsDevice  # noqa: E402
-from pt326_driver.backends.usb1208fs_help import udev_rules_path  # noqa: E402
+from pt326_driver.backends.usb1208fs_help import udev_hint, udev_rules_path  # noqa: E402
 from pt326_driver.backends.usb1208fs_hid import available_hid_modules, find_boxes  # noqa: E402
 from pt326_driver.daq_tools import blink_daq_main, list_daq_main  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 RULES = REPO / "pt326_driver" / "udev" / "70-pt326-usb1208fs.rules"
+GROUP_RULES = REPO / "pt326_driver" / "udev" / "70-pt326-usb1208fs-plugdev.rules"
 DIFFERENTIAL = [r for r in proto.INPUT_RANGES.values() if not r.single_ended]
 SINGLE_ENDED = proto.INPUT_RANGES["single_ended_10v"]
 
@@ -799,12 +800,18 @@ def test_real_hidapi_driver_main_prints_one_line_not_a_traceback(capsys):
     assert "Traceback" not in err and "udevadm trigger" in err
 
 
-def test_udev_rule_covers_hidraw_and_libusb_in_lowercase():
-    rules = [line for line in RULES.read_text().splitlines()
+@pytest.mark.parametrize("path,grant", [
+    (RULES, 'TAG+="uaccess"'), (GROUP_RULES, 'GROUP="plugdev", MODE="0660"')])
+def test_udev_rules_cover_hidraw_and_libusb_in_lowercase(path, grant):
+    """The seat rule (uaccess) and the one for ssh or a service (plugdev group)."""
+    rules = [line for line in path.read_text().splitlines()
              if line.strip() and not line.startswith("#")]
     assert len(rules) == 2
     assert any(r.startswith('KERNEL=="hidraw*"') for r in rules)
     assert any(r.startswith('SUBSYSTEM=="usb"') for r in rules)
     for r in rules:
         assert 'ATTRS{idVendor}=="09db"' in r and 'ATTRS{idProduct}=="0082"' in r
-        assert 'TAG+="uaccess"' in r
+        assert r.endswith(grant)
+    assert path.name in (REPO / "pt326_driver" / "setup.py").read_text()  # installed
+    assert Path(udev_rules_path(path.name)) == path
+    assert path.name in udev_hint()  # the errors name both
