@@ -39,14 +39,21 @@ def wait_until(condition, timeout: float) -> bool:
     return True
 
 
+#: The box of the test running (its serial names the backend's threads).
+SERIAL = ["01HU0000"]
+
+
 def usb_threads() -> list[threading.Thread]:
-    return [t for t in threading.enumerate() if t.name.startswith("usb1208fs")]
+    """The threads of this test's box: its workers and USB resets."""
+    return [t for t in threading.enumerate()
+            if t.name.startswith("usb1208fs") and t.name.endswith(SERIAL[0])]
 
 
 def hung_bench(kernel_timeout: float, reset: bool, **config):
     """A box reading 1.0 V, its backend (open, heater at 1.5 V)."""
+    SERIAL[0] = f"01HU{int(SERIAL[0][4:]) + 1:04d}"
     bus = EmulatedBus(kernel_timeout=kernel_timeout)
-    box = bus.add_box("01AA0001", analog_input=lambda pin: 1.0 if pin == 0 else 0.0)
+    box = bus.add_box(SERIAL[0], analog_input=lambda pin: 1.0 if pin == 0 else 0.0)
     backend = Usb1208fsBackend(Usb1208fsConfig(**{**FAST, **config}),
                                hid_module=bus.module("hidraw"),
                                usb_reset=(lambda b: bus.port_reset(b.path)) if reset else None,

@@ -94,6 +94,7 @@ class IoWorker:
             if task is None:
                 return
             task()
+            del task  # holds the caller's objects (the device) while the queue is empty
 
 
 def _quietly(fn: Callable[[], None]) -> None:

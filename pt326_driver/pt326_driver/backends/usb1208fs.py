@@ -354,7 +354,8 @@ class Usb1208fsBackend(Backend):
         if self._reset_thread is not None and self._reset_thread.is_alive():
             return
         self._reset_thread = threading.Thread(target=self._reset_quietly, args=(box,),
-                                              name="usb1208fs reset", daemon=True)
+                                              name=f"usb1208fs reset {box.serial}",
+                                              daemon=True)
         self._reset_thread.start()
 
     def _reset_quietly(self, box: BoxInfo) -> None:
@@ -371,7 +372,7 @@ class Usb1208fsBackend(Backend):
             return box
         if self._usb_reset is None:
             return box
-        worker = IoWorker("usb1208fs reset on open")
+        worker = IoWorker(f"usb1208fs reset on open {box.serial}")
         try:
             done = worker.call(lambda: self._usb_reset(box), RESET_DEADLINE, "USB reset")
         except OSError as exc:

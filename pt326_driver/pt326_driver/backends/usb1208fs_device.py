@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import time
+import weakref
 from typing import Callable
 
 from .base import BackendError
@@ -76,6 +77,8 @@ class Usb1208fsDevice:
         if self._worker is not None:
             return
         self._worker = IoWorker(f"usb1208fs {self.box.serial or self.box.path_text}")
+        # a device dropped without close() must not leave its idle worker thread behind
+        weakref.finalize(self, self._worker.finish)
         try:
             self._run(self._open_handle, "opening")
         except DeadlineMissed:
