@@ -573,6 +573,14 @@ def test_backend_from_node_declares_read_only_parameters():
             backend_from_node(bad, hid_module=bus.module("hidraw"))
 
 
+def test_the_hardware_docs_hold_the_parameter_table_generated_from_the_schema():
+    from pt326_driver.backends.usb1208fs import PARAMETERS
+
+    docs = (REPO / "docs" / "hardware.md").read_text()
+    assert PARAMETERS.prefixed("usb1208fs.").markdown() in docs, (
+        "docs/hardware.md is out of date: paste PARAMETERS.prefixed('usb1208fs.').markdown()")
+
+
 # ---- the whole graph on the emulated DAQ ---------------------------------------------------------
 #: A bench wired unlike the paper's, so the interface-circuit parameters are exercised: a x6.5
 #: amplifier (the DAQ puts out half the paper's volts), the measured signal through a
