@@ -20,13 +20,15 @@ from usb1208fs_emulator import EmulatedBus, EmulatorMisuse, FakeClock  # noqa: E
 
 from pt326_driver.backends import usb1208fs_protocol as proto  # noqa: E402
 from pt326_driver.backends.base import BackendError  # noqa: E402
-from pt326_driver.backends.usb1208fs import (Usb1208fsBackend, Usb1208fsConfig,  # noqa: E402
-                                             Usb1208fsDevice, available_hid_modules,
-                                             find_boxes, udev_rules_path)
+from pt326_driver.backends.usb1208fs import Usb1208fsBackend, Usb1208fsConfig  # noqa: E402
+from pt326_driver.backends.usb1208fs_device import Usb1208fsDevice  # noqa: E402
+from pt326_driver.backends.usb1208fs_help import udev_hint, udev_rules_path  # noqa: E402
+from pt326_driver.backends.usb1208fs_hid import available_hid_modules, find_boxes  # noqa: E402
 from pt326_driver.daq_tools import blink_daq_main, list_daq_main  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 RULES = REPO / "pt326_driver" / "udev" / "70-pt326-usb1208fs.rules"
+GROUP_RULES = REPO / "pt326_driver" / "udev" / "70-pt326-usb1208fs-plugdev.rules"
 DIFFERENTIAL = [r for r in proto.INPUT_RANGES.values() if not r.single_ended]
 SINGLE_ENDED = proto.INPUT_RANGES["single_ended_10v"]
 
@@ -544,8 +546,8 @@ def test_blink_daq_blinks_only_the_chosen_box(capsys):
 def test_backend_from_node_declares_read_only_parameters():
     from rclpy.node import Node
 
+    from pt326_driver.backends.usb1208fs import PARAMETERS, backend_from_node
     from pt326_driver.in_process_graph import InProcessGraph
-    from pt326_driver.backends.usb1208fs import backend_from_node
 
     bus = EmulatedBus()
     three_boxes(bus)
@@ -563,12 +565,20 @@ def test_backend_from_node_declares_read_only_parameters():
                                                  ain_range="single_ended_10v",
                                                  signal_scale=2.0)
         names = [n for n in node._parameters if n.startswith("usb1208fs.")]
-        assert len(names) == 9
+        assert sorted(names) == sorted(PARAMETERS.prefixed("usb1208fs.").names)
         assert all(node.describe_parameter(n).read_only for n in names)
         bad = graph.add(Bare, use_sim_time=False,
                         parameters={"usb1208fs.serial_number": 1234567})  # unquoted digits
         with pytest.raises(ValueError, match="quote it"):
             backend_from_node(bad, hid_module=bus.module("hidraw"))
+
+
+def test_the_hardware_docs_hold_the_parameter_table_generated_from_the_schema():
+    from pt326_driver.backends.usb1208fs import PARAMETERS
+
+    docs = (REPO / "docs" / "hardware.md").read_text()
+    assert PARAMETERS.prefixed("usb1208fs.").markdown() in docs, (
+        "docs/hardware.md is out of date: paste PARAMETERS.prefixed('usb1208fs.').markdown()")
 
 
 # ---- the whole graph on the emulated DAQ ---------------------------------------------------------
@@ -798,12 +808,18 @@ def test_real_hidapi_driver_main_prints_one_line_not_a_traceback(capsys):
     assert "Traceback" not in err and "udevadm trigger" in err
 
 
-def test_udev_rule_covers_hidraw_and_libusb_in_lowercase():
-    rules = [line for line in RULES.read_text().splitlines()
+@pytest.mark.parametrize("path,grant", [
+    (RULES, 'TAG+="uaccess"'), (GROUP_RULES, 'GROUP="plugdev", MODE="0660"')])
+def test_udev_rules_cover_hidraw_and_libusb_in_lowercase(path, grant):
+    """The seat rule (uaccess) and the one for ssh or a service (plugdev group)."""
+    rules = [line for line in path.read_text().splitlines()
              if line.strip() and not line.startswith("#")]
     assert len(rules) == 2
     assert any(r.startswith('KERNEL=="hidraw*"') for r in rules)
     assert any(r.startswith('SUBSYSTEM=="usb"') for r in rules)
     for r in rules:
         assert 'ATTRS{idVendor}=="09db"' in r and 'ATTRS{idProduct}=="0082"' in r
-        assert 'TAG+="uaccess"' in r
+        assert r.endswith(grant)
+    assert path.name in (REPO / "pt326_driver" / "setup.py").read_text()  # installed
+    assert Path(udev_rules_path(path.name)) == path
+    assert path.name in udev_hint()  # the errors name both
