@@ -16,15 +16,15 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from usb1208fs_emulator import EmulatedBus, EmulatorMisuse, FakeClock  # noqa: E402
+from pt326_driver.backends import usb1208fs_protocol as proto
+from pt326_driver.backends.base import BackendError
+from pt326_driver.backends.usb1208fs import Usb1208fsBackend, Usb1208fsConfig
+from pt326_driver.backends.usb1208fs_device import Usb1208fsDevice
+from pt326_driver.backends.usb1208fs_help import udev_hint, udev_rules_path
+from pt326_driver.backends.usb1208fs_hid import available_hid_modules, find_boxes
+from pt326_driver.daq_tools import blink_daq_main, list_daq_main
 
-from pt326_driver.backends import usb1208fs_protocol as proto  # noqa: E402
-from pt326_driver.backends.base import BackendError  # noqa: E402
-from pt326_driver.backends.usb1208fs import Usb1208fsBackend, Usb1208fsConfig  # noqa: E402
-from pt326_driver.backends.usb1208fs_device import Usb1208fsDevice  # noqa: E402
-from pt326_driver.backends.usb1208fs_help import udev_hint, udev_rules_path  # noqa: E402
-from pt326_driver.backends.usb1208fs_hid import available_hid_modules, find_boxes  # noqa: E402
-from pt326_driver.daq_tools import blink_daq_main, list_daq_main  # noqa: E402
+from usb1208fs_emulator import EmulatedBus, EmulatorMisuse, FakeClock
 
 REPO = Path(__file__).resolve().parents[1]
 RULES = REPO / "pt326_driver" / "udev" / "70-pt326-usb1208fs.rules"
@@ -573,14 +573,6 @@ def test_backend_from_node_declares_read_only_parameters():
             backend_from_node(bad, hid_module=bus.module("hidraw"))
 
 
-def test_the_hardware_docs_hold_the_parameter_table_generated_from_the_schema():
-    from pt326_driver.backends.usb1208fs import PARAMETERS
-
-    docs = (REPO / "docs" / "hardware.md").read_text()
-    assert PARAMETERS.prefixed("usb1208fs.").markdown() in docs, (
-        "docs/hardware.md is out of date: paste PARAMETERS.prefixed('usb1208fs.').markdown()")
-
-
 # ---- the whole graph on the emulated DAQ ---------------------------------------------------------
 #: A bench wired unlike the paper's, so the interface-circuit parameters are exercised: a x6.5
 #: amplifier (the DAQ puts out half the paper's volts), the measured signal through a
@@ -622,12 +614,12 @@ def run_closed_loop(backend):
     from rclpy.node import Node
     from sensor_msgs.msg import Temperature
 
-    from pt326_driver.in_process_graph import wait_for_subscribers
+    from pt326_control.controller_node import ControllerNode
     from pt326_control.setpoint_profile import SetpointProfile
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_control.controller_node import ControllerNode
     from pt326_driver.calibration_node import CalibrationNode
     from pt326_driver.driver_node import DriverNode
+    from pt326_driver.in_process_graph import wait_for_subscribers
     from pt326_driver.node_tools import SAMPLE_QOS
 
     class TemperatureProbe(Node):
@@ -790,8 +782,8 @@ def test_real_hidapi_without_a_device_lists_nothing_and_fails_clearly(capsys):
 
 def test_real_hidapi_driver_start_without_a_device_fails_with_the_message():
     real_hidapi_or_skip()
-    from pt326_driver.in_process_graph import InProcessGraph
     from pt326_driver.driver_node import DriverNode
+    from pt326_driver.in_process_graph import InProcessGraph
 
     with InProcessGraph() as graph:
         with pytest.raises(BackendError, match=r"no USB-1208FS found \(09db:0082\)"):

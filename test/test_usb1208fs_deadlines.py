@@ -298,8 +298,8 @@ def run_driver_through_a_hang(backend, box, hang, slow_recovery=True):
         before = len(box.aout_log)
         hang()
         # the fault path, through the deadline (well before the emulated kernel gives up)
-        assert graph.spin_until(lambda: driver.fault is not None, 2.0), "no fault"
-        seen["fault"] = driver.fault
+        assert graph.spin_until(lambda: driver.loop.fault is not None, 2.0), "no fault"
+        seen["fault"] = driver.loop.fault
         seen["silent_from"] = len(voltages)
         if slow_recovery:  # the node keeps running: diagnostics say ERROR and name the hang
             assert graph.spin_until(lambda: any(
