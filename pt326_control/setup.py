@@ -10,6 +10,9 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
+    # the console's page and its vendored uPlot ship inside the package (no CDN)
+    package_data={'pt326_control.console': ['static/*.html', 'static/*.js', 'static/*.css',
+                                            'static/vendor/*/*']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='PT326 maintainers',
@@ -21,6 +24,7 @@ setup(
             'switching_pi = pt326_control.switching_pi_node:main',
             'setpoint_profile = pt326_control.setpoint_profile_node:main',
             'closed_loop_experiment = pt326_control.experiment:main',
+            'console = pt326_control.console.cli:main',
         ],
     },
 )

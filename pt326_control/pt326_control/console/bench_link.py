@@ -1,0 +1,76 @@
+"""The console's ROS ends for one bench: its topics in, its setpoint out, its services.
+
+Thin: each callback hands the message to the hub; nothing is decided here. All names are
+absolute, built from the bench's namespace, so one console node serves many benches.
+"""
+
+from __future__ import annotations
+
+import time
+
+from rclpy.node import Node
+from rclpy.parameter_client import AsyncParameterClient
+from sensor_msgs.msg import Temperature
+from std_msgs.msg import Float64, UInt8
+from std_srvs.srv import Trigger
+
+from pt326_driver.node_tools import SAMPLE_QOS
+
+from .hub import ConsoleHub
+
+#: The controller parameters the page shows (and, of these, sets form, kp and ki).
+SHOWN_PARAMETERS = ("form", "kp", "ki", "setpoint_limits")
+
+
+def absolute(namespace: str, name: str) -> str:
+    return f"{namespace.rstrip('/')}/{name}"
+
+
+class BenchLink:
+    def __init__(self, node: Node, hub: ConsoleHub, namespace: str) -> None:
+        self.node, self.hub, self.namespace = node, hub, namespace
+        ns = namespace
+        self.controller_name = absolute(ns, "switching_pi")
+        self.setpoint_pub = node.create_publisher(Float64, absolute(ns, "setpoint"), SAMPLE_QOS)
+        sub = node.create_subscription
+        self.subscriptions = [
+            sub(Temperature, absolute(ns, "temperature"), self._on_temperature, SAMPLE_QOS),
+            sub(Float64, absolute(ns, "setpoint"),
+                lambda m: self._update(lambda s: s.on_setpoint(m.data)), SAMPLE_QOS),
+            sub(Float64, absolute(ns, "actuator_command"),
+                lambda m: self._update(lambda s: s.on_command(m.data), wake=True), SAMPLE_QOS),
+            sub(Float64, absolute(ns, "applied_command"),
+                lambda m: self._update(lambda s: s.on_applied(m.data)), SAMPLE_QOS),
+            sub(UInt8, absolute(ns, "active_region"),
+                lambda m: self._update(lambda s: s.on_region(m.data), wake=True), SAMPLE_QOS),
+        ]
+        self.parameters = AsyncParameterClient(node, self.controller_name)
+        # the driver's service is becoming private (<ns>/driver/reset_trip): prefer that one
+        self.reset_clients = [node.create_client(Trigger, absolute(ns, "driver/reset_trip")),
+                              node.create_client(Trigger, absolute(ns, "reset_trip"))]
+        self.form_choices: list[str] | None = None
+        self.parameters_known = False
+        self.recorder = None
+        self.recording_dir = None
+        self.recording_setpoint: float | None = None
+
+    def _update(self, change, wake: bool = False) -> None:
+        self.hub.update(self.namespace, change, wake)
+
+    def _on_temperature(self, msg: Temperature) -> None:
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self._update(lambda s: s.on_temperature(t, msg.temperature, time.time()))
+
+    def reset_client(self):
+        """The driver's reset_trip service that is up (the private name first), or None."""
+        for client in self.reset_clients:
+            if client.service_is_ready():
+                return client
+        return None
+
+    def destroy(self) -> None:
+        for s in self.subscriptions:
+            self.node.destroy_subscription(s)
+        for c in self.reset_clients:
+            self.node.destroy_client(c)
+        self.node.destroy_publisher(self.setpoint_pub)

@@ -1,0 +1,122 @@
+"""One bench as the page sees it: readouts, plot window, health, controls' outcomes.
+
+Plain Python; no ROS. The node feeds messages in (``on_*``), the server reads
+:meth:`BenchState.view`; :class:`~.hub.ConsoleHub` serialises the two with a lock.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .health import HealthBoard, Status, banners
+from .last_step import LastStepCache
+from .samples import SampleWindow
+from .setpoint_check import SetpointCheck
+
+#: The command must exceed the applied value by this much (V), for this many samples in a
+#: row, before the page says the driver holds the heater off.
+HELD_OFF_MARGIN_V, HELD_OFF_SAMPLES = 0.05, 3
+
+
+class BenchState:
+    def __init__(self, namespace: str, span_s: float = 900.0) -> None:
+        self.namespace = namespace
+        self.window = SampleWindow(span_s=span_s)
+        self.health = HealthBoard()
+        self.setpoint_check = SetpointCheck()
+        self.metrics = LastStepCache()
+        self.temperature: float | None = None
+        self.setpoint: float | None = None
+        self.command: float | None = None
+        self.applied: float | None = None
+        self.region: int | None = None
+        self.last_sample_at: float | None = None
+        self.held_count = 0
+        self.setpoint_limits: tuple[float, float] | None = None
+        self.controller: dict = {"known": False}
+        self.results: dict[str, dict] = {}  # the last outcome of each kind of control
+        self.recording: dict = {"active": False}
+        self.last_run: dict | None = None
+
+    # ---- messages ---------------------------------------------------------------------
+    def on_temperature(self, t: float, value: float, now: float) -> bool:
+        if self.window.add_temperature(t, value, now) is None:
+            return False
+        self.temperature, self.last_sample_at = value, now
+        return True
+
+    def on_setpoint(self, value: float) -> None:
+        """The setpoint on the topic; one the controller would refuse (outside its
+        ``setpoint_limits``, non-finite) is not plotted as the one in force."""
+        if not math.isfinite(value):
+            return
+        lim = self.setpoint_limits
+        if lim is not None and not lim[0] <= value <= lim[1]:
+            return
+        self.setpoint = value
+        self.window.add_setpoint(value)
+
+    def on_command(self, volts: float) -> None:
+        if not math.isfinite(volts):
+            return
+        self.command = volts
+        self.window.add_command(volts)
+
+    def on_applied(self, volts: float) -> None:
+        if not math.isfinite(volts):
+            return
+        self.applied = volts
+        self.window.add_applied(volts)
+        held = (self.command is not None
+                and self.command - volts > HELD_OFF_MARGIN_V and volts <= 1e-9)
+        self.held_count = self.held_count + 1 if held else 0
+
+    def on_region(self, region: int) -> None:
+        self.region = region
+        self.window.add_region(region)
+
+    def on_status(self, status: Status) -> None:
+        self.health.update(status)
+        if status is self.health.controller():
+            self.setpoint_check.controller_status(status.message, status.values,
+                                                  status.received)
+
+    def on_controller_parameters(self, values: dict, form_choices: list[str]) -> None:
+        values = {k: (v if isinstance(v, (str, bool, int, float, type(None))) else list(v))
+                  for k, v in values.items() if k != "known"}  # array.array -> list
+        self.controller = {"known": True, "form": values.get("form"),
+                           "form_choices": form_choices,
+                           "kp": values.get("kp"), "ki": values.get("ki"),
+                           "setpoint_limits": values.get("setpoint_limits")}
+        lim = values.get("setpoint_limits")
+        if isinstance(lim, (list, tuple)) and len(lim) == 2:
+            self.setpoint_limits = (float(lim[0]), float(lim[1]))
+
+    def set_result(self, kind: str, ok: bool, message: str, now: float) -> None:
+        self.results[kind] = {"ok": ok, "message": message, "at": round(now, 3)}
+
+    # ---- for the page -----------------------------------------------------------------
+    def readouts(self) -> dict:
+        return {"temperature": self.temperature, "setpoint": self.setpoint,
+                "command": self.command, "applied": self.applied, "region": self.region}
+
+    def view(self, now: float) -> dict:
+        last = self.window.last
+        return {
+            "bench": self.namespace,
+            "readouts": self.readouts(),
+            "sample_time": self.window.sample_time(),
+            "last_sample_age_s": (None if self.last_sample_at is None
+                                  else round(now - self.last_sample_at, 2)),
+            "banners": banners(self.health, now, self.last_sample_at, self.window.sample_time(),
+                               self.held_count >= HELD_OFF_SAMPLES),
+            "health": self.health.view(now),
+            "trip": self.health.trip(),
+            "controller": self.controller,
+            "setpoint_request": self.setpoint_check.view(now),
+            "results": self.results,
+            "metrics": self.metrics.get(last.seq if last else 0,
+                                        lambda: self.window.rows, now),
+            "recording": self.recording,
+            "last_run": self.last_run,
+        }

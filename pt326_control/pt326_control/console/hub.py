@@ -1,0 +1,81 @@
+"""Where the node (its executor's thread) and the web server (its event loop's thread) meet.
+
+Plain Python; no ROS. The node writes messages into the benches' states and wakes the server;
+the server reads views and rows, and hands controls to the node's :class:`ControlPort`, which
+runs them on the executor's thread and answers through a ``concurrent.futures.Future``.
+One lock keeps the two threads apart; nothing slow runs under it.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from concurrent.futures import Future
+from typing import Callable, Protocol
+
+from .bench_state import BenchState
+
+
+class ControlPort(Protocol):
+    def submit(self, kind: str, bench: str, value) -> Future:
+        """Run a control ('setpoint', 'parameters', 'reset_trip', 'record') for a bench;
+        the future's result is (ok: bool, message: str)."""
+
+
+class ConsoleHub:
+    def __init__(self, span_s: float = 900.0, clock: Callable[[], float] = time.time) -> None:
+        self.span_s, self.clock = span_s, clock
+        self.lock = threading.Lock()
+        self._benches: dict[str, BenchState] = {}
+        self._listeners: list[Callable[[], None]] = []
+        self.controls: ControlPort | None = None
+
+    # ---- the node's side ----------------------------------------------------------------
+    def update(self, namespace: str, change: Callable[[BenchState], object],
+               wake: bool = False):
+        """Apply ``change`` to the bench's state (created on first use) under the lock."""
+        with self.lock:
+            state = self._benches.get(namespace)
+            if state is None:
+                state = self._benches[namespace] = BenchState(namespace, self.span_s)
+            result = change(state)
+        if wake:
+            self.wake()
+        return result
+
+    def wake(self) -> None:
+        for listener in list(self._listeners):
+            listener()
+
+    def add_listener(self, listener: Callable[[], None]) -> None:
+        self._listeners.append(listener)
+
+    def remove_listener(self, listener: Callable[[], None]) -> None:
+        if listener in self._listeners:
+            self._listeners.remove(listener)
+
+    # ---- the server's side --------------------------------------------------------------
+    def benches(self) -> list[str]:
+        with self.lock:
+            return sorted(self._benches)
+
+    def view(self, namespace: str) -> dict | None:
+        with self.lock:
+            state = self._benches.get(namespace)
+            return None if state is None else state.view(self.clock())
+
+    def rows_after(self, namespace: str, seq: int) -> tuple[list[list], int]:
+        """The ready rows after ``seq`` in wire form, and the new cursor."""
+        with self.lock:
+            state = self._benches.get(namespace)
+            if state is None:
+                return [], seq
+            rows = state.window.ready_after(seq, self.clock())
+        return [r.wire() for r in rows], (rows[-1].seq if rows else seq)
+
+    def submit(self, kind: str, bench: str, value) -> Future:
+        if self.controls is None:
+            f: Future = Future()
+            f.set_result((False, "the console's ROS node is not running"))
+            return f
+        return self.controls.submit(kind, bench, value)

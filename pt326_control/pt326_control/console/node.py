@@ -1,0 +1,176 @@
+"""The `console` node: moves a bench's messages to the hub and the page's controls to ROS.
+
+Subscribes, per bench (found by namespace: a ``<ns>/temperature`` topic of type
+sensor_msgs/Temperature, or named with ``namespaces``): ``temperature``, ``setpoint``,
+``actuator_command``, ``applied_command``, ``active_region``; and ``/diagnostics``,
+``/parameter_events``. Publishes only ``<ns>/setpoint``. Calls the controller's parameter
+services (``<ns>/switching_pi``: its own validation decides) and the driver's
+``reset_trip`` (``<ns>/driver/reset_trip``, else ``<ns>/reset_trip``). Never publishes
+``actuator_command``.
+
+Controls arrive from the web server's thread; they are queued and run on this node's
+executor (a guard condition wakes it), so every ROS call happens on one thread.
+"""
+
+from __future__ import annotations
+
+import queue
+import time
+from concurrent.futures import Future
+from pathlib import Path
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterEvent
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from rclpy.qos import qos_profile_parameter_events
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from pt326_driver.node_tools import DIAGNOSTICS_QOS
+
+from .bench_link import SHOWN_PARAMETERS, BenchLink
+from .health import Status, namespace_of
+from .hub import ConsoleHub
+from .parameter_calls import fetch_parameters, set_parameters
+from .recorder_control import start_recording, stop_recording
+from .runs import describe, latest_run
+
+TEMPERATURE_TYPE = "sensor_msgs/msg/Temperature"
+
+
+class ConsoleNode(Node):
+    def __init__(self, hub: ConsoleHub, namespaces: list[str] | None = None,
+                 runs_dir: str | Path = "runs", discovery_period: float = 1.0,
+                 **node_kwargs) -> None:
+        super().__init__("console", **node_kwargs)
+        self.hub, self.runs_dir = hub, Path(runs_dir)
+        hub.controls = self
+        self.links: dict[str, BenchLink] = {}
+        self.fixed = [self._normalise(n) for n in namespaces or []]
+        self.shutdown_hooks: list = []
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._guard = self.create_guard_condition(self._run_queued)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
+                                 DIAGNOSTICS_QOS)
+        self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
+                                 qos_profile_parameter_events)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(discovery_period, self._discover, clock=steady)
+        self._discover()
+
+    @staticmethod
+    def _normalise(namespace: str) -> str:
+        return "/" + namespace.strip("/") if namespace.strip("/") else "/"
+
+    # ---- benches ------------------------------------------------------------------------
+    def _discover(self) -> None:
+        found = set(self.fixed)
+        if not self.fixed:
+            for name, types in self.get_topic_names_and_types():
+                if name.endswith("/temperature") and TEMPERATURE_TYPE in types:
+                    found.add(self._normalise(name[: -len("/temperature")]))
+        for ns in sorted(found - set(self.links)):
+            self.links[ns] = BenchLink(self, self.hub, ns)
+            self.get_logger().info(f"bench {ns}: watching")
+        last = describe(latest_run(self.runs_dir), self.runs_dir)
+        for ns, link in self.links.items():
+            if not link.parameters_known and link.parameters.services_are_ready():
+                link.parameters_known = True
+                fetch_parameters(link)
+            self.hub.update(ns, lambda s: _keep_last_run(s, last))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        now = time.time()
+        for st in msg.status:
+            ns = namespace_of(st.hardware_id)
+            if ns not in self.links:
+                continue
+            status = Status(st.hardware_id, st.name, int.from_bytes(st.level, "little")
+                            if isinstance(st.level, bytes) else int(st.level), st.message,
+                            {kv.key: kv.value for kv in st.values}, now)
+            self.hub.update(ns, lambda s, status=status: s.on_status(status))
+
+    def _on_parameter_event(self, event: ParameterEvent) -> None:
+        ns = namespace_of(event.node)
+        link = self.links.get(ns)
+        if link is None or event.node != link.controller_name:
+            return
+        changed = {p.name: parameter_value_to_python(p.value)
+                   for p in [*event.new_parameters, *event.changed_parameters]
+                   if p.name in SHOWN_PARAMETERS}
+        if changed:
+            self.hub.update(ns, lambda s: s.on_controller_parameters(
+                {**s.controller, **changed},
+                link.form_choices or s.controller.get("form_choices", [])), wake=True)
+
+    # ---- controls (from the server's thread) ---------------------------------------------
+    def submit(self, kind: str, bench: str, value) -> Future:
+        future: Future = Future()
+        self._queue.put((kind, bench, value, future))
+        self._guard.trigger()
+        return future
+
+    def _run_queued(self) -> None:
+        while True:
+            try:
+                kind, bench, value, future = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            link = self.links.get(bench)
+            try:
+                if link is None:
+                    future.set_result((False, f"unknown bench {bench}"))
+                else:
+                    getattr(self, f"_do_{kind}")(link, value, future)
+            except Exception as exc:  # noqa: BLE001 - one bad control must not stop the rest
+                if not future.done():
+                    future.set_result((False, f"{kind} failed: {exc}"))
+
+    def _do_setpoint(self, link: BenchLink, value: float, future: Future) -> None:
+        link.setpoint_pub.publish(Float64(data=value))
+        link.hub.update(link.namespace, lambda s: s.setpoint_check.sent(value, time.time()))
+        future.set_result((True, f"published {value:g} °C on {link.namespace.rstrip('/')}"
+                                 "/setpoint; the controller's verdict follows"))
+
+    def _do_parameters(self, link: BenchLink, values: dict, future: Future) -> None:
+        set_parameters(link, values, future)
+
+    def _do_reset_trip(self, link: BenchLink, _value, future: Future) -> None:
+        client = link.reset_client()
+        if client is None:
+            future.set_result((False, "no reset_trip service: is the driver running?"))
+            return
+
+        def done(f):
+            r = f.result()
+            link.hub.update(link.namespace, lambda s: s.set_result(
+                "reset_trip", r.success, r.message, time.time()), wake=True)
+            future.set_result((bool(r.success), r.message))
+
+        client.call_async(Trigger.Request()).add_done_callback(done)
+
+    def _do_record(self, link: BenchLink, on: bool, future: Future) -> None:
+        ok, message = (start_recording(self, link, self.runs_dir) if on
+                       else stop_recording(self, link, self.runs_dir))
+        link.hub.update(link.namespace, lambda s: s.set_result("record", ok, message,
+                                                               time.time()))
+        future.set_result((ok, message))
+
+    # ---- end ----------------------------------------------------------------------------
+    def shutdown(self) -> None:
+        """Close any recording (its bag complete), then stop the web server."""
+        for link in self.links.values():
+            if link.recorder is not None:
+                stop_recording(self, link, self.runs_dir, analyse=False)
+        for hook in self.shutdown_hooks:
+            hook()
+        self.hub.controls = None
+
+
+def _keep_last_run(state, last: dict | None) -> None:
+    if last is not None and (state.last_run is None or
+                             state.last_run.get("files") != last.get("files") or
+                             state.last_run.get("name") != last.get("name")):
+        state.last_run = last

@@ -1,0 +1,321 @@
+"""The console's web server (aiohttp, in its own thread): the page, its WebSocket, the API.
+
+No rclpy here: it reads the :class:`~.hub.ConsoleHub` and hands controls to it.
+
+    GET  /                      the page (static/index.html; its assets under /static/)
+    GET  /ws                    WebSocket: 'hello', then 'rows' (new samples, at most 20
+                                frames/s) and 'state' (readouts, health, ..., twice a second);
+                                send {"type": "bench", "bench": "/ns"} to watch another bench
+    GET  /api/benches           {"benches": [...], "token_required": bool}
+    GET  /api/state?bench=/ns   the state the page shows
+    GET  /api/rows?bench=/ns&after=SEQ   {"rows": [[t, T, r, u, region, received, applied], ...],
+                                "seq"}
+    POST /api/setpoint          {"bench", "value"}           -> {"ok", "message"}
+    POST /api/parameters        {"bench", "parameters": {form, kp, ki}}
+    POST /api/reset_trip        {"bench"}
+    POST /api/record            {"bench", "on": true|false}
+    GET  /runs/<run>/closed_loop.png | metrics.json   the last run's figure and metrics
+
+A control needs ``Content-Type: application/json``, an ``Origin`` (if any) equal to this
+console's, the token when one is required (``Authorization: Bearer ...``), and room in the
+client's rate limit; otherwise 415, 403, 401 or 429 with {"ok": false, "error"}.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import threading
+from pathlib import Path
+
+from aiohttp import WSMsgType, web
+
+from .access import AccessPolicy
+from .controls import ControlError, parse_bench, parse_parameters, parse_record, parse_setpoint
+from .hub import ConsoleHub
+from .rate_limit import RateLimiter
+from .runs import run_file
+
+STATIC_DIR = Path(__file__).resolve().parent / "static"
+ROW_FRAME_S, STATE_PERIOD_S, CONTROL_TIMEOUT_S = 0.05, 0.5, 10.0
+PARSERS = {"setpoint": parse_setpoint, "parameters": parse_parameters,
+           "reset_trip": lambda body: None, "record": parse_record}
+
+
+def _clean(obj):
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def to_json(obj) -> str:
+    try:
+        return json.dumps(obj, allow_nan=False, separators=(",", ":"))
+    except ValueError:
+        return json.dumps(_clean(obj), separators=(",", ":"))
+
+
+def _error(status: int, message: str, **extra) -> web.Response:
+    return web.json_response({"ok": False, "error": message, **extra}, status=status,
+                             dumps=to_json)
+
+
+class Viewer:
+    """One open WebSocket: the bench it watches and the last row it was sent."""
+
+    def __init__(self, ws: web.WebSocketResponse, bench: str | None) -> None:
+        self.ws, self.bench, self.seq, self.state_at = ws, bench, 0, 0.0
+
+
+class ConsoleServer:
+    def __init__(self, hub: ConsoleHub, access: AccessPolicy, host: str = "127.0.0.1",
+                 port: int = 8326, runs_dir: str | Path = "runs",
+                 limiter: RateLimiter | None = None) -> None:
+        self.hub, self.access, self.host, self.port = hub, access, host, port
+        self.runs_dir = Path(runs_dir)
+        self.limiter = limiter or RateLimiter()
+        self.viewers: set[Viewer] = set()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._thread: threading.Thread | None = None
+        self._wake: asyncio.Event | None = None
+        self._woken = False
+
+    # ---- the app ------------------------------------------------------------------------
+    def app(self) -> web.Application:
+        app = web.Application(middlewares=[self._headers], client_max_size=64 * 1024)
+        app.router.add_get("/", self._index)
+        app.router.add_static("/static/", STATIC_DIR, show_index=False, follow_symlinks=False)
+        app.router.add_get("/ws", self._websocket)
+        app.router.add_get("/api/benches", self._benches)
+        app.router.add_get("/api/state", self._state)
+        app.router.add_get("/api/rows", self._rows)
+        for kind in PARSERS:
+            app.router.add_post(f"/api/{kind}", self._control_handler(kind))
+        app.router.add_get("/runs/{run}/{name}", self._run_file)
+        return app
+
+    @web.middleware
+    async def _headers(self, request, handler):
+        response = await handler(request)
+        response.headers.setdefault(
+            "Content-Security-Policy",
+            f"default-src 'self'; img-src 'self' data:; style-src 'self' 'unsafe-inline'; "
+            f"connect-src 'self' ws://{request.host}; frame-ancestors 'none'")
+        response.headers.setdefault("X-Content-Type-Options", "nosniff")
+        response.headers.setdefault("Cache-Control", "no-cache")
+        return response
+
+    async def _index(self, request):
+        if not self.access.host_ok(request.host):
+            return _error(403, "this console answers only to this machine's name")
+        return web.FileResponse(STATIC_DIR / "index.html")
+
+    async def _benches(self, request):
+        return web.json_response({"benches": self.hub.benches(),
+                                  "token_required": self.access.token_required}, dumps=to_json)
+
+    def _bench_arg(self, request) -> str | None:
+        benches = self.hub.benches()
+        bench = request.query.get("bench") or (benches[0] if benches else None)
+        return bench if bench in benches else None
+
+    async def _state(self, request):
+        bench = self._bench_arg(request)
+        if bench is None:
+            return _error(404, f"unknown bench; benches: {self.hub.benches()}")
+        return web.json_response(self.hub.view(bench), dumps=to_json)
+
+    async def _rows(self, request):
+        bench = self._bench_arg(request)
+        if bench is None:
+            return _error(404, f"unknown bench; benches: {self.hub.benches()}")
+        try:
+            after = int(request.query.get("after", "0"))
+        except ValueError:
+            return _error(400, "after must be an integer (a row's seq)")
+        rows, seq = self.hub.rows_after(bench, after)
+        return web.json_response({"bench": bench, "rows": rows, "seq": seq}, dumps=to_json)
+
+    async def _run_file(self, request):
+        path = run_file(self.runs_dir, request.match_info["run"], request.match_info["name"])
+        if path is None:
+            return _error(404, "no such run file")
+        return web.FileResponse(path)
+
+    # ---- controls -----------------------------------------------------------------------
+    def _refusal(self, request) -> web.Response | None:
+        """Why this control request may not go ahead, as a response; None if it may."""
+        if not self.access.host_ok(request.host):
+            return _error(403, "this console answers only to this machine's name")
+        if not self.access.origin_ok(request.headers.get("Origin"), request.host):
+            return _error(403, "controls are accepted only from the console's own page")
+        if not self.access.token_ok(request.headers.get("Authorization")):
+            return _error(401, "this console is bound beyond this machine: every control "
+                               "needs the token printed at its start (Authorization: Bearer "
+                               "<token>)")
+        if request.content_type != "application/json":
+            return _error(415, "send the control as JSON (Content-Type: application/json)")
+        wait = self.limiter.check(request.remote or "?")
+        if wait > 0:
+            return _error(429, f"too many controls; wait {wait:.1f} s",
+                          retry_after_s=round(wait, 2))
+        return None
+
+    def _control_handler(self, kind: str):
+        async def handle(request):
+            refused = self._refusal(request)
+            if refused is not None:
+                return refused
+            try:
+                body = await request.json()
+            except ValueError:
+                return _error(400, "the body is not valid JSON")
+            try:
+                bench = parse_bench(body, self.hub.benches())
+                value = PARSERS[kind](body)
+            except ControlError as exc:
+                return _error(400, str(exc))
+            future = self.hub.submit(kind, bench, value)
+            try:
+                ok, message = await asyncio.wait_for(asyncio.wrap_future(future),
+                                                     CONTROL_TIMEOUT_S)
+            except asyncio.TimeoutError:
+                return _error(504, f"no answer from the ROS side within {CONTROL_TIMEOUT_S} s")
+            self.wake()
+            return web.json_response({"ok": ok, "message": message}, dumps=to_json)
+        return handle
+
+    # ---- live view ----------------------------------------------------------------------
+    async def _websocket(self, request):
+        ws = web.WebSocketResponse(heartbeat=20.0, max_msg_size=4096)
+        if not self.access.host_ok(request.host):
+            return _error(403, "this console answers only to this machine's name")
+        await ws.prepare(request)
+        viewer = Viewer(ws, self._bench_arg(request))
+        await ws.send_str(to_json({"type": "hello", "benches": self.hub.benches(),
+                                   "bench": viewer.bench,
+                                   "token_required": self.access.token_required}))
+        self.viewers.add(viewer)
+        self.wake()
+        try:
+            async for msg in ws:
+                if msg.type == WSMsgType.TEXT:
+                    self._on_viewer_message(viewer, msg.data)
+        finally:
+            self.viewers.discard(viewer)
+        return ws
+
+    def _on_viewer_message(self, viewer: Viewer, text: str) -> None:
+        try:
+            msg = json.loads(text)
+        except ValueError:
+            return
+        if isinstance(msg, dict) and msg.get("type") == "bench" and \
+                msg.get("bench") in self.hub.benches():
+            viewer.bench, viewer.seq, viewer.state_at = msg["bench"], 0, 0.0
+            self.wake()
+
+    async def _send(self, viewer: Viewer, now: float) -> None:
+        if viewer.bench is None:
+            benches = self.hub.benches()
+            if not benches:
+                return
+            viewer.bench = benches[0]
+        rows, viewer.seq = self.hub.rows_after(viewer.bench, viewer.seq)
+        if rows:
+            await viewer.ws.send_str(to_json({"type": "rows", "bench": viewer.bench,
+                                              "rows": rows}))
+        if now - viewer.state_at >= STATE_PERIOD_S:
+            viewer.state_at = now
+            await viewer.ws.send_str(to_json({"type": "state", "benches": self.hub.benches(),
+                                              **(self.hub.view(viewer.bench) or {})}))
+
+    async def _broadcast(self) -> None:
+        """Wake on new samples (or every 0.2 s), send each viewer what it lacks, pace the
+        frames to at most one per ROW_FRAME_S."""
+        while True:
+            try:
+                await asyncio.wait_for(self._wake.wait(), 0.2)
+            except asyncio.TimeoutError:
+                pass
+            self._wake.clear()
+            self._woken = False
+            now = self._loop.time()
+            for viewer in list(self.viewers):
+                try:
+                    await self._send(viewer, now)
+                except (ConnectionError, RuntimeError):
+                    self.viewers.discard(viewer)
+            await asyncio.sleep(ROW_FRAME_S)
+
+    def wake(self) -> None:
+        """Thread-safe: there is something new to send."""
+        if self._loop is None or self._woken:
+            return
+        self._woken = True
+        try:
+            self._loop.call_soon_threadsafe(self._wake.set)
+        except RuntimeError:
+            pass  # the loop is closing
+
+    # ---- thread -------------------------------------------------------------------------
+    def start(self, timeout: float = 10.0) -> "ConsoleServer":
+        """Serve in a background thread; returns once listening (raises OSError if the
+        address cannot be bound)."""
+        ready = threading.Event()
+        failure: list[BaseException] = []
+        self._thread = threading.Thread(target=self._run, args=(ready, failure),
+                                        name="pt326-console-http", daemon=True)
+        self._thread.start()
+        if not ready.wait(timeout):
+            raise TimeoutError("the console's web server did not start")
+        if failure:
+            raise failure[0]
+        self.hub.add_listener(self.wake)
+        return self
+
+    def _run(self, ready: threading.Event, failure: list) -> None:
+        loop = asyncio.new_event_loop()
+        asyncio.set_event_loop(loop)
+        self._wake = asyncio.Event()
+        runner = web.AppRunner(self.app(), access_log=None, handle_signals=False)
+        try:
+            loop.run_until_complete(runner.setup())
+            site = web.TCPSite(runner, self.host, self.port)
+            loop.run_until_complete(site.start())
+            self.port = site._server.sockets[0].getsockname()[1]
+        except OSError as exc:
+            failure.append(exc)
+            ready.set()
+            loop.run_until_complete(runner.cleanup())
+            loop.close()
+            return
+        self._loop = loop
+        task = loop.create_task(self._broadcast())
+        ready.set()
+        loop.run_forever()
+        task.cancel()
+        loop.run_until_complete(asyncio.gather(task, return_exceptions=True))
+        loop.run_until_complete(runner.cleanup())
+        loop.close()
+
+    def stop(self) -> None:
+        self.hub.remove_listener(self.wake)
+        loop, self._loop = self._loop, None
+        if loop is not None:
+            loop.call_soon_threadsafe(loop.stop)
+        if self._thread is not None:
+            self._thread.join(timeout=10.0)
+            self._thread = None
+
+    @property
+    def url(self) -> str:
+        host = self.host if ":" not in self.host else f"[{self.host}]"
+        if host in ("0.0.0.0", "[::]"):
+            host = "127.0.0.1" if host == "0.0.0.0" else "[::1]"
+        return f"http://{host}:{self.port}/"
