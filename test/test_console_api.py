@@ -1,0 +1,186 @@
+"""The console's HTTP/WebSocket API with a plain client, on a real-time simulated bench.
+
+What the page uses, without a browser: the live stream, the state, every control and its
+refusals (bad requests, the controller's own validation, the rate limit, other origins), the
+token when bound beyond the loopback, recordings and the links to their files, and that the
+console publishes nothing but the setpoint.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import urllib.request
+
+import aiohttp
+import pytest
+
+from console_rig import ConsoleRig
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory):
+    rig = ConsoleRig(tmp_path_factory.mktemp("console") / "runs")
+    try:
+        rig.wait_for_bench()
+        yield rig
+    finally:
+        rig.close()
+
+
+async def watch(url: str, frames: int = 30) -> list[dict]:
+    async with aiohttp.ClientSession() as session:
+        async with session.ws_connect(url.replace("http", "ws") + "ws") as ws:
+            out = []
+            async for msg in ws:
+                out.append(json.loads(msg.data))
+                if len(out) >= frames:
+                    break
+            return out
+
+
+def test_the_websocket_streams_samples_and_state(rig):
+    msgs = asyncio.run(asyncio.wait_for(watch(rig.url, frames=80), 30))
+    assert msgs[0]["type"] == "hello" and msgs[0]["benches"] == ["/"]
+    assert msgs[0]["token_required"] is False
+    rows = [r for m in msgs if m["type"] == "rows" for r in m["rows"]]
+    assert len(rows) > 10 and all(len(r) == 7 for r in rows)
+    ts = [r[0] for r in rows]
+    assert ts == sorted(ts) and 20.0 < rows[-1][1] < 80.0  # t increasing, T in degC
+    state = [m for m in msgs if m["type"] == "state"][-1]  # every node has spoken by then
+    assert {h["node"] for h in state["health"]} >= {"/driver", "/calibration", "/switching_pi"}
+    assert state["controller"]["form"] in state["controller"]["form_choices"]
+
+
+def test_rows_and_state_over_plain_http(rig):
+    got = rig.get("api/rows?bench=/&after=0")
+    assert got["rows"] and got["seq"] > 0
+    assert rig.get(f"api/rows?bench=/&after={got['seq']}")["seq"] >= got["seq"]
+    state = rig.state()
+    assert state["trip"] == {"known": True, "tripped": False, "reason": ""}
+    assert state["readouts"]["region"] in (1, 2, 3)
+
+
+def test_a_setpoint_is_taken_and_an_impossible_one_refused_with_the_reason(rig):
+    status, answer = rig.post("setpoint", {"bench": "/", "value": 38.0})
+    assert status == 200 and answer["ok"]
+    rig.wait(lambda: rig.state()["setpoint_request"]["state"] == "accepted", timeout=10)
+    assert rig.controller.setpoint == 38.0
+    rig.wait(lambda: rig.post("setpoint", {"bench": "/", "value": 500.0})[0] == 200)
+    req = rig.wait(lambda: (lambda r: r if r["state"] != "sent" else None)(
+        rig.state()["setpoint_request"]), timeout=10)
+    assert req["state"] == "refused" and "outside 25.0..70.0" in req["message"]
+    assert rig.controller.setpoint == 38.0
+    assert rig.state()["readouts"]["setpoint"] == 38.0  # the refused one is not "in force"
+
+
+@pytest.mark.parametrize("kind,body,status,words", [
+    ("setpoint", {"bench": "/", "value": "hot"}, 400, "must be a number"),
+    ("setpoint", {"bench": "/elsewhere", "value": 40.0}, 400, "unknown bench"),
+    ("parameters", {"bench": "/", "parameters": {"output_limits": [0.0, 9.0]}}, 400, "only"),
+    ("record", {"bench": "/", "on": "yes"}, 400, "true or false"),
+])
+def test_malformed_controls_are_refused_with_the_reason(rig, kind, body, status, words):
+    got, answer = rig.wait(lambda: (lambda r: r if r[0] != 429 else None)(rig.post(kind, body)))
+    assert got == status and words in answer["error"]
+
+
+def test_requests_a_page_of_another_site_could_send_are_refused(rig):
+    assert rig.post("setpoint", {"bench": "/", "value": 40.0}, content_type="text/plain")[0] \
+        == 415
+    status, answer = rig.post("setpoint", {"bench": "/", "value": 40.0},
+                              headers={"Origin": "http://evil.example"})
+    assert status == 403 and "own page" in answer["error"]
+    req = urllib.request.Request(rig.url + "api/setpoint", data=b"{not json",
+                                 headers={"Content-Type": "application/json"})
+    with pytest.raises(urllib.error.HTTPError) as err:
+        urllib.request.urlopen(req, timeout=10)
+    assert err.value.code in (400, 429)
+
+
+def test_gains_through_the_controllers_own_validation(rig):
+    status, answer = rig.wait(lambda: (lambda r: r if r[0] != 429 else None)(
+        rig.post("parameters", {"bench": "/", "parameters": {"kp": [1.2, 1.4, 1.7]}})))
+    assert status == 200 and answer["ok"], answer
+    assert list(rig.controller.get_parameter("kp").value) == [1.2, 1.4, 1.7]
+    status, answer = rig.wait(lambda: (lambda r: r if r[0] != 429 else None)(
+        rig.post("parameters", {"bench": "/", "parameters": {"kp": [-1.0, 1.4, 1.7],
+                                                            "ki": [0.1, 0.1, 0.1]}})))
+    assert status == 200 and not answer["ok"] and "negative" in answer["message"]
+    assert list(rig.controller.get_parameter("kp").value) == [1.2, 1.4, 1.7]  # whole set
+    choices = rig.state()["controller"]["form_choices"]
+    other = next(f for f in choices if f != rig.controller.get_parameter("form").value)
+    status, answer = rig.wait(lambda: (lambda r: r if r[0] != 429 else None)(
+        rig.post("parameters", {"bench": "/", "parameters": {"form": other}})))
+    assert answer["ok"] and rig.controller.get_parameter("form").value == other
+    rig.wait(lambda: rig.state()["controller"]["form"] == other, timeout=5)
+    status, answer = rig.wait(lambda: (lambda r: r if r[0] != 429 else None)(
+        rig.post("parameters", {"bench": "/", "parameters": {"form": "nonsense"}})))
+    assert not answer["ok"] and "form must be one of" in answer["message"]
+
+
+def test_controls_are_rate_limited(rig):
+    status, answer = rig.wait(lambda: (lambda r: r if r[0] != 429 else None)(
+        rig.post("reset_trip", {"bench": "/"})))
+    assert status == 200 and answer["message"] == "no trip to reset"
+    codes, limited = [], None
+    for _ in range(12):
+        status, answer = rig.post("reset_trip", {"bench": "/"})
+        codes.append(status)
+        limited = answer if status == 429 else limited
+    assert 429 in codes and codes.count(200) <= 7
+    assert "too many controls" in limited["error"] and limited["retry_after_s"] > 0
+
+
+def test_a_recording_and_the_links_to_its_figure_and_metrics(rig):
+    def post(body):
+        return rig.wait(lambda: (lambda r: r if r[0] != 429 else None)(rig.post("record", body)))
+
+    status, answer = post({"bench": "/", "on": True})
+    assert status == 200 and answer["ok"], answer
+    assert "already recording" in post({"bench": "/", "on": True})[1]["message"]
+    rig.wait(lambda: rig.console.links["/"].recorder.count("temperature") > 30, timeout=20)
+    assert post({"bench": "/", "on": False})[1]["ok"]
+    run = rig.wait(lambda: rig.state()["last_run"], timeout=30)
+    assert set(run["files"]) == {"closed_loop.png", "metrics.json"}
+    with urllib.request.urlopen(rig.url + run["files"]["closed_loop.png"].lstrip("/")) as r:
+        assert r.headers["Content-Type"] == "image/png" and len(r.read()) > 10_000
+    with urllib.request.urlopen(rig.url + run["files"]["metrics.json"].lstrip("/")) as r:
+        assert json.loads(r.read())["samples"] > 30
+    with pytest.raises(urllib.error.HTTPError) as err:
+        urllib.request.urlopen(rig.url + "runs/../metrics.json")
+    assert err.value.code == 404
+
+
+def test_the_console_publishes_only_the_setpoint(rig):
+    published = {name for name, _ in rig.console.get_publisher_names_and_types_by_node(
+        "console", "/")}
+    assert "/setpoint" in published
+    assert not {"/actuator_command", "/applied_command", "/voltage"} & published
+    assert rig.console.count_publishers("/actuator_command") == 1  # the controller's only
+
+
+@pytest.fixture(scope="module")
+def open_rig(tmp_path_factory):
+    rig = ConsoleRig(tmp_path_factory.mktemp("open") / "runs", host="0.0.0.0")
+    try:
+        rig.wait_for_bench()
+        yield rig
+    finally:
+        rig.close()
+
+
+def test_bound_beyond_the_loopback_every_control_needs_the_token(open_rig):
+    rig = open_rig  # reached through 127.0.0.1 only: no traffic leaves this machine
+    token = rig.server.access.token
+    assert rig.get("api/benches")["token_required"] is True
+    assert rig.state()["readouts"]["temperature"] is not None  # watching needs no token
+    body = {"bench": "/", "value": 40.0}
+    status, answer = rig.post("setpoint", body)
+    assert status == 401 and "token" in answer["error"]
+    assert rig.post("setpoint", body, headers={"Authorization": "Bearer wrong-token"})[0] == 401
+    assert rig.post("reset_trip", {"bench": "/"})[0] == 401
+    assert rig.controller.setpoint is None  # nothing reached the bench
+    status, answer = rig.post("setpoint", body, headers={"Authorization": f"Bearer {token}"})
+    assert status == 200 and answer["ok"]
+    rig.wait(lambda: rig.controller.setpoint == 40.0, timeout=10)
