@@ -49,11 +49,12 @@ class RunResult:
 def run_closed_loop(output_dir: str | Path, profile: SetpointProfile,
                     params_file: str | Path | None = None, controller: dict | None = None,
                     plant: dict | None = None, progress=None,
-                    stop_on_signals: bool = False) -> RunResult:
+                    stop_on_signals: bool = False, console: dict | None = None) -> RunResult:
     """Run the loop through the graph for ``profile.end`` simulated seconds, then analyse it.
 
     With ``stop_on_signals``, Ctrl-C/SIGTERM end the run early but in order: heater to 0 V,
-    every message so far in the bag, and the analysis of what was recorded.
+    every message so far in the bag, and the analysis of what was recorded. ``console``: the
+    options of ``console.graph.add_console`` to watch the run live in a browser.
     """
     output_dir = Path(output_dir)
     bag = output_dir / "bag"
@@ -68,6 +69,9 @@ def run_closed_loop(output_dir: str | Path, profile: SetpointProfile,
         graph.add(SwitchingPINode, params_file=params_file, parameters=controller)
         graph.add(SetpointProfileNode, profile, parameters={"absolute_time": True})
         recorder = graph.add(BagRecorderNode, bag)
+        if console is not None:
+            from .console.graph import add_console, announce
+            print(announce(add_console(graph, **console)[1]), flush=True)
         wait_for_subscribers(graph, driver, {"voltage": 2, "temperature": 2, "setpoint": 2,
                                              "actuator_command": 2, "applied_command": 1,
                                              "active_region": 1})
@@ -142,6 +146,9 @@ def _parse(argv):
                    help="sensor hole (default: the parameters', 1)")
     p.add_argument("--throttle", type=float, default=None,
                    help="throttle angle, deg, 20..90 (default: the parameters', 40)")
+    p.add_argument("--console", nargs="?", const=8326, type=int, default=None, metavar="PORT",
+                   help="watch the run live: the operator console on 127.0.0.1:PORT (8326 "
+                        "if no PORT is given) while the run lasts")
     return p.parse_args(argv)
 
 
@@ -172,8 +179,15 @@ def main(argv=None) -> int:
 
     print(f"closed-loop experiment: setpoints {list(profile.values)} degC, "
           f"{profile.end:.0f} s simulated, lock-step through the ROS 2 graph")
-    result = run_closed_loop(out, profile, params_file=args.params_file, controller=controller,
-                             plant=plant, progress=progress, stop_on_signals=True)
+    try:
+        result = run_closed_loop(out, profile, params_file=args.params_file,
+                                 controller=controller, plant=plant, progress=progress,
+                                 stop_on_signals=True,
+                                 console=(None if args.console is None else
+                                          {"port": args.console, "runs_dir": out.parent}))
+    except OSError as exc:  # the console's port is taken
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     if args.output_dir is None:
         latest = Path("runs") / "latest"
         if latest.is_symlink() or not latest.exists():
