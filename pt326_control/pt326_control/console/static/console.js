@@ -12,7 +12,7 @@ const page = {
   controller: null, edited: false, renderQueued: false, lastState: null,
 };
 // sample-to-screen latency (s), measured after each frame that drew a new sample
-window.pt326 = {latencies: [], basis: null, frames: 0};
+window.pt326 = {latencies: [], basis: null, frames: 0, lastT: null};
 
 // ---- token ------------------------------------------------------------------------------
 (function keepToken() {
@@ -96,6 +96,7 @@ function measure(t, rx) {
   const s = window.pt326;
   s.basis = wall ? "sample stamp" : "console receipt";
   s.frames++;
+  s.lastT = t;
   s.latencies.push(lat);
   if (s.latencies.length > 3000) s.latencies.splice(0, 1000);
 }
