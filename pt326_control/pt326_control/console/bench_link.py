@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import Temperature
@@ -22,6 +23,12 @@ from .hub import ConsoleHub
 SHOWN_PARAMETERS = ("form", "kp", "ki", "setpoint_limits")
 
 
+def no_events(kind=SubscriptionEventCallbacks):
+    """No QoS-event handlers: each is one more entity the executor rebuilds its wait set with
+    on every wake-up (50 a second here), and the console is meant to be cheap."""
+    return kind(use_default_callbacks=False)
+
+
 def absolute(namespace: str, name: str) -> str:
     return f"{namespace.rstrip('/')}/{name}"
 
@@ -31,8 +38,14 @@ class BenchLink:
         self.node, self.hub, self.namespace = node, hub, namespace
         ns = namespace
         self.controller_name = absolute(ns, "switching_pi")
-        self.setpoint_pub = node.create_publisher(Float64, absolute(ns, "setpoint"), SAMPLE_QOS)
-        sub = node.create_subscription
+        self.setpoint_pub = node.create_publisher(Float64, absolute(ns, "setpoint"), SAMPLE_QOS,
+                                                  event_callbacks=no_events(
+                                                      PublisherEventCallbacks))
+
+        def sub(msg_type, topic, callback, qos):
+            return node.create_subscription(msg_type, topic, callback, qos,
+                                            event_callbacks=no_events())
+
         self.subscriptions = [
             sub(Temperature, absolute(ns, "temperature"), self._on_temperature, SAMPLE_QOS),
             sub(Float64, absolute(ns, "setpoint"),

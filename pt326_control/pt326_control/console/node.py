@@ -30,7 +30,7 @@ from std_srvs.srv import Trigger
 
 from pt326_driver.node_tools import DIAGNOSTICS_QOS
 
-from .bench_link import SHOWN_PARAMETERS, BenchLink
+from .bench_link import SHOWN_PARAMETERS, BenchLink, no_events
 from .health import Status, namespace_of
 from .hub import ConsoleHub
 from .parameter_calls import fetch_parameters, set_parameters
@@ -42,9 +42,10 @@ TEMPERATURE_TYPE = "sensor_msgs/msg/Temperature"
 
 class ConsoleNode(Node):
     def __init__(self, hub: ConsoleHub, namespaces: list[str] | None = None,
-                 runs_dir: str | Path = "runs", discovery_period: float = 1.0,
+                 runs_dir: str | Path = "runs", discovery_period: float = 2.0,
                  **node_kwargs) -> None:
-        super().__init__("console", **node_kwargs)
+        # no parameter services of its own: six fewer entities to wait on (it has nothing to set)
+        super().__init__("console", start_parameter_services=False, **node_kwargs)
         self.hub, self.runs_dir = hub, Path(runs_dir)
         hub.controls = self
         self.links: dict[str, BenchLink] = {}
@@ -53,9 +54,9 @@ class ConsoleNode(Node):
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._guard = self.create_guard_condition(self._run_queued)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
-                                 DIAGNOSTICS_QOS)
+                                 DIAGNOSTICS_QOS, event_callbacks=no_events())
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
-                                 qos_profile_parameter_events)
+                                 qos_profile_parameter_events, event_callbacks=no_events())
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery_period, self._discover, clock=steady)
         self._discover()
