@@ -141,8 +141,10 @@ def test_a_recording_and_the_links_to_its_figure_and_metrics(rig):
     assert "already recording" in post({"bench": "/", "on": True})[1]["message"]
     rig.wait(lambda: rig.console.links["/"].recorder.count("temperature") > 30, timeout=20)
     assert post({"bench": "/", "on": False})[1]["ok"]
-    run = rig.wait(lambda: rig.state()["last_run"], timeout=30)
+    run = rig.wait(lambda: (lambda r: r if r and len(r["files"]) == 2 else None)(
+        rig.state()["last_run"]), timeout=30)
     assert set(run["files"]) == {"closed_loop.png", "metrics.json"}
+    assert rig.state()["recording"]["analysis"] == "done"
     with urllib.request.urlopen(rig.url + run["files"]["closed_loop.png"].lstrip("/")) as r:
         assert r.headers["Content-Type"] == "image/png" and len(r.read()) > 10_000
     with urllib.request.urlopen(rig.url + run["files"]["metrics.json"].lstrip("/")) as r:
