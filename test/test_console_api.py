@@ -186,3 +186,31 @@ def test_bound_beyond_the_loopback_every_control_needs_the_token(open_rig):
     status, answer = rig.post("setpoint", body, headers={"Authorization": f"Bearer {token}"})
     assert status == 200 and answer["ok"]
     rig.wait(lambda: rig.controller.setpoint == 40.0, timeout=10)
+
+
+def test_a_bench_in_a_namespace_is_found_and_steered(tmp_path):
+    rig = ConsoleRig(tmp_path / "runs", namespace="/bench2")
+    try:
+        rig.wait_for_bench("/bench2")
+        assert rig.get("api/benches")["benches"] == ["/bench2"]
+        rig.wait(lambda: {"/bench2/driver", "/bench2/switching_pi"} <=
+                 {h["node"] for h in rig.state("/bench2")["health"]}, timeout=10)
+        status, answer = rig.post("setpoint", {"bench": "/bench2", "value": 37.0})
+        assert status == 200 and answer["ok"] and "/bench2/setpoint" in answer["message"]
+        rig.wait(lambda: rig.controller.setpoint == 37.0, timeout=10)
+        status, answer = rig.post("reset_trip", {"bench": "/bench2"})
+        assert status == 200 and answer["message"] == "no trip to reset"
+    finally:
+        rig.close()
+
+
+def test_the_main_job_runs_with_a_console(tmp_path, capsys):
+    from pt326_control.experiment import run_closed_loop
+    from pt326_control.setpoint_profile import SetpointProfile
+    from conftest import PARAMS
+
+    result = run_closed_loop(tmp_path / "run", SetpointProfile.from_steps([35.0], [10.0]),
+                             params_file=PARAMS / "pt326.yaml",
+                             console={"port": 0, "runs_dir": tmp_path})
+    assert "console: http://127.0.0.1:" in capsys.readouterr().out
+    assert result.samples == pytest.approx(100, abs=2) and result.figure.is_file()

@@ -48,14 +48,13 @@ def set_setpoint(browser, value: float) -> None:
     browser.click("setpoint-button")
 
 
-def test_an_operator_session_in_a_real_browser(session):
-    rig, browser, tmp_path = session
-    # the temperature as text, e.g. "29.6 °C", live
+def read_the_temperature(browser) -> None:
     browser.wait_for("/^-?\\d+\\.\\d °C$/.test(document.getElementById('temperature')"
                      ".textContent)")
     assert 20.0 < temperature_on_page(browser) < 40.0
 
-    # a setpoint from the page: the controller takes it, the temperature reaches it
+
+def set_a_setpoint_and_see_it_reached(rig, browser) -> None:
     set_setpoint(browser, 36.0)
     browser.wait_for("document.getElementById('setpoint-result').textContent"
                      ".includes('follows 36')", timeout=10)
@@ -63,14 +62,15 @@ def test_an_operator_session_in_a_real_browser(session):
                      " - 36.0) < 0.4", timeout=40)
     assert rig.controller.setpoint == 36.0
 
-    # a gain from the page: accepted by the controller's own parameter service
+
+def change_a_gain_then_try_a_negative_one(rig, browser) -> None:
+    # accepted by the controller's own parameter service
     browser.wait_for("document.getElementById('kp-input').value.length > 0")
     browser.set_value("kp-input", "1.2, 1.4, 1.7")
     browser.click("params-button")
     browser.wait_for("document.getElementById('params-result').textContent.includes('took kp')")
     assert list(rig.controller.get_parameter("kp").value) == [1.2, 1.4, 1.7]
-
-    # a negative gain: refused by the controller, and the page says why
+    # refused by the controller, and the page says why
     browser.set_value("kp-input", "-1.0, 1.4, 1.7")
     browser.click("params-button")
     reason = browser.wait_for("(() => { const t = document.getElementById('params-result')"
@@ -79,7 +79,9 @@ def test_an_operator_session_in_a_real_browser(session):
         "document.getElementById('params-result').className")
     assert list(rig.controller.get_parameter("kp").value) == [1.2, 1.4, 1.7]
 
-    # trip: a setpoint above the trip temperature; the page shows the trip and a banner
+
+def trip_and_reset(rig, browser, tmp_path) -> None:
+    # a setpoint above the trip temperature; the page shows the trip and a banner
     set_setpoint(browser, 45.0)
     browser.wait_for("document.getElementById('trip-state').textContent.startsWith('TRIPPED')",
                      timeout=40)
@@ -101,6 +103,14 @@ def test_an_operator_session_in_a_real_browser(session):
                      timeout=10)
     browser.wait_for("!document.getElementById('banners').textContent.includes('TRIPPED')",
                      timeout=10)
+
+
+def test_an_operator_session_in_a_real_browser(session):
+    rig, browser, tmp_path = session
+    read_the_temperature(browser)
+    set_a_setpoint_and_see_it_reached(rig, browser)
+    change_a_gain_then_try_a_negative_one(rig, browser)
+    trip_and_reset(rig, browser, tmp_path)
     shot = browser.screenshot(tmp_path / "console.png")
     assert shot.stat().st_size > 20_000
 
