@@ -177,3 +177,14 @@ def test_the_driver_process_writes_zero_volts_when_stopped(sig, tmp_path):
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 0, out
     assert "heater at 0 V" in out
+
+
+def test_colcon_installs_the_console_page_and_its_vendored_chart(install):
+    py = f"python{sys.version_info.major}.{sys.version_info.minor}"
+    static = (install / "pt326_control" / "lib" / py / "site-packages" / "pt326_control" /
+              "console" / "static")
+    for name in ("index.html", "console.js", "console.css", "vendor/uplot-1.6.32/LICENSE",
+                 "vendor/uplot-1.6.32/uPlot.iife.min.js", "vendor/uplot-1.6.32/uPlot.min.css"):
+        assert (static / name).is_file(), name
+    page = (static / "index.html").read_text()
+    assert "http" not in page.replace("http-equiv", "")  # every asset local: no CDN
