@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
+
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
 
 from .access import AccessPolicy
 from .hub import ConsoleHub
@@ -28,15 +32,44 @@ def start_console(make_node, host: str = "127.0.0.1", port: int = 8326,
     return node, server
 
 
-def add_console(graph, use_sim_time: bool = True,
+def add_console(graph, use_sim_time: bool = True, own_thread: bool = True,
                 **options) -> tuple[ConsoleNode, ConsoleServer]:
     """Add a console node (and its web server) to an ``InProcessGraph``; it shares the
-    graph's clock (sim time in lock-step: a recording is stamped with it) and stops with the
-    graph. ``options``: those of :func:`start_console`."""
-    def make(cls, hub, **kw):
-        return graph.add(cls, hub, use_sim_time=use_sim_time, **kw)
+    graph's context and clock (sim time in lock-step: a recording is stamped with it) and
+    stops with the graph. ``options``: those of :func:`start_console`.
 
-    return start_console(make, **options)
+    With ``own_thread`` (the default) the console spins on its own executor in a thread, so
+    the graph's executor does not wait on the console's entities nor run its callbacks:
+    a lock-step run slows less. Otherwise it joins the graph's executor.
+    """
+    if not own_thread:
+        return start_console(lambda cls, hub, **kw: graph.add(cls, hub,
+                                                              use_sim_time=use_sim_time, **kw),
+                             **options)
+
+    def make(cls, hub, **kw):
+        return cls(hub, context=graph.context, namespace=graph.namespace,
+                   parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)], **kw)
+
+    node, server = start_console(make, **options)
+    executor = SingleThreadedExecutor(context=graph.context)
+    executor.add_node(node)
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set() and graph.context.ok():
+            executor.spin_once(timeout_sec=0.05)
+
+    thread = threading.Thread(target=spin, name="pt326-console-ros", daemon=True)
+    thread.start()
+
+    def stop_spinning():
+        stop.set()
+        thread.join(10.0)
+
+    node.before_shutdown.append(stop_spinning)
+    graph.nodes.append(node)  # the graph's close() shuts it down and destroys it
+    return node, server
 
 
 def announce(server: ConsoleServer) -> str:

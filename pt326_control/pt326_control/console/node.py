@@ -50,6 +50,7 @@ class ConsoleNode(Node):
         hub.controls = self
         self.links: dict[str, BenchLink] = {}
         self.fixed = [self._normalise(n) for n in namespaces or []]
+        self.before_shutdown: list = []  # e.g. stop the thread that spins this node
         self.shutdown_hooks: list = []
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._guard = self.create_guard_condition(self._run_queued)
@@ -162,6 +163,8 @@ class ConsoleNode(Node):
     # ---- end ----------------------------------------------------------------------------
     def shutdown(self) -> None:
         """Close any recording (its bag complete), then stop the web server."""
+        for hook in self.before_shutdown:
+            hook()
         for link in self.links.values():
             if link.recorder is not None:
                 stop_recording(self, link, self.runs_dir, analyse=False)
