@@ -1,0 +1,82 @@
+"""A console on an in-process graph (``closed_loop_experiment --console``, the tests)."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from .access import AccessPolicy
+from .hub import ConsoleHub
+from .node import ConsoleNode
+from .server import ConsoleServer
+
+
+def start_console(make_node, host: str = "127.0.0.1", port: int = 8326,
+                  token: str | None = None, runs_dir: str | Path = "runs",
+                  namespaces: list[str] | None = None) -> tuple[ConsoleNode, ConsoleServer]:
+    """Build the hub, the node (``make_node(ConsoleNode, hub, ...)``) and the web server;
+    the node's shutdown stops the server. Raises OSError if the address cannot be bound,
+    ValueError for a bad token."""
+    access = AccessPolicy(host, token)
+    hub = ConsoleHub()
+    server = ConsoleServer(hub, access, host=host, port=port, runs_dir=runs_dir).start()
+    try:
+        node = make_node(ConsoleNode, hub, namespaces=namespaces, runs_dir=runs_dir)
+    except BaseException:
+        server.stop()
+        raise
+    node.shutdown_hooks.append(server.stop)
+    return node, server
+
+
+def add_console(graph, use_sim_time: bool = True, own_thread: bool = True,
+                **options) -> tuple[ConsoleNode, ConsoleServer]:
+    """Add a console node (and its web server) to an ``InProcessGraph``; it shares the
+    graph's context and clock (sim time in lock-step: a recording is stamped with it) and
+    stops with the graph. ``options``: those of :func:`start_console`.
+
+    With ``own_thread`` (the default) the console spins on its own executor in a thread, so
+    the graph's executor does not wait on the console's entities nor run its callbacks:
+    a lock-step run slows less. Otherwise it joins the graph's executor.
+    """
+    if not own_thread:
+        return start_console(lambda cls, hub, **kw: graph.add(cls, hub,
+                                                              use_sim_time=use_sim_time, **kw),
+                             **options)
+
+    def make(cls, hub, **kw):
+        return cls(hub, context=graph.context, namespace=graph.namespace,
+                   parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)], **kw)
+
+    node, server = start_console(make, **options)
+    executor = SingleThreadedExecutor(context=graph.context)
+    executor.add_node(node)
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set() and graph.context.ok():
+            executor.spin_once(timeout_sec=0.05)
+
+    thread = threading.Thread(target=spin, name="pt326-console-ros", daemon=True)
+    thread.start()
+
+    def stop_spinning():
+        stop.set()
+        thread.join(10.0)
+
+    node.before_shutdown.append(stop_spinning)
+    graph.nodes.append(node)  # the graph's close() shuts it down and destroys it
+    return node, server
+
+
+def announce(server: ConsoleServer) -> str:
+    """The lines to print at start: where the page is, and the token if one is needed."""
+    lines = [f"console: {server.url}"]
+    if server.access.token_required:
+        lines.append(f"console: bound to {server.host}, beyond this machine: every control "
+                     f"needs the token {server.access.token}")
+        lines.append(f"console: open {server.url}?token={server.access.token}")
+    return "\n".join(lines)
