@@ -4,16 +4,16 @@
 # Keys are /**/<node>: they apply at the root and in any namespace (-r __ns:=/bench2).
 # Generated reference of every parameter: docs/parameters.md.
 
-# Values the driver and the controller must share, set once for every node of the bench:
-/**:
-  ros__parameters:
-    sample_time: 0.1            # s, the paper's
-    output_limits: [0.0, 4.095] # DAQ analog output, V: what the driver writes at most and
-                                # the controller's actuator limits
+# Values two nodes must share (sample_time, output_limits: driver and switching_pi; the
+# calibration: driver and calibration) are checked equal by the tools that start a graph
+# (closed_loop_experiment, the launch file), which refuse a file where they differ. (No /**
+# section: rcl would then let these sections override `-p name:=value` on the command line.)
 
 /**/driver:
   ros__parameters:
     backend: simulated          # or usb1208fs (the real DAQ)
+    sample_time: 0.1            # s, the paper's; = switching_pi's
+    output_limits: [0.0, 4.095] # DAQ analog output, V, at most; = switching_pi's
     command_timeout_samples: 3  # heater to 0 V when no command arrived for this many samples
     trip_temperature: 75.0      # degC: over-temperature trip (latched; call reset_trip)
     trip_reset_margin: 5.0      # degC below the limit before reset_trip is accepted
@@ -36,6 +36,8 @@
     ki: [0.11, 0.13, 0.12]     # eq. (3) (V/(degC s))
     region_bounds: [1.0, 2.0]  # previous actuator value, V
     hysteresis: 0.05           # V around each bound
+    sample_time: 0.1           # s; = driver's
+    output_limits: [0.0, 4.095] # V; = driver's
     form: positional           # or: velocity (the paper's literal eq. 3, for comparison)
     # steady-state feedforward: the input that holds each temperature. Default: the paper's
     # staircase (section III: 0, 1, 2, 3 V -> 29.6, 39.5, 48.7, 59.0 degC); `tune` writes it

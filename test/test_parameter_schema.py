@@ -69,7 +69,7 @@ def test_rcl_key_precedence_and_nested_names(tmp_path):
     assert node_values(data, "calibration") == {"sample_time": 0.2, "x": 1}
 
 
-def test_the_bench_file_sets_shared_values_once_and_they_agree():
+def test_the_bench_file_gives_shared_values_that_agree():
     data = read_params_file(PARAMS / "pt326.yaml")
     assert shared_value_problems(data) == []
     for node in ("driver", "switching_pi"):

@@ -38,9 +38,10 @@ Generated from the nodes' parameter schemas by `.venv/bin/python -m pt326_contro
 with this description, its read-only flag and its constraints (`ros2 param describe`), and every
 change at run time is validated against the node's whole set: a change that would leave the node
 unusable is refused with the reason and nothing changes. `params/pt326.yaml` holds the paper's
-bench; keys `/**/<node>` apply in any namespace, and the `/**` section sets the values the driver
-and the controller share (`sample_time`, `output_limits`) once. Use floats where the type is
-double (`1.0`, not `1`): ROS keeps types.
+bench; keys `/**/<node>` apply in any namespace. The values two nodes share (the driver's and
+`switching_pi`'s `sample_time` and `output_limits`, the driver's `calibration_coefficients` and
+`calibration`'s `coefficients`) are checked equal by the tools that start a graph. Use floats
+where the type is double (`1.0`, not `1`): ROS keeps types.
 """
 
 

@@ -7,8 +7,11 @@ win, as in rcl: ``/**`` < ``/**/name`` < ``name`` / ``/ns/name``.
 
 Some values must agree between nodes (:data:`SHARED`): the driver's and the controller's
 sample time and output limits, the driver's trip calibration and the calibration node's.
-Set them once in the ``/**`` section where the names are the same; :func:`shared_value_problems`
-says where a file makes them disagree, and the tools that start a graph refuse such a file.
+:func:`shared_value_problems` says where a file makes them disagree, and the tools that start a
+graph refuse such a file. (A ``/**`` section could set a shared name once, but rcl then lets
+every ``/**/node`` section override ``-p name:=value`` given on the command line, because
+``-p`` values join the file's ``/**`` entry, which is read first; this project's files have
+none.)
 """
 
 from __future__ import annotations
@@ -93,7 +96,7 @@ def shared_value_problems(data: dict, namespace: str = "") -> list[str]:
         b = node_values(data, node_b, namespace).get(name_b, default)
         if _as_floats(a) != _as_floats(b):
             problems.append(f"{what}: {node_a}.{name_a} is {a} but {node_b}.{name_b} is {b}; "
-                            "set it once (the /** section) or make them equal")
+                            "make them equal")
     return problems
 
 
