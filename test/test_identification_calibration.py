@@ -8,6 +8,7 @@ import yaml
 
 from pt326_driver.calibration import is_increasing
 from pt326_identification import calibration_fit
+from pt326_identification.cli_support import node_parameters
 from pt326_identification.calibration_fit import (CalibrationFitError, fit_calibration,
                                                   read_table)
 
@@ -38,7 +39,7 @@ def test_command_prints_residuals_and_writes_a_params_file(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "RMS residual" in printed
     assert printed.count("\n      ") >= 6  # a row per point
-    params = yaml.safe_load(out.read_text())["calibration"]["ros__parameters"]
+    params = node_parameters(yaml.safe_load(out.read_text()), "calibration")
     assert np.allclose(params["coefficients"], EQ1, atol=5e-4)
     assert all(isinstance(c, float) for c in params["coefficients"] + params["signal_range"])
 
@@ -49,7 +50,7 @@ def test_the_calibration_node_loads_the_written_file(tmp_path):
 
     out = tmp_path / "calibration.yaml"
     assert calibration_fit.main([str(TABLE1), "--order", "2", "-o", str(out)]) == 0
-    want = yaml.safe_load(out.read_text())["calibration"]["ros__parameters"]
+    want = node_parameters(yaml.safe_load(out.read_text()), "calibration")
     with InProcessGraph() as graph:
         node = graph.add(CalibrationNode, params_file=out)
         assert node.calibration.coefficients == pytest.approx(want["coefficients"])

@@ -41,7 +41,7 @@ def experiment(tmp, name, *options):
 
 def closed_loop(tmp, models_file, gains_file, plant=None):
     """One step per region inside it (see the module text); returns the checked steps."""
-    models, _ = tune.load_models(models_file)
+    models = tune.load_models(models_file).regions
     setpoints = [v for r in models for v in r.check_step()]
     durations = [CHECK_HOLD_S if i in (0, 1) or i % 2 else APPROACH_HOLD_S
                  for i in range(len(setpoints))]

@@ -11,7 +11,8 @@ import pytest
 import yaml
 
 from pt326_identification import identify
-from pt326_identification.identify import choose_method, identify_general
+from pt326_identification.general_identification import identify_general
+from pt326_identification.input_steps import choose_method
 from pt326_identification.recorded_data import load_recording
 
 DRYER = Path(__file__).parent / "data" / "dryer_pt326.csv"

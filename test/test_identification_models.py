@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pt326_identification.closed_loop_checks import closed_loop_step, linear_closed_loop
-from pt326_identification.identify import find_steps, region_of_level
+from pt326_identification.input_steps import find_steps, region_of_level
 from pt326_identification.model_fit import FitError, Segment, fit_model
 from pt326_identification.process_models import (FirstOrderModel, SecondOrderModel, fit_percent,
                                                  simulate)

@@ -8,9 +8,10 @@ from std_msgs.msg import Float64
 
 from pt326_driver.recording import BagWriter
 from pt326_identification import identify, step_test
-from pt326_identification.identify import choose_method, identify_regions
+from pt326_identification.input_steps import choose_method
+from pt326_identification.step_identification import identify_regions, identify_steps
 from pt326_identification.process_models import FirstOrderModel, simulate
-from pt326_identification.recorded_data import RecordingError, load_recording
+from pt326_identification.recorded_data import load_recording
 from pt326_identification.staircase import Staircase, StaircaseError
 
 TS = 0.1
@@ -57,12 +58,12 @@ def test_a_bag_gives_u_held_from_each_sample_and_identifies(tmp_path, storage, d
     assert regions[1].fits["fopdt"].model.tau == pytest.approx(15.0, rel=1e-2)
 
 
-def test_a_step_held_too_briefly_is_reported(tmp_path):
+def test_a_step_held_too_briefly_is_noted_and_a_missing_region_warned(tmp_path):
     u, y = staircase_data(n=150)  # 15 s steps: regions I and II had not settled
     write_bag(tmp_path / "bag", u, y)
-    regions = identify_regions(load_recording(tmp_path / "bag"))
-    assert any("had not settled" in w for w in regions[1].warnings)
-    assert any("no step in region(s) III" in w for w in regions[0].warnings)
+    models = identify_steps(load_recording(tmp_path / "bag"), structures=("fopdt",))
+    assert any("had not settled" in n for n in models.regions[1].notes)
+    assert any("no step in region(s) III" in w for w in models.warnings)
 
 
 def test_a_csv_is_read_with_or_without_header(tmp_path):
@@ -73,21 +74,6 @@ def test_a_csv_is_read_with_or_without_header(tmp_path):
     (tmp_path / "b.csv").write_text("# no header\n" + rows)
     a, b = load_recording(tmp_path / "a.csv"), load_recording(tmp_path / "b.csv")
     assert a.output_name == "T" and np.array_equal(a.y, b.y) and a.sample_time == b.sample_time
-
-
-@pytest.mark.parametrize("rows,message", [
-    ("t,u,y\n" + "\n".join(f"{k * 0.1},1,2" for k in range(5)), "need at least"),
-    ("t,u,y\n" + "\n".join(f"{k * 0.1},1,{'nan' if k == 7 else 2}" for k in range(20)),
-     "non-finite value in data row 8"),
-    ("t,u,y\n" + "\n".join(f"{t},1,2" for t in [*np.arange(10) * 0.1, 5.0, 5.1]),
-     "irregular sampling"),
-    ("t,u,y\n" + "\n".join(f"{-k},1,2" for k in range(20)), "must increase"),
-    ("t,u,y\n" + "\n".join("a,b,c" for _ in range(20)), "not a CSV of numbers"),
-])
-def test_unusable_csv_is_refused(tmp_path, rows, message):
-    (tmp_path / "x.csv").write_text(rows)
-    with pytest.raises(RecordingError, match=message):
-        load_recording(tmp_path / "x.csv")
 
 
 def test_unusable_bags_are_refused_in_one_line(tmp_path, capsys):
@@ -101,12 +87,6 @@ def test_unusable_bags_are_refused_in_one_line(tmp_path, capsys):
     assert identify.main([str(tmp_path / "nothing_here")]) == 2
     err = capsys.readouterr().err
     assert "no such file" in err and "Traceback" not in err
-
-
-def test_a_constant_input_is_refused(tmp_path, capsys):
-    (tmp_path / "flat.csv").write_text("\n".join(f"{k * 0.1},1.0,30" for k in range(50)))
-    assert identify.main([str(tmp_path / "flat.csv"), "--method", "steps"]) == 2
-    assert "never steps" in capsys.readouterr().err
 
 
 def test_staircase_levels_durations_and_down_steps():

@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from pt326_identification import tune
+from pt326_identification.cli_support import node_parameters
 from pt326_identification.process_models import FirstOrderModel
 
 TS = 0.1
@@ -29,7 +30,7 @@ def eq2_models(tmp_path_factory):
 def eq2_tuned(eq2_models, tmp_path_factory):
     out = tmp_path_factory.mktemp("gains") / "switching_pi.yaml"
     assert tune.main([str(eq2_models), "-o", str(out)]) == 0
-    return yaml.safe_load(out.read_text())["switching_pi"]["ros__parameters"]
+    return node_parameters(yaml.safe_load(out.read_text()), "switching_pi")
 
 
 def test_gains_meet_the_specification_on_each_eq2_model(eq2_tuned):
@@ -53,7 +54,7 @@ def test_the_switching_pi_node_loads_the_written_file(eq2_models, tmp_path):
 
     out = tmp_path / "switching_pi.yaml"
     assert tune.main([str(eq2_models), "--no-bench-check", "-o", str(out)]) == 0
-    written = yaml.safe_load(out.read_text())["switching_pi"]["ros__parameters"]
+    written = node_parameters(yaml.safe_load(out.read_text()), "switching_pi")
     with InProcessGraph() as graph:
         config = graph.add(SwitchingPINode, params_file=out).controller.config
     assert config.kp == tuple(written["kp"]) and config.ki == tuple(written["ki"])
@@ -62,8 +63,9 @@ def test_the_switching_pi_node_loads_the_written_file(eq2_models, tmp_path):
 
 
 def test_the_report_compares_with_eq3(eq2_models, capsys):
-    models, bounds = tune.load_models(eq2_models)
-    result = tune.tune(models, bounds)
+    loaded = tune.load_models(eq2_models)
+    models = loaded.regions
+    result = tune.tune(models, loaded.bounds)
     assert result.met
     assert [(r.kp, r.ki) for r in result.paper] == [(1.3, 0.11), (1.5, 0.13), (1.8, 0.12)]
     for region in result.regions:  # the realistic check: the simulated bench, saturating

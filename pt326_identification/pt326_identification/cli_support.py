@@ -5,9 +5,10 @@ one line ``error: ...`` on stderr and exits with status 2, never with a tracebac
 raise :class:`InputError` (or a subclass) with a message a user can act on, and
 :func:`run_command` turns it into that line.
 
-The YAML a command writes for a node is a ROS 2 ``--params-file``::
+The YAML a command writes for a node is a ROS 2 ``--params-file`` keyed ``/**/<node>`` (so it
+applies to the node in any namespace); readers accept ``<node>`` and ``/**/<node>``::
 
-    <node name>:
+    /**/<node name>:
       ros__parameters:
         <parameter>: <value>
 
@@ -70,8 +71,19 @@ def check_bench_arguments(args) -> None:
 
 
 def params_file(node: str, parameters: dict) -> dict:
-    """``{node: {"ros__parameters": parameters}}``: one node's section of a --params-file."""
-    return {node: {"ros__parameters": parameters}}
+    """``{"/**/node": {"ros__parameters": parameters}}``: one node's section of a
+    --params-file, for the node in any namespace."""
+    return {f"/**/{node}": {"ros__parameters": parameters}}
+
+
+def node_parameters(data: dict, node: str) -> dict | None:
+    """A node's ``ros__parameters`` from a --params-file mapping, keyed ``node``, ``/node``
+    or ``/**/node`` (None if the file has none for it)."""
+    for key in (f"/**/{node}", node, f"/{node}"):
+        section = data.get(key)
+        if isinstance(section, dict) and isinstance(section.get("ros__parameters"), dict):
+            return section["ros__parameters"]
+    return None
 
 
 def write_yaml(path: str | Path, data: dict, header: str = "") -> Path:

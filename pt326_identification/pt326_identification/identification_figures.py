@@ -1,6 +1,8 @@
 """Figures of identification results: data against model, as the paper's Figs. 3-5.
 
-Plain Python (matplotlib, Agg backend: no display needed).
+Plain Python (matplotlib, Agg backend: no display needed). Region figures show each region's
+samples with every structure's whole-record simulation over them (the state carried in from
+the steps before); general figures the estimation and validation parts.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 MODEL_STYLES = {"fo": ("tab:green", "--"), "fopdt": ("tab:red", "-"),
-                "sopdt": ("tab:purple", ":")}
+                "sopdt": ("tab:purple", ":"), "parallel": ("tab:blue", "-.")}
 
 
 def model_vs_data_figure(path: str | Path, title: str, pieces, output_label: str,
@@ -60,5 +62,48 @@ def axis_label(name: str) -> str:
     return known.get(name, name)
 
 
-def time_axis(n: int, sample_time: float, start: float = 0.0) -> np.ndarray:
-    return start + np.arange(n) * sample_time
+
+
+def _label(fit, percent: float) -> str:
+    return f"{fit.name}: {fit.model.describe()} ({percent:.1f} %)"
+
+
+def region_figures(directory: str | Path, record, models) -> list[Path]:
+    """One figure per region of a :class:`step_identification.StepModels`."""
+    out = []
+    for r in models.regions:
+        pieces = []
+        for step in r.steps:
+            lead = min(step.index, max(2, (step.end - step.index) // 20))  # a little before
+            s = slice(step.index - lead, step.end + 1)
+            u = np.r_[np.full(lead, step.before), np.full(step.end + 1 - step.index, step.after)]
+            lines = {name: (_label(r.fits[name], r.fits[name].fit_percent), fit.y_hat[s])
+                     for name, fit in models.fits.items()}
+            pieces.append((record.t[s], u, record.y[s], lines))
+        out.append(model_vs_data_figure(
+            Path(directory) / f"region_{r.name}.png",
+            f"Step response, region {r.name} ({r.condition()})", pieces,
+            record.output_name, record.input_name))
+    return out
+
+
+def general_figures(directory: str | Path, record, g) -> list[Path]:
+    """The estimation (and validation) part of a
+    :class:`general_identification.GeneralModels`, mean removed."""
+    from .process_models import fit_percent, simulate
+
+    out = []
+    parts = [("estimation", g.estimation)] + ([("validation", g.validation)]
+                                              if g.validation is not None else [])
+    for label, s in parts:
+        u = record.u[s] - record.u[s].mean()
+        y = record.y[s] - record.y[s].mean()
+        lines = {}
+        for name, fit in g.fits.items():
+            y_hat = simulate(fit.model, u, record.sample_time, 0.0, 0.0)
+            lines[name] = (_label(fit, fit_percent(y, y_hat)), y_hat)
+        out.append(model_vs_data_figure(
+            Path(directory) / f"{label}.png",
+            f"{label.capitalize()} data (samples {s.start + 1}-{s.stop}, mean removed)",
+            [(record.t[s], u, y, lines)], record.output_name, record.input_name))
+    return out

@@ -1,39 +1,39 @@
-"""Fit a low-order model to sampled input/output data by minimising the simulation error.
+"""Fit a model structure to sampled data by minimising the simulation (output) error. No ROS.
 
-Plain Python (numpy, scipy); no ROS. The data are one or more :class:`Segment` s, each an
-experiment piece with its own initial condition (the system at rest at ``u_initial`` with
-output ``y_initial``). The fitted parameters minimise the sum over the segments of the
-squared simulation error (output error, not one-step prediction)::
+The search, for any predictor that is linear in the structure's gains (and in offsets such as
+the initial output) once the shape parameters (time constants, dead time) are fixed
+(:mod:`model_structures`):
+
+1. a grid over the shape parameters, the gains and offsets solved by linear least squares at
+   each grid point (variable projection);
+2. the best few grid points refined on all parameters by ``scipy.optimize.least_squares``
+   (bounded: time constants > 0, dead time >= 0), the best refinement kept;
+3. the statistics of :mod:`fit_statistics` at the optimum (standard errors from a central
+   difference Jacobian, the residual's whiteness).
+
+:func:`fit_model` applies it to one linear model over one or more :class:`Segment` s, each an
+experiment piece from its own rest (the system at rest at ``u_initial`` with output
+``y_initial``), simulated by the exact ZOH recursion (``lfilter``: the cost is linear in the
+record's length)::
 
     min_p  sum_segments sum_k (y[k] - y_initial - simulate(G_p, u - u_initial)[k])^2
-
-with ``G_p`` one of (see :mod:`process_models`)::
-
-    "fo"     K / (tau s + 1)                               p = (K, tau)
-    "fopdt"  K e^(-theta s) / (tau s + 1)                  p = (K, tau, theta)
-    "sopdt"  K e^(-theta s) / ((tau1 s + 1)(tau2 s + 1))   p = (K, tau1, tau2, theta)
-
-No time scale is assumed (the paper's bench has 6-16 s time constants, Ljung's dryer
-record sub-second ones). The search starts from a grid over the time constants (log-spaced
-from half a sample to the record length) and the dead time (0 to a quarter of the longest
-segment), with K solved by linear least squares at each grid point (the output is linear in
-K); the best few grid points are refined by ``scipy.optimize.least_squares`` on all
-parameters (bounded: time constants > 0, dead time >= 0) and the best refinement kept.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 from scipy.optimize import least_squares
 
-from .process_models import FirstOrderModel, SecondOrderModel, fit_percent, simulate
+from .fit_statistics import WhitenessTest, standard_errors, whiteness_test
+from .model_structures import STRUCTURES, negligible_dead_time_as_zero
+from .model_structures import structure as structure_named
+from .process_models import fit_percent, simulate
 
-STRUCTURES = ("fo", "fopdt", "sopdt")
-STRUCTURE_NAMES = {"fo": "first order", "fopdt": "first order + dead time",
-                   "sopdt": "second order + dead time"}
+STRUCTURE_NAMES = {k: s.label for k, s in STRUCTURES.items()}
 
 
 class FitError(ValueError):
@@ -59,95 +59,146 @@ class Segment:
 @dataclass(frozen=True)
 class ModelFit:
     structure: str
-    model: FirstOrderModel | SecondOrderModel
-    fit_percent: float  # over all the segments fitted
+    model: object  # a process_models model
+    fit_percent: float  # on the samples fitted
     rms_error: float
+    std_errors: dict[str, float] = field(default_factory=dict)
+    whiteness: WhitenessTest | None = None
+    samples: int = 0
 
     @property
     def name(self) -> str:
         return STRUCTURE_NAMES[self.structure]
 
+    @property
+    def parameters(self) -> int:
+        return structure_named(self.structure).size
 
-def _model(structure: str, p) -> FirstOrderModel | SecondOrderModel:
-    p = [float(v) for v in p]
-    if structure == "fo":
-        return FirstOrderModel(p[0], p[1], 0.0)
-    if structure == "fopdt":
-        return FirstOrderModel(p[0], p[1], p[2])
-    return SecondOrderModel(p[0], p[1], p[2], p[3])
+
+@dataclass(frozen=True)
+class Problem:
+    """What the search needs: the data, a predictor, and its linear columns."""
+
+    y: np.ndarray
+    predict: Callable[[np.ndarray], np.ndarray]  # full parameter vector -> y_hat
+    columns: Callable[[tuple], np.ndarray]  # shape parameters -> (N, offsets + gains)
+    grid: list[tuple]
+    lower: list[float]
+    upper: list[float]
+    offsets: int = 0  # linear parameters before the gains (e.g. the initial output)
+
+
+def grid_starts(problem: Problem, count: int) -> list[np.ndarray]:
+    """The ``count`` best grid points, each with its least-squares gains."""
+    scored = []
+    for shape in problem.grid:
+        m = problem.columns(shape)
+        if not np.all(np.isfinite(m)) or not np.any(m[:, problem.offsets:]):
+            continue
+        lin, *_ = np.linalg.lstsq(m, problem.y, rcond=None)
+        scored.append((float(np.sum((problem.y - m @ lin) ** 2)), np.r_[lin, shape]))
+    if not scored:
+        raise FitError("no model of this structure responds to this input within the record")
+    scored.sort(key=lambda c: c[0])
+    return [p for _, p in scored[:count]]
+
+
+def refine(problem: Problem, starts: list[np.ndarray]) -> np.ndarray:
+    """``least_squares`` from each start; the best solution's parameters."""
+    lower, upper = np.array(problem.lower, float), np.array(problem.upper, float)
+
+    def residuals(p):
+        return problem.predict(p) - problem.y
+
+    best = None
+    for p0 in starts:
+        x0 = np.clip(p0, lower, upper)
+        x0 = np.where((x0 == lower) & np.isfinite(lower) & (lower > 0), lower * 1.001, x0)
+        sol = least_squares(residuals, x0, bounds=(lower, upper), x_scale="jac", xtol=1e-10,
+                            ftol=1e-10, max_nfev=400)
+        if best is None or sol.cost < best.cost:
+            best = sol
+    return best.x
+
+
+def jacobian(predict: Callable, p: np.ndarray, lower) -> np.ndarray:
+    """Central differences (forward at a lower bound) of the prediction."""
+    cols = []
+    for i, v in enumerate(p):
+        h = 1e-6 * max(abs(v), 1e-3)
+        up = p.copy()
+        up[i] = v + h
+        down = p.copy()
+        if v - h < lower[i]:
+            cols.append((predict(up) - predict(p)) / h)
+            continue
+        down[i] = v - h
+        cols.append((predict(up) - predict(down)) / (2 * h))
+    return np.column_stack(cols)
+
+
+def statistics(name: str, model, params: np.ndarray, problem: Problem, names: list[str]):
+    """fit %, RMS error, standard errors by parameter name, whiteness of the residual."""
+    y_hat = problem.predict(params)
+    residual = problem.y - y_hat
+    se = standard_errors(jacobian(problem.predict, params, problem.lower), residual)
+    return dict(fit_percent=fit_percent(problem.y, y_hat),
+                rms_error=float(np.sqrt(np.mean(residual ** 2))),
+                std_errors={k: float(v) for k, v in zip(names, se)},
+                whiteness=whiteness_test(residual), samples=len(residual))
+
+
+def canonical_parameters(name: str, model) -> np.ndarray:
+    """The parameter vector of a built model, in the structure's order (a model may rename
+    its lags: the slower lag of SOPDT is tau1, the faster of the parallel pair tau_fast)."""
+    d = model.as_dict()
+    return np.array([d[k] for k in structure_named(name).parameter_names], float)
+
+
+def check_data(segments: list[Segment], sample_time: float) -> None:
+    if not segments:
+        raise FitError("no data to fit")
+    if not (sample_time > 0 and math.isfinite(sample_time)):
+        raise FitError("the sample time must be a positive number")
+    if not all(np.all(np.isfinite(s.y)) and np.all(np.isfinite(s.u)) for s in segments):
+        raise FitError("the data hold non-finite values")
+    if not any(np.any(np.diff(s.u, prepend=s.u_initial) != 0) for s in segments):
+        raise FitError("the input never changes, so the data say nothing about the dynamics")
+
+
+def fit_model(name: str, segments: list[Segment], sample_time: float,
+              starts: int = 4) -> ModelFit:
+    """Least-squares simulation-error fit of structure ``name`` to ``segments``."""
+    try:
+        spec = structure_named(name)
+    except ValueError as exc:
+        raise FitError(str(exc)) from None
+    ts = float(sample_time)
+    check_data(segments, ts)
+    y = np.concatenate([s.y - s.y_initial for s in segments])
+    longest = max(len(s.u) for s in segments) * ts
+
+    def run(model) -> np.ndarray:
+        return np.concatenate([simulate(model, s.u, ts, s.u_initial, 0.0) for s in segments])
+
+    def columns(shape):
+        return np.column_stack([run(m) for m in spec.unit_models(shape, ts)])
+
+    def predict(p):
+        return run(spec.model(p, ts))
+
+    lower, upper = spec.bounds(longest)
+    problem = Problem(y, predict, columns, spec.grid(ts, longest), lower, upper)
+    best = refine(problem, grid_starts(problem, starts))
+    model = spec.model(best, ts)
+    params = canonical_parameters(name, model)
+    stats = statistics(name, model, params, problem, list(spec.parameter_names))
+    model = negligible_dead_time_as_zero(model, ts)
+    y_abs = np.concatenate([s.y for s in segments])
+    stats["fit_percent"] = fit_percent(y_abs, predict(params) + (y_abs - y))
+    return ModelFit(name, model, **stats)
 
 
 def simulate_segments(model, segments, sample_time: float) -> list[np.ndarray]:
     """The model's output for each segment, from the segment's initial condition."""
     return [simulate(model, s.u, sample_time, s.u_initial, s.y_initial) for s in segments]
-
-
-def _unit_responses(structure: str, shape, segments, ts) -> np.ndarray:
-    """Concatenated responses with K = 1 and zero initial output (for the linear K)."""
-    model = _model(structure, (1.0, *shape))
-    return np.concatenate([simulate(model, s.u, ts, s.u_initial, 0.0) for s in segments])
-
-
-def _grid(structure: str, ts: float, longest: float) -> list[tuple[float, ...]]:
-    taus = np.geomspace(ts / 2, max(longest, 2 * ts), 28)
-    thetas = np.unique(np.r_[0.0, (np.linspace(0, 1, 24) ** 2) * longest / 4])
-    if structure == "fo":
-        return [(tau,) for tau in taus]
-    if structure == "fopdt":
-        return [(tau, th) for tau in taus for th in thetas]
-    ratios = (0.05, 0.2, 0.45, 0.8)
-    return [(tau, r * tau, th) for tau in taus[::2] for r in ratios for th in thetas[::2]]
-
-
-def fit_model(structure: str, segments: list[Segment], sample_time: float,
-              starts: int = 4) -> ModelFit:
-    """Least-squares simulation-error fit of ``structure`` to ``segments``."""
-    if structure not in STRUCTURES:
-        raise FitError(f"unknown model structure {structure!r}; choose from "
-                       f"{', '.join(STRUCTURES)}")
-    if not segments:
-        raise FitError("no data to fit")
-    ts = float(sample_time)
-    if not (ts > 0 and math.isfinite(ts)):
-        raise FitError("the sample time must be a positive number")
-    y = np.concatenate([s.y - s.y_initial for s in segments])
-    if not np.all(np.isfinite(y)) or not all(np.all(np.isfinite(s.u)) for s in segments):
-        raise FitError("the data hold non-finite values")
-    if not any(np.any(np.diff(s.u, prepend=s.u_initial) != 0) for s in segments):
-        raise FitError("the input never changes, so the data say nothing about the dynamics")
-    longest = max(len(s.u) for s in segments) * ts
-
-    scored = []
-    for shape in _grid(structure, ts, longest):
-        r = _unit_responses(structure, shape, segments, ts)
-        rr = float(r @ r)
-        if rr <= 0:
-            continue
-        k = float(r @ y) / rr
-        scored.append((float(np.sum((y - k * r) ** 2)), (k, *shape)))
-    if not scored:
-        raise FitError("no model of this structure responds to this input within the record")
-    scored.sort(key=lambda c: c[0])
-
-    lower = {"fo": [-np.inf, 1e-6], "fopdt": [-np.inf, 1e-6, 0.0],
-             "sopdt": [-np.inf, 1e-6, 1e-6, 0.0]}[structure]
-    upper = [np.inf] * len(lower)
-    if structure != "fo":
-        upper[-1] = longest  # a dead time longer than the data cannot be seen
-
-    def residuals(p):
-        return np.concatenate([yy - s.y_initial for yy, s in zip(
-            simulate_segments(_model(structure, p), segments, ts), segments)]) - y
-
-    clip_lo = [lo if np.isfinite(lo) else -np.inf for lo in lower]
-    best = None
-    for _, p0 in scored[:starts]:
-        sol = least_squares(residuals, np.clip(p0, clip_lo, upper), bounds=(lower, upper),
-                            x_scale="jac", xtol=1e-10, ftol=1e-10, max_nfev=400)
-        if best is None or sol.cost < best.cost:
-            best = sol
-    model = _model(structure, best.x)
-    y_hat = np.concatenate([yy for yy in simulate_segments(model, segments, ts)])
-    y_abs = np.concatenate([s.y for s in segments])
-    return ModelFit(structure, model, fit_percent(y_abs, y_hat),
-                    float(np.sqrt(np.mean((y_abs - y_hat) ** 2))))
