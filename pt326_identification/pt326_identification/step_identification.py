@@ -18,6 +18,7 @@ on the part seen: its standard error says how well), the residual whiteness test
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -26,7 +27,7 @@ import numpy as np
 
 from .cli_support import InputError
 from .fit_statistics import choose_structure
-from .input_steps import InputStep, find_steps, region_name, region_of_level
+from .input_steps import MIN_STEP_SAMPLES, InputStep, find_steps, region_name, region_of_level
 from .model_fit import FitError, ModelFit
 from .model_structures import CANDIDATES, structure
 from .recorded_data import RecordedData
@@ -137,6 +138,7 @@ def identify_steps(record: RecordedData, bounds=DEFAULT_BOUNDS, structures=("fo"
     bounds = tuple(float(b) for b in bounds)
     if any(b2 <= b1 for b1, b2 in zip(bounds, bounds[1:])):
         raise IdentificationError(f"region bounds must increase, got {list(bounds)}")
+    record, trimmed = _without_a_last_short_step(record, step_threshold)
     steps = step_record(record, bounds, step_threshold)
     fits = _fit_all(record, steps, structures, progress)
     chosen, why = _choose(fits, structures)
@@ -146,7 +148,21 @@ def identify_steps(record: RecordedData, bounds=DEFAULT_BOUNDS, structures=("fo"
     regions = [_region(record, steps, fits, chosen, steady, r, bounds, min_fit)
                for r in sorted(present)]
     written, warnings, notes = _written_bounds(bounds, sorted(present), record)
-    return StepModels(regions, chosen, why, fits, bounds, written, warnings, notes)
+    return StepModels(regions, chosen, why, fits, bounds, written, warnings, trimmed + notes)
+
+
+def _without_a_last_short_step(record: RecordedData, threshold) -> tuple[RecordedData, list]:
+    """The record without a step in its last few samples (the heater switched off as the
+    recording stopped: fewer than MIN_STEP_SAMPLES samples say nothing about it)."""
+    steps = find_steps(record.u, threshold)
+    if not steps or steps[-1].samples >= MIN_STEP_SAMPLES or steps[-1].index < MIN_STEP_SAMPLES:
+        return record, []
+    last = steps[-1]
+    cut = dataclasses.replace(record, t=record.t[:last.index], u=record.u[:last.index],
+                              y=record.y[:last.index],
+                              lines=None if record.lines is None else record.lines[:last.index])
+    return cut, [f"the last step {last.before:g} -> {last.after:g} at {record.t[last.index]:g} s "
+                 f"lasts {last.samples} sample(s): left out with the samples after it"]
 
 
 def identify_regions(record: RecordedData, bounds=DEFAULT_BOUNDS, structures=("fo", "fopdt"),
@@ -170,8 +186,8 @@ def _region(record, steps: StepRecord, fits, chosen, steady, r, bounds, min_fit)
                           (min(y_before + y_after), max(y_before + y_after)), chosen=chosen)
     region.warnings += _span_warnings(record, region_steps, bounds, region.name)
     region.warnings += _quality_warnings(region, min_fit)
-    if len(mine) > 1 and "fopdt" in fits:
-        region.warnings += _disagreement(record, steps, fits["fopdt"], mine)
+    if len(mine) > 1:
+        region.warnings += _disagreement(record, steps, fits[chosen], mine)
     region.notes += _settling_notes(record, region_steps, fits[chosen].models[r])
     region.notes.append(f"{chosen}: {region.fits[chosen].whiteness.describe()}")
     return region
@@ -221,16 +237,20 @@ def _settling_notes(record, region_steps, model) -> list[str]:
     return out
 
 
-def _disagreement(record, steps: StepRecord, fopdt: RegionalFit, mine) -> list[str]:
-    """A warning when a region's steps, fitted one by one, give different K or tau."""
-    spec = structure("fopdt")
-    single = [(steps.steps[i], fit_step_alone(steps, spec, fopdt, i)) for i in mine]
+def _disagreement(record, steps: StepRecord, fit: RegionalFit, mine) -> list[str]:
+    """A warning when a region's steps, fitted one by one (the chosen structure, the state
+    carried in), give gains (or, for one dominant lag, time constants) more than 25 % apart."""
+    spec = structure(fit.structure)
+    single = [(steps.steps[i], fit_step_alone(steps, spec, fit, i)) for i in mine]
     ks = [abs(m.K) for _, m in single]
-    taus = [m.tau for _, m in single]
-    if max(ks) <= (1 + DISAGREEMENT) * min(ks) and max(taus) <= (1 + DISAGREEMENT) * min(taus):
+    taus = [m.slowest_time_constant for _, m in single]
+    compare_taus = fit.structure != "parallel"  # two lags trade their time constants
+    if max(ks) <= (1 + DISAGREEMENT) * min(ks) and (
+            not compare_taus or max(taus) <= (1 + DISAGREEMENT) * min(taus)):
         return []
-    each = "; ".join(f"{s.before:g} -> {s.after:g} at {record.t[s.index]:g} s: K {m.K:.3g}, "
-                     f"tau {m.tau:.3g} s" for s, m in single)
+    each = "; ".join(f"{s.before:g} -> {s.after:g} at {record.t[s.index]:g} s: K {m.K:.3g}"
+                     + (f", tau {m.slowest_time_constant:.3g} s" if compare_taus else "")
+                     for s, m in single)
     return [f"the region's steps disagree ({each}): the dynamics depend on the level or the "
             "direction within the region, so one model fits them only on average"]
 

@@ -260,9 +260,12 @@ def _plant_reason(m: LoopMetrics, where: str, rise_failed: bool) -> str:
                 "of the step: the heater cannot deliver the rate asked for (--rise-time)")
     if where == "identified model":
         if rise_failed:
-            return ("; the rise visits other regions, whose models differ, and each bumpless "
-                    "switch shifts the integrator (--rise-time, --max-gain-ratio)")
-        return "; the regions' models switch during the step (--overshoot, --max-gain-ratio)"
+            return ("; what the linear loop leaves out slows it: the actuator limits, and the "
+                    "region switches on the way, each shifting the integrator (--rise-time, "
+                    "--max-gain-ratio)")
+        return ("; what the linear loop leaves out adds it: the controller's setpoint "
+                "feedforward, the actuator limits, region switches (--no-feedforward, "
+                "--overshoot, --max-gain-ratio)")
     if rise_failed:
         return ("; the bench is slower than the model (nonlinear dynamics, and the integrator "
                 "shifts of bumpless switching when the rise visits other regions)")
