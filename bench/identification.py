@@ -1,4 +1,5 @@
-"""Time and accuracy of the identification on the real PT326 record (Ljung's dryer, DaISy 96-006).
+"""Time and accuracy of the identification: the real PT326 record (Ljung's dryer, DaISy 96-006),
+three real step recordings from other labs beside their reference fits, and 50,000 samples.
 
 What it measures
 ----------------
@@ -25,7 +26,17 @@ time constants and the dead time with K by linear least squares, then
   differences. The package's dead time is one sample shorter by its sampling convention
   (y[k] depends on u[..k-1]; test/data/README.md), so theta + Ts is compared as well.
 
-``--quick``: 3 repetitions instead of 7.
+**Real steps from other labs** (``/work/shared/data/real_steps/``, skipped when absent; they
+stay out of the repository): a TCLab heater (801 samples at 1 s), a DC motor (1,221 at
+0.01 s) and a two-tank level (53,865 at 0.01 s), each one step. ``identify_steps`` (the steps
+method: the whole record from the first sample's rest, one region) with every structure;
+ours beside the README's reference fits, and the wall time of each structure's fit.
+
+**50,000 samples**: a synthetic 50,000-sample step record (FOPDT, noise), the time of the
+steps method per structure and of the general method (a random binary input, the exact ZOH
+recursion by ``lfilter``) for FOPDT. The issue's target: a fit of 50,000 samples in <= 5 s.
+
+``--quick``: 3 repetitions instead of 7 (the long fits: 1 instead of 3).
 
     .venv/bin/python bench/identification.py [--quick] [--repeats N]
 """
@@ -71,7 +82,7 @@ def run(quick: bool = False, repeats: int | None = None) -> dict:
     m = C.print_header("identification on the real PT326 dryer record", quick)
     repeats = repeats or (3 if quick else 7)
     from pt326_identification import identify
-    from pt326_identification.identify import identify_general
+    from pt326_identification.general_identification import identify_general
     from pt326_identification.recorded_data import load_recording
 
     path = _record_path()
@@ -139,11 +150,101 @@ def run(quick: bool = False, repeats: int | None = None) -> dict:
           "t_k (y[k] depends on u[..k-1], the driver's timing), so its theta is one sample "
           "shorter than the reference's, which counts that sample into the dead time "
           "(test/data/README.md); *theta + Ts* is the comparable figure."]
+    real_md, real = real_steps(1 if quick else 3)
+    long_md, long = long_records(1 if quick else 3)
+    md += ["", real_md, "", long_md]
     return {"name": "identification", "machine": m, "quick": quick, "repeats": repeats,
             "record": str(path),
             "timing_s": {k: {"median": C.median(v), "runs": v} for k, v in timing.items()},
             "accuracy": accuracy, "warnings": list(g.warnings), "command_output": cli_out,
-            "markdown": "\n".join(md)}
+            "real_steps": real, "long_records": long, "markdown": "\n".join(md)}
+
+
+REAL_STEPS = Path("/work/shared/data/real_steps")
+#: the README's reference fits (output-error, step superposition over the whole record, from
+#: rest); None: not given
+REAL_REFERENCE = {
+    "tclab_cbe30338_step_0_50.csv": {
+        "fopdt": {"K": 0.688, "tau": 146.0, "theta": 19.0, "fit": 97.2},
+        "sopdt": {"K": 0.695, "tau1": 141.0, "tau2": 19.7, "theta": None, "fit": 97.8}},
+    "hslu_dcmotor_step_5_15_noload.csv": {
+        "fopdt": {"K": 245.7, "tau": 0.240, "theta": 0.105, "fit": 95.7}},
+    "hslu_tanklevel_step_7_8.csv": {
+        "fopdt": {"K": 5.75, "tau": 100.8, "theta": None, "fit": 94.9}},
+}
+
+
+def real_steps(repeats: int) -> tuple[str, list[dict]]:
+    """Ours beside the reference fits of the three real step recordings (skipped if absent)."""
+    from pt326_identification.model_structures import CANDIDATES
+    from pt326_identification.recorded_data import load_recording
+    from pt326_identification.step_identification import identify_steps
+
+    if not REAL_STEPS.is_dir():
+        print(f"real steps: {REAL_STEPS} absent, skipped")
+        return f"Real step recordings: `{REAL_STEPS}` absent, skipped.", []
+    rows, out = [], []
+    for name, refs in REAL_REFERENCE.items():
+        path = REAL_STEPS / name
+        if not path.is_file():
+            print(f"real steps: {path} absent, skipped")
+            continue
+        record = load_recording(path)
+        for structure in ("fo", *CANDIDATES):
+            times, models = _timed(lambda: identify_steps(record, (), (structure,)), repeats)
+            fit = models.regions[0].fits[structure]
+            got = {k: float(v) for k, v in fit.model.as_dict().items()}
+            ref = refs.get(structure, {})
+            ours = ", ".join(f"{k} {v:.4g}" for k, v in got.items()) + f"; fit {fit.fit_percent:.1f} %"
+            theirs = (", ".join(f"{k} {v:g}" for k, v in ref.items() if k != "fit" and v is not None)
+                      + f"; fit {ref['fit']:g} %") if ref else "-"
+            print(f"  {name} {structure:8s} {ours}  | reference {theirs}  | "
+                  f"{C.median(times):.2f} s ({len(record)} samples)")
+            rows.append([name, structure, ours, theirs, f"{C.median(times):.2f} s"])
+            out.append({"file": name, "structure": structure, "ours": got,
+                        "fit_percent": fit.fit_percent, "reference": ref,
+                        "time_s": C.median(times), "samples": len(record)})
+    md = ("Real step recordings from other labs (`identify_steps`, whole record, one region; "
+          f"time: median of {repeats}):\n\n"
+          + C.md_table(["file", "structure", "ours", "reference (shared README)", "time"], rows))
+    return md, out
+
+
+def long_records(repeats: int) -> tuple[str, list[dict]]:
+    """Wall time of fits of 50,000 samples: the steps method per structure, the general one."""
+    import numpy as np
+
+    from pt326_identification.general_identification import identify_general
+    from pt326_identification.model_structures import CANDIDATES
+    from pt326_identification.process_models import FirstOrderModel, simulate
+    from pt326_identification.recorded_data import RecordedData
+    from pt326_identification.step_identification import identify_steps
+
+    n, ts = 50_000, 0.01
+    rng = np.random.default_rng(0)
+    truth = FirstOrderModel(5.75, 100.0, 0.5)
+    step_u = np.where(np.arange(n) >= 100, 8.0, 7.0)
+    step = RecordedData(np.arange(n) * ts, step_u, simulate(truth, step_u, ts, 7.0, 11.8)
+                        + rng.normal(0, 0.01, n), ts, "50k step")
+    prbs_u = np.repeat(rng.choice([0.0, 1.0], n // 50), 50)
+    fast = FirstOrderModel(2.0, 0.4, 0.05)
+    prbs = RecordedData(np.arange(n) * ts, prbs_u, simulate(fast, prbs_u, ts, 0.0, 0.0)
+                        + rng.normal(0, 0.02, n), ts, "50k random binary")
+    rows, out = [], []
+    cases = [(f"steps, {s}", lambda s=s: identify_steps(step, (), (s,)).regions[0].fits[s])
+             for s in ("fo", *CANDIDATES)]
+    cases.append(("general, fopdt", lambda: identify_general(prbs, structures=("fopdt",))
+                  .fits["fopdt"]))
+    for label, fn in cases:
+        times, fit = _timed(fn, repeats)
+        print(f"  50,000 samples, {label}: {C.median(times):.2f} s (runs "
+              f"{C.spread(times)} s); {fit.model.describe()}, fit {fit.fit_percent:.1f} %")
+        rows.append([label, f"{C.median(times):.2f} s", C.spread(times) + " s",
+                     fit.model.describe(), f"{fit.fit_percent:.1f} %"])
+        out.append({"case": label, "median_s": C.median(times), "runs_s": times})
+    md = (f"50,000 samples (target: <= 5 s per fit; median of {repeats}):\n\n"
+          + C.md_table(["fit", "time", "runs", "model", "fit %"], rows))
+    return md, out
 
 
 def main(argv=None) -> int:

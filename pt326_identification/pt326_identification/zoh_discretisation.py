@@ -36,12 +36,50 @@ class ZohFilter:
 
 
 def _hold(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """(e^(A h), int_0^h e^(A s) ds B)."""
+    """(e^(A h), int_0^h e^(A s) ds B): in closed form for the structures of
+    :mod:`process_models` (diagonal: lags in parallel; 2x2 lower triangular: two lags in
+    series), by the matrix exponential of the augmented matrix otherwise. (The closed forms
+    also keep LAPACK out of the fit's inner loop, where its thread start-up on a busy machine
+    costs more than the arithmetic.)"""
     n = a.shape[0]
+    if (n == 1 or (n == 2 and a[0, 1] == 0)) and np.all(np.diag(a) < 0):
+        return _lags(a, b, h)
     m = np.zeros((n + 1, n + 1))
     m[:n, :n], m[:n, n] = a * h, b * h
     e = expm(m)
     return e[:n, :n], e[:n, n]
+
+
+def _lags(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """The closed form of :func:`_hold` for one lag, two in parallel or two in series."""
+    d = np.diag(a)
+    e = np.exp(d * h)
+    integral = -np.expm1(d * h) / -d  # int_0^h e^(a s) ds, per diagonal entry
+    phi, gamma = np.diag(e), b * integral
+    if a.shape[0] == 2 and a[1, 0] != 0:
+        a1, a2, c = d[0], d[1], a[1, 0]
+        if abs(a1 - a2) <= 1e-6 * abs(a1):  # a double pole
+            phi[1, 0] = c * h * e[0]
+            gamma[1] += c * b[0] * (e[0] * (a1 * h - 1) + 1) / a1 ** 2
+        else:
+            phi[1, 0] = c * (e[0] - e[1]) / (a1 - a2)
+            gamma[1] += c * b[0] / (a1 - a2) * (integral[0] - integral[1])
+    return phi, gamma
+
+
+def _transfer(phi: np.ndarray, g: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``C (zI - Phi)^-1 G`` as (numerator, denominator) in powers of z^-1 (same length)."""
+    if phi.shape[0] == 1:
+        return np.array([0.0, c[0] * g[0]]), np.array([1.0, -phi[0, 0]])
+    if phi.shape[0] == 2:
+        # rows of adj(zI - Phi) G: z G - [[p22, -p12], [-p21, p11]] G, as coefficients
+        first = np.array([0.0, g[0], -phi[1, 1] * g[0] + phi[0, 1] * g[1]])
+        second = np.array([0.0, g[1], phi[1, 0] * g[0] - phi[0, 0] * g[1]])
+        den = np.array([1.0, -(phi[0, 0] + phi[1, 1]),
+                        phi[0, 0] * phi[1, 1] - phi[0, 1] * phi[1, 0]])
+        return c[0] * first + c[1] * second, den
+    num, den = ss2tf(phi, g[:, None], c[None, :], np.zeros((1, 1)))
+    return num[0], np.asarray(den, float)
 
 
 def zoh_filter(a, b, c, theta: float, sample_time: float) -> ZohFilter:
@@ -55,10 +93,10 @@ def zoh_filter(a, b, c, theta: float, sample_time: float) -> ZohFilter:
     phi_part, g_phi = _hold(a, b, phi)
     transition = phi_rest @ phi_part
     g1 = phi_rest @ g_phi
-    num0, den = ss2tf(transition, g0[:, None], c[None, :], np.zeros((1, 1)))
-    num1, _ = ss2tf(transition, g1[:, None], c[None, :], np.zeros((1, 1)))
-    num = np.r_[num0[0], 0.0] + np.r_[0.0, num1[0]]
-    return ZohFilter(num, np.asarray(den, float), d)
+    num0, den = _transfer(transition, g0, c)
+    num1, _ = _transfer(transition, g1, c)
+    num = np.r_[num0, 0.0] + np.r_[0.0, num1]
+    return ZohFilter(num, den, d)
 
 
 def delayed_response(filt: ZohFilter, v: np.ndarray) -> np.ndarray:
