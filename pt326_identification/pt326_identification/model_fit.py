@@ -167,8 +167,11 @@ def check_data(segments: list[Segment], sample_time: float) -> None:
 
 
 def fit_model(name: str, segments: list[Segment], sample_time: float,
-              starts: int = 4) -> ModelFit:
-    """Least-squares simulation-error fit of structure ``name`` to ``segments``."""
+              starts: int | None = None) -> ModelFit:
+    """Least-squares simulation-error fit of structure ``name`` to ``segments``, refined
+    from the ``starts`` best grid points (default 4; 2 for the two parallel lags, whose
+    refinements are long and land together)."""
+    starts = starts or (2 if name == "parallel" else 4)
     try:
         spec = structure_named(name)
     except ValueError as exc:

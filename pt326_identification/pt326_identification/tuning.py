@@ -226,10 +226,11 @@ def evaluate(models: list[RegionModel], gains: list[tuple[float, float]], config
             try:
                 plant_metrics = check.run(config, step[0], step[1], 10.0 * spec.rise_time)
             except ValueError as exc:
+                fix = ("models of another plant: --check-on model" if check.where ==
+                       "simulated bench" else "the actuator's range: --output-limits")
                 raise TuningError(f"region {r.name}: the {check.where} check step "
                                   f"{step[0]:.4g} -> {step[1]:.4g} {check.unit} cannot be run: "
-                                  f"{exc} (models of another plant: --check-on model, or "
-                                  "--check-on none)") from None
+                                  f"{exc} ({fix}; or --check-on none)") from None
         out.append(RegionResult(r.name, kp, ki, linear, plant_metrics, step))
     return out
 

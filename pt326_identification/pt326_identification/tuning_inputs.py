@@ -46,6 +46,7 @@ class RegionModel:
     design: object | None = None  # the chosen structure's model (default: ``model``)
     fit_percent: float | None = None  # the chosen structure's fit, as identify reported it
     warnings: tuple[str, ...] = ()
+    operating_point: tuple[float, float] | None = None  # (input, output) identified about
 
     @property
     def design_model(self):
@@ -71,6 +72,7 @@ class ModelsFile:
     def regional(self) -> RegionalModels:
         """The regions' design models as a plant, at rest where the first step started."""
         points = [p for r in self.regions for p in r.steady_points]
+        points += [r.operating_point for r in self.regions if r.operating_point is not None]
         u0, y0 = points[0] if points else (0.0, 0.0)
         return RegionalModels(tuple(r.design_model for r in self.regions), self.bounds, u0, y0)
 
@@ -130,7 +132,16 @@ def _region(path, i: int, entry) -> RegionModel:
         fit = entry.get("fit_percent")
     return RegionModel(name, model, output_range, _steady_points(entry, model.K), design,
                        float(fit) if isinstance(fit, (int, float)) else None,
-                       tuple(str(w) for w in entry.get("warnings") or []))
+                       tuple(str(w) for w in entry.get("warnings") or []),
+                       _operating_point(entry))
+
+
+def _operating_point(entry: dict) -> tuple[float, float] | None:
+    point = entry.get("operating_point")
+    try:
+        return float(point["input"]), float(point["output"])
+    except (KeyError, TypeError, ValueError):
+        return None
 
 
 def load_models(path: str | Path) -> ModelsFile:
