@@ -137,7 +137,7 @@ def jacobian(predict: Callable, p: np.ndarray, lower) -> np.ndarray:
     return np.column_stack(cols)
 
 
-def statistics(name: str, model, params: np.ndarray, problem: Problem, names: list[str]):
+def statistics(params: np.ndarray, problem: Problem, names: list[str]) -> dict:
     """fit %, RMS error, standard errors by parameter name, whiteness of the residual."""
     y_hat = problem.predict(params)
     residual = problem.y - y_hat
@@ -195,7 +195,7 @@ def fit_model(name: str, segments: list[Segment], sample_time: float,
     best = refine(problem, grid_starts(problem, starts))
     model = spec.model(best, ts)
     params = canonical_parameters(name, model)
-    stats = statistics(name, model, params, problem, list(spec.parameter_names))
+    stats = statistics(params, problem, list(spec.parameter_names))
     model = negligible_dead_time_as_zero(model, ts)
     y_abs = np.concatenate([s.y for s in segments])
     stats["fit_percent"] = fit_percent(y_abs, predict(params) + (y_abs - y))

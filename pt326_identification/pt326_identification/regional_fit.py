@@ -24,9 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fit_statistics import standard_errors, whiteness_test
 from .input_steps import InputStep
-from .model_fit import FitError, ModelFit, Problem, grid_starts, jacobian, refine
+from .model_fit import FitError, ModelFit, Problem, grid_starts, refine, statistics
 from .model_structures import Structure, negligible_dead_time_as_zero
 from .process_models import fit_percent
 from .switched_response import StepEvent, switched_response
@@ -186,15 +185,9 @@ def _canonical(spec, model) -> np.ndarray:
 
 def _region_fit(record, spec, region, params, y0) -> ModelFit:
     problem = _block_problem(record, spec, region, params, y0, False)
-    p = params[region]
-    y_hat = problem.predict(p)
-    residual = problem.y - y_hat
-    se = standard_errors(jacobian(problem.predict, p, problem.lower), residual)
-    model = negligible_dead_time_as_zero(spec.model(p, record.sample_time), record.sample_time)
-    return ModelFit(spec.name, model, fit_percent(problem.y, y_hat),
-                    float(np.sqrt(np.mean(residual ** 2))),
-                    {k: float(v) for k, v in zip(spec.parameter_names, se)},
-                    whiteness_test(residual), len(residual))
+    stats = statistics(params[region], problem, list(spec.parameter_names))
+    model = spec.model(params[region], record.sample_time)
+    return ModelFit(spec.name, negligible_dead_time_as_zero(model, record.sample_time), **stats)
 
 
 def fit_regional(record: StepRecord, spec: Structure, starts: int | None = None) -> RegionalFit:
