@@ -139,7 +139,7 @@ class HeadlessChromium:
                 self._run(self._ws.close(), 5)
             if hasattr(self, "_session"):
                 self._run(self._session.close(), 5)
-        except Exception:  # noqa: BLE001 - closing anyway
+        except Exception:
             pass
         self._loop.call_soon_threadsafe(self._loop.stop)
         self._thread.join(5)

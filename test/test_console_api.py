@@ -14,7 +14,6 @@ import urllib.request
 
 import aiohttp
 import pytest
-
 from console_rig import ConsoleRig
 
 
@@ -207,6 +206,7 @@ def test_a_bench_in_a_namespace_is_found_and_steered(tmp_path):
 def test_the_main_job_runs_with_a_console(tmp_path, capsys):
     from pt326_control.experiment import run_closed_loop
     from pt326_control.setpoint_profile import SetpointProfile
+
     from conftest import PARAMS
 
     result = run_closed_loop(tmp_path / "run", SetpointProfile.from_steps([35.0], [10.0]),

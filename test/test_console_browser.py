@@ -13,7 +13,6 @@ import re
 import statistics
 
 import pytest
-
 from cdp_browser import CHROMIUM, HeadlessChromium
 from console_rig import ConsoleRig
 

@@ -8,8 +8,14 @@ import pytest
 
 from pt326_control.console.access import AccessPolicy, is_loopback
 from pt326_control.console.bench_state import BenchState
-from pt326_control.console.controls import (ControlError, form_choices, parse_bench,
-                                            parse_parameters, parse_record, parse_setpoint)
+from pt326_control.console.controls import (
+    ControlError,
+    form_choices,
+    parse_bench,
+    parse_parameters,
+    parse_record,
+    parse_setpoint,
+)
 from pt326_control.console.health import HealthBoard, Status, banners, namespace_of
 from pt326_control.console.last_step import last_step
 from pt326_control.console.rate_limit import RateLimiter

@@ -7,9 +7,9 @@ import pytest
 import yaml
 
 from pt326_driver.calibration import is_increasing
+from pt326_driver.params_files import node_values
 from pt326_identification import calibration_fit
-from pt326_identification.calibration_fit import (CalibrationFitError, fit_calibration,
-                                                  read_table)
+from pt326_identification.calibration_fit import CalibrationFitError, fit_calibration, read_table
 
 from conftest import PARAMS
 
@@ -38,18 +38,18 @@ def test_command_prints_residuals_and_writes_a_params_file(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "RMS residual" in printed
     assert printed.count("\n      ") >= 6  # a row per point
-    params = yaml.safe_load(out.read_text())["calibration"]["ros__parameters"]
+    params = node_values(yaml.safe_load(out.read_text()), "calibration")
     assert np.allclose(params["coefficients"], EQ1, atol=5e-4)
     assert all(isinstance(c, float) for c in params["coefficients"] + params["signal_range"])
 
 
 def test_the_calibration_node_loads_the_written_file(tmp_path):
-    from pt326_driver.in_process_graph import InProcessGraph
     from pt326_driver.calibration_node import CalibrationNode
+    from pt326_driver.in_process_graph import InProcessGraph
 
     out = tmp_path / "calibration.yaml"
     assert calibration_fit.main([str(TABLE1), "--order", "2", "-o", str(out)]) == 0
-    want = yaml.safe_load(out.read_text())["calibration"]["ros__parameters"]
+    want = node_values(yaml.safe_load(out.read_text()), "calibration")
     with InProcessGraph() as graph:
         node = graph.add(CalibrationNode, params_file=out)
         assert node.calibration.coefficients == pytest.approx(want["coefficients"])

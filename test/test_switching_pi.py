@@ -278,3 +278,15 @@ def test_forget_history_drops_the_derivative_across_a_gap():
     ctrl.forget_history()
     step = ctrl.update(40.0, 40.5)  # a 0.5 degC jump after the gap: no derivative kick
     assert step.proportional == pytest.approx(-0.5)
+
+
+def test_one_region_is_written_as_two_equal_laws_that_behave_the_same():
+    one = SwitchingPIConfig(kp=(0.8,), ki=(0.05,), region_bounds=())
+    values = one.to_parameters()
+    assert values["region_bounds"] == [4.095] and values["kp"] == [0.8, 0.8]
+    values.update(form="positional", setpoint_limits=[25.0, 70.0], temperature_timeout=1.0)
+    two = SwitchingPIConfig.from_parameters(values)
+    a, b = SwitchingPI(one), SwitchingPI(two)
+    for k in range(300):
+        y = 30.0 + 0.05 * k
+        assert a.update(45.0, y).output == b.update(45.0, y).output

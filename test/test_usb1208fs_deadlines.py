@@ -16,14 +16,21 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from usb1208fs_emulator import EmulatedBus  # noqa: E402
+from pt326_driver.backends.base import BackendError
+from pt326_driver.backends.io_worker import DeadlineMissed, IoWorker
+from pt326_driver.backends.usb1208fs import (
+    PARAMETERS,
+    Usb1208fsBackend,
+    Usb1208fsConfig,
+    backend_from_parameters,
+)
+from pt326_driver.backends.usb_reset import (
+    USBDEVFS_RESET,
+    reset_usb_device,
+    usb_device_node,
+)
 
-from pt326_driver.backends.base import BackendError  # noqa: E402
-from pt326_driver.backends.io_worker import DeadlineMissed, IoWorker  # noqa: E402
-from pt326_driver.backends.usb1208fs import (PARAMETERS, Usb1208fsBackend,  # noqa: E402
-                                             Usb1208fsConfig, backend_from_parameters)
-from pt326_driver.backends.usb_reset import (USBDEVFS_RESET, reset_usb_device,  # noqa: E402
-                                             usb_device_node)
+from usb1208fs_emulator import EmulatedBus
 
 #: Short deadlines, so a test spends its time in the stalls, not in the waits.
 FAST = {"timeout": 0.05, "io_deadline": 0.2}

@@ -68,8 +68,8 @@ import math
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 VENDOR_ID = 0x09DB
 USB_1208FS = 0x0082
@@ -132,7 +132,7 @@ def encode_single_ended(volts: float) -> int:
 class EmulatedBox:
     """One USB-1208FS on the emulated bus."""
 
-    def __init__(self, bus: "EmulatedBus", serial: str, product_id: int = USB_1208FS,
+    def __init__(self, bus: EmulatedBus, serial: str, product_id: int = USB_1208FS,
                  analog_input: Callable[[int], float] | None = None, status_word: int = 0,
                  input_report_size: int | None = None) -> None:
         self.bus = bus
@@ -155,7 +155,7 @@ class EmulatedBox:
         self.deny_open = False
         self._drop = 0
         self._write_failures = 0
-        self._handles: list["EmulatedDevice"] = []
+        self._handles: list[EmulatedDevice] = []
         # hangs
         self.firmware_dead = False
         self.bus_reset_zeroes_outputs = False
@@ -343,7 +343,7 @@ class EmulatedBus:
             box.replug()
         return box
 
-    def module(self, name: str = "hidraw", visible: bool = True) -> "EmulatedHidModule":
+    def module(self, name: str = "hidraw", visible: bool = True) -> EmulatedHidModule:
         """The bus as seen through cython-hidapi's ``hidraw`` or ``hid`` module."""
         return EmulatedHidModule(self, name, visible)
 
@@ -402,7 +402,7 @@ class EmulatedHidModule:
                             "usage": 0x0001, "interface_number": i, "bus_type": 1})
         return out[::-1] if self.bus.reverse_order else out
 
-    def device(self) -> "EmulatedDevice":
+    def device(self) -> EmulatedDevice:
         return EmulatedDevice(self)
 
 

@@ -15,13 +15,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from .backends.base import BackendError
 from .backends.usb1208fs_device import Usb1208fsDevice
 from .backends.usb1208fs_help import no_device_message
-from .backends.usb1208fs_hid import (HID_MODULE_CHOICES, find_boxes, resolve_hid_modules,
-                                     select_box)
+from .backends.usb1208fs_hid import HID_MODULE_CHOICES, find_boxes, resolve_hid_modules, select_box
 from .backends.usb1208fs_protocol import DEVICE_ID_TEXT
 
 

@@ -34,8 +34,9 @@ from pathlib import Path
 import numpy as np
 
 from pt326_driver.calibration import Calibration, CalibrationError, is_increasing
+from pt326_driver.params_files import section
 
-from .cli_support import InputError, params_file, rounded, run_command, write_yaml
+from .cli_support import InputError, rounded, run_command, write_yaml
 
 DEFAULT_ORDER = 3
 
@@ -199,10 +200,10 @@ def calibration_parameters(fit: CalibrationFit) -> dict:
     """The --params-file content for this fit: the calibration node's coefficients, and the
     same coefficients for the driver's over-temperature trip (one source of truth)."""
     coefficients = [rounded(c, 8) for c in fit.coefficients]
-    return {**params_file("calibration", {
+    return {**section("calibration", {
                 "coefficients": coefficients,
                 "signal_range": [rounded(v, 8) for v in fit.signal_range]}),
-            **params_file("driver", {"calibration_coefficients": list(coefficients)})}  # no alias
+            **section("driver", {"calibration_coefficients": list(coefficients)})}  # no alias
 
 
 def _parse(argv):

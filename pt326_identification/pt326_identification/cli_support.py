@@ -5,9 +5,10 @@ one line ``error: ...`` on stderr and exits with status 2, never with a tracebac
 raise :class:`InputError` (or a subclass) with a message a user can act on, and
 :func:`run_command` turns it into that line.
 
-The YAML a command writes for a node is a ROS 2 ``--params-file``::
+The YAML a command writes for a node is a ROS 2 ``--params-file`` keyed ``/**/<node>`` (so it
+applies to the node in any namespace); readers accept ``<node>`` and ``/**/<node>``::
 
-    <node name>:
+    /**/<node name>:
       ros__parameters:
         <parameter>: <value>
 
@@ -20,8 +21,8 @@ from __future__ import annotations
 import math
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import yaml
 
@@ -67,11 +68,6 @@ def add_bench_arguments(parser, what: str = "simulated bench") -> None:
 def check_bench_arguments(args) -> None:
     if not 20.0 <= args.throttle <= 90.0:
         raise InputError("--throttle must be within 20..90 deg")
-
-
-def params_file(node: str, parameters: dict) -> dict:
-    """``{node: {"ros__parameters": parameters}}``: one node's section of a --params-file."""
-    return {node: {"ros__parameters": parameters}}
 
 
 def write_yaml(path: str | Path, data: dict, header: str = "") -> Path:

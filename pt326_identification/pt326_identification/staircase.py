@@ -47,7 +47,7 @@ class Staircase:
 
     @classmethod
     def from_levels(cls, levels=PAPER_LEVELS, durations=(PAPER_STEP_S,),
-                    down_steps: bool = False) -> "Staircase":
+                    down_steps: bool = False) -> Staircase:
         """Levels with one duration for all or one each; ``down_steps`` appends the way back
         (every level but the last again, in reverse)."""
         levels = [float(v) for v in levels]

@@ -21,8 +21,14 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .cli_support import (InputError, add_bench_arguments, check_bench_arguments, rounded,
-                          run_command, write_yaml)
+from .cli_support import (
+    InputError,
+    add_bench_arguments,
+    check_bench_arguments,
+    rounded,
+    run_command,
+    write_yaml,
+)
 from .staircase import PAPER_LEVELS, PAPER_STEP_S, Staircase, StaircaseError
 
 #: What the experiment records (names relative to the bench's namespace).
@@ -58,9 +64,9 @@ def run_step_test(bag: str | Path, staircase: Staircase, bench: dict | None = No
     ``fit_calibration``); default eq. (1).
     """
     # ROS is imported here so the package's plain-Python cores never load it
-    from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
     from pt326_driver.calibration_node import CalibrationNode
     from pt326_driver.driver_node import DriverNode
+    from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
     from pt326_driver.recorder_node import BagRecorderNode
 
     from .staircase_node import StaircaseInputNode

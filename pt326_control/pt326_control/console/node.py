@@ -126,7 +126,7 @@ class ConsoleNode(Node):
                     future.set_result((False, f"unknown bench {bench}"))
                 else:
                     getattr(self, f"_do_{kind}")(link, value, future)
-            except Exception as exc:  # noqa: BLE001 - one bad control must not stop the rest
+            except Exception as exc:
                 if not future.done():
                     future.set_result((False, f"{kind} failed: {exc}"))
 

@@ -61,7 +61,7 @@ def _analyse(link: BenchLink, out: Path, runs_dir: Path) -> None:
     try:
         result = analyse_recording(out / "bag", out, link.namespace,
                                    link.recording_setpoint)
-    except Exception as exc:  # noqa: BLE001 - a bad bag must not take the console down
+    except Exception as exc:
         result = {"error": f"analysis failed: {exc}"}
     state = "done" if "error" not in result else result["error"]
 

@@ -9,7 +9,7 @@ inside the runs directory.
 from __future__ import annotations
 
 import re
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 RUN_FILES = ("closed_loop.png", "metrics.json")
@@ -45,7 +45,7 @@ def run_file(runs_dir: Path, run: str, name: str) -> Path | None:
 
 def recording_dir(runs_dir: Path, now: datetime | None = None) -> Path:
     """A new directory for a console recording: runs/<UTC time>-console (never reused)."""
-    now = now or datetime.now(timezone.utc)
+    now = now or datetime.now(UTC)
     base = Path(runs_dir) / (now.strftime("%Y%m%dT%H%M%SZ") + "-console")
     path, n = base, 1
     while path.exists():

@@ -184,7 +184,7 @@ class ConsoleServer:
             try:
                 ok, message = await asyncio.wait_for(asyncio.wrap_future(future),
                                                      CONTROL_TIMEOUT_S)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 return _error(504, f"no answer from the ROS side within {CONTROL_TIMEOUT_S} s")
             self.wake()
             return web.json_response({"ok": ok, "message": message}, dumps=to_json)
@@ -241,7 +241,7 @@ class ConsoleServer:
         while True:
             try:
                 await asyncio.wait_for(self._wake.wait(), 0.2)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 pass
             self._wake.clear()
             self._woken = False
@@ -264,7 +264,7 @@ class ConsoleServer:
             pass  # the loop is closing
 
     # ---- thread -------------------------------------------------------------------------
-    def start(self, timeout: float = 10.0) -> "ConsoleServer":
+    def start(self, timeout: float = 10.0) -> ConsoleServer:
         """Serve in a background thread; returns once listening (raises OSError if the
         address cannot be bound)."""
         ready = threading.Event()

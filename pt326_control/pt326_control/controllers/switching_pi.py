@@ -113,9 +113,14 @@ class SwitchingPIConfig:
                    derivative_filter=float(values["derivative_filter"]))
 
     def to_parameters(self) -> dict:
-        """The node's parameter values that give this config (what ``tune`` writes)."""
-        values = {"kp": list(self.kp), "ki": list(self.ki),
-                  "region_bounds": list(self.region_bounds),
+        """The node's parameter values that give this config (what ``tune`` writes).
+
+        A ROS parameter cannot hold an empty list, so one region is written as two with the
+        same gains and the bound at the top of the output range: the same law."""
+        kp, ki, bounds = list(self.kp), list(self.ki), list(self.region_bounds)
+        if not bounds:
+            kp, ki, bounds = kp * 2, ki * 2, [self.output_max]
+        values = {"kp": kp, "ki": ki, "region_bounds": bounds,
                   "output_limits": [self.output_min, self.output_max],
                   "sample_time": self.sample_time, "hysteresis": self.hysteresis,
                   "use_feedforward": bool(self.feedforward_temperatures),

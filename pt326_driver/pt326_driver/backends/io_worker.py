@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import queue
 import threading
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from .base import BackendError
 
@@ -60,7 +61,7 @@ class IoWorker:
         def task() -> None:
             try:
                 outcome["result"] = fn()
-            except BaseException as exc:  # noqa: BLE001 - handed to the caller
+            except BaseException as exc:
                 outcome["error"] = exc
             finally:
                 done.set()
@@ -100,7 +101,7 @@ class IoWorker:
 def _quietly(fn: Callable[[], None]) -> None:
     try:
         fn()
-    except Exception:  # noqa: BLE001 - clean-up of a dead handle must never raise
+    except Exception:
         pass
 
 

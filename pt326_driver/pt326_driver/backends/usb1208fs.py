@@ -50,18 +50,26 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from ..parameter_schema import Param, Schema
 from .base import Backend, BackendError
 from .io_worker import IoWorker
 from .usb1208fs_device import DEFAULT_IO_DEADLINE, Usb1208fsDevice
-from .usb1208fs_hid import (HID_MODULE_CHOICES, BoxInfo, find_boxes, resolve_hid_modules,
-                            select_box)
-from .usb1208fs_protocol import (DEFAULT_INPUT_RANGE, INPUT_RANGES, InputRange,
-                                 ain_channel_byte, aout_counts, aout_request, aout_volts,
-                                 check_aout_channel, input_range)
+from .usb1208fs_hid import HID_MODULE_CHOICES, BoxInfo, find_boxes, resolve_hid_modules, select_box
+from .usb1208fs_protocol import (
+    DEFAULT_INPUT_RANGE,
+    INPUT_RANGES,
+    InputRange,
+    ain_channel_byte,
+    aout_counts,
+    aout_request,
+    aout_volts,
+    check_aout_channel,
+    input_range,
+)
 from .usb_reset import reset_usb_device
 
 RESET_CHOICES = ("libusb", "always", "never")
@@ -151,7 +159,7 @@ class Usb1208fsConfig:
         return input_range(self.ain_range)
 
     @classmethod
-    def from_parameters(cls, values: Mapping[str, Any]) -> "Usb1208fsConfig":
+    def from_parameters(cls, values: Mapping[str, Any]) -> Usb1208fsConfig:
         """The config from :data:`PARAMETERS` values (names without the ``usb1208fs.``
         prefix; absent ones take their defaults). ValueError with the reason otherwise."""
         return cls(**PARAMETERS.check(values))
@@ -363,7 +371,7 @@ class Usb1208fsBackend(Backend):
         try:
             done = self._usb_reset(box)
             self.last_reset = f"reset {done or box.path_text}"
-        except Exception as exc:  # noqa: BLE001 - reported in diagnostics, never raised
+        except Exception as exc:
             self.last_reset = f"failed: {exc}"
 
     def _reset_before_open(self, box: BoxInfo) -> BoxInfo:
@@ -407,7 +415,7 @@ def backend_from_parameters(values: Mapping[str, Any], log: Callable[[str], None
 def backend_from_node(node, hid_module: Any = None, **kwargs) -> Usb1208fsBackend:
     """The driver's hook: declare ``usb1208fs.*`` (:data:`PARAMETERS`, read-only) on
     ``node``, then :func:`backend_from_parameters`."""
-    from ..node_parameters import declare_schema  # noqa: PLC0415 - the only ROS part
+    from ..node_parameters import declare_schema
 
     prefix = "usb1208fs."
     declared = declare_schema(node, PARAMETERS.prefixed(prefix))

@@ -23,16 +23,26 @@ from __future__ import annotations
 import math
 import time
 import weakref
-from typing import Callable
+from collections.abc import Callable
 
 from .base import BackendError
 from .io_worker import DeadlineMissed, IoWorker
 from .usb1208fs_help import udev_hint
 from .usb1208fs_hid import BoxInfo
-from .usb1208fs_protocol import (READ_LENGTH, Command, DeviceStatus, InputRange, ProtocolError,
-                                 ain_request, aout_request, blink_led_request,
-                                 decode_ain_reply, decode_status_reply, get_status_request,
-                                 reply_matches)
+from .usb1208fs_protocol import (
+    READ_LENGTH,
+    Command,
+    DeviceStatus,
+    InputRange,
+    ProtocolError,
+    ain_request,
+    aout_request,
+    blink_led_request,
+    decode_ain_reply,
+    decode_status_reply,
+    get_status_request,
+    reply_matches,
+)
 
 #: More unexpected reports than this in one command means the box is not answering sanely
 #: (the kernel buffers at most 64 per handle).
@@ -130,7 +140,7 @@ class Usb1208fsDevice:
         if handle is not None and self.safe_request is not None:
             try:
                 handle.write(self.safe_request)
-            except Exception:  # noqa: BLE001 - a dead handle: nothing more to do
+            except Exception:
                 pass
         self._close_handle()
 
@@ -224,7 +234,7 @@ class Usb1208fsDevice:
     def _handle_error(self) -> str:
         try:
             return str(self._handle.error()) if self._handle is not None else "not open"
-        except Exception:  # noqa: BLE001 - only for a message
+        except Exception:
             return "unknown error"
 
     # -- the public calls, each within the deadline --
@@ -262,7 +272,7 @@ class Usb1208fsDevice:
 def _close_quietly(handle) -> None:
     try:
         handle.close()
-    except Exception:  # noqa: BLE001 - closing a dead handle must never fail the caller
+    except Exception:
         pass
 
 

@@ -11,8 +11,8 @@ Two rules ship in ``pt326_driver/udev/`` (install one, not both):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from .usb1208fs_protocol import DEVICE_ID_TEXT
 
@@ -26,12 +26,12 @@ def udev_rules_path(name: str = RULES_FILE_NAME) -> str:
     if source.is_file():
         return str(source)
     try:
-        from ament_index_python.packages import get_package_share_directory  # noqa: PLC0415
+        from ament_index_python.packages import get_package_share_directory
 
         share = Path(get_package_share_directory("pt326_driver")) / "udev" / name
         if share.is_file():
             return str(share)
-    except Exception:  # noqa: BLE001 - not installed with ament: fall through
+    except Exception:
         pass
     return f"pt326_driver/udev/{name}"
 

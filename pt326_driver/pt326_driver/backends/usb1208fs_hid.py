@@ -20,8 +20,9 @@ Finding the box
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from .base import BackendError
 from .usb1208fs_help import no_device_message
@@ -45,7 +46,7 @@ class HidModule:
         return HID_MODULE_KINDS.get(self.name, "injected")
 
     @classmethod
-    def wrap(cls, module: Any) -> "HidModule":
+    def wrap(cls, module: Any) -> HidModule:
         if isinstance(module, HidModule):
             return module
         return cls(str(getattr(module, "__name__", type(module).__name__)), module)
@@ -124,7 +125,7 @@ class BoxInfo:
 def _enumerate(module: HidModule) -> list[dict]:
     try:
         entries = module.module.enumerate(VENDOR_ID, PRODUCT_ID)
-    except Exception as exc:  # noqa: BLE001 - a broken libusb/udev: say so, don't crash
+    except Exception as exc:
         raise BackendError(f"listing USB devices through {module.name} failed: {exc}") from exc
     # hidapi filters by id already; check again in case an injected module does not
     return [e for e in entries

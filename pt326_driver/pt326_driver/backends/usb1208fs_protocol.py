@@ -51,8 +51,8 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 VENDOR_ID = 0x09DB
 PRODUCT_ID = 0x0082

@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import fcntl
 import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 #: ``_IO('U', 20)`` from ``linux/usbdevice_fs.h``.
 USBDEVFS_RESET = 0x5514
