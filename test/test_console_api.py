@@ -64,12 +64,12 @@ def test_a_setpoint_is_taken_and_an_impossible_one_refused_with_the_reason(rig):
     status, answer = rig.post("setpoint", {"bench": "/", "value": 38.0})
     assert status == 200 and answer["ok"]
     rig.wait(lambda: rig.state()["setpoint_request"]["state"] == "accepted", timeout=10)
-    assert rig.controller.setpoint == 38.0
+    assert rig.controller.loop.setpoint == 38.0
     rig.wait(lambda: rig.post("setpoint", {"bench": "/", "value": 500.0})[0] == 200)
     req = rig.wait(lambda: (lambda r: r if r["state"] != "sent" else None)(
         rig.state()["setpoint_request"]), timeout=10)
     assert req["state"] == "refused" and "outside 25.0..70.0" in req["message"]
-    assert rig.controller.setpoint == 38.0
+    assert rig.controller.loop.setpoint == 38.0
     assert rig.state()["readouts"]["setpoint"] == 38.0  # the refused one is not "in force"
 
 
@@ -181,10 +181,10 @@ def test_bound_beyond_the_loopback_every_control_needs_the_token(open_rig):
     assert status == 401 and "token" in answer["error"]
     assert rig.post("setpoint", body, headers={"Authorization": "Bearer wrong-token"})[0] == 401
     assert rig.post("reset_trip", {"bench": "/"})[0] == 401
-    assert rig.controller.setpoint is None  # nothing reached the bench
+    assert rig.controller.loop.setpoint is None  # nothing reached the bench
     status, answer = rig.post("setpoint", body, headers={"Authorization": f"Bearer {token}"})
     assert status == 200 and answer["ok"]
-    rig.wait(lambda: rig.controller.setpoint == 40.0, timeout=10)
+    rig.wait(lambda: rig.controller.loop.setpoint == 40.0, timeout=10)
 
 
 def test_a_bench_in_a_namespace_is_found_and_steered(tmp_path):
@@ -196,7 +196,7 @@ def test_a_bench_in_a_namespace_is_found_and_steered(tmp_path):
                  {h["node"] for h in rig.state("/bench2")["health"]}, timeout=10)
         status, answer = rig.post("setpoint", {"bench": "/bench2", "value": 37.0})
         assert status == 200 and answer["ok"] and "/bench2/setpoint" in answer["message"]
-        rig.wait(lambda: rig.controller.setpoint == 37.0, timeout=10)
+        rig.wait(lambda: rig.controller.loop.setpoint == 37.0, timeout=10)
         status, answer = rig.post("reset_trip", {"bench": "/bench2"})
         assert status == 200 and answer["message"] == "no trip to reset"
     finally:

@@ -59,7 +59,7 @@ def set_a_setpoint_and_see_it_reached(rig, browser) -> None:
                      ".includes('follows 36')", timeout=10)
     browser.wait_for("Math.abs(parseFloat(document.getElementById('temperature').textContent)"
                      " - 36.0) < 0.4", timeout=40)
-    assert rig.controller.setpoint == 36.0
+    assert rig.controller.loop.setpoint == 36.0
 
 
 def change_a_gain_then_try_a_negative_one(rig, browser) -> None:
