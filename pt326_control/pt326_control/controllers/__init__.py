@@ -21,6 +21,7 @@ from .base import ConfigError, Controller, ControlStep
 BUILTIN = {
     "positional": "pt326_control.controllers.positional_pi:PositionalSwitchingPI",
     "velocity": "pt326_control.controllers.velocity_pi:VelocitySwitchingPI",
+    "predictive": "pt326_control.controllers.predictive_pi:PredictiveSwitchingPI",
 }
 DEFAULT_FORM = "positional"
 ENTRY_POINT_GROUP = "pt326_control.controllers"

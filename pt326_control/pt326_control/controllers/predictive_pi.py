@@ -1,0 +1,230 @@
+"""Form ``predictive``: the paper's three PI laws on the predicted temperature, with a
+predictive brake and a feedforward map that learns the plant's gain. Plain Python; no ROS.
+
+Per sample k, with the law of the region of u[k-1] (``switching_pi.py``) and the model of
+``predictive_config.py``::
+
+    y_p[k] = y_f[k] + (x^[k] - s_f[k])                 Smith predictor (predictor.py)
+    e[k]   = r - y_p[k]
+    I[k]   = I[k-1] + Ki Ts/2 (e[k] + e[k-1])          Tustin integrator (volts)
+    b[k]   = b[k-1] exp(-Ts/T_b)                       bumpless transfer term
+    u[k]   = clamp(Kp e[k] + I[k] + b[k])              conditional integration as ``positional``
+
+* **Smith predictor.** The PI sees the temperature the sensor will read once its lag and
+  delay have passed, computed from the input through the model, not by differentiating the
+  noisy measurement: the brake comes on time and the actuator is as quiet as the paper's PI.
+* **Feedforward with a learnt gain.** The integrator holds the input the setpoint needs. At a
+  setpoint change it is preset to u_ff(r) = map^-1(T_map(0) + (r - T_amb)/g): the map as a
+  rise over ambient (T_amb: measured at the first setpoint, heater at rest), divided by the
+  plant's gain relative to the map, g. If the loop had settled at the old setpoint
+  (|r_old - y_p| < ``learn_band``), g is learnt first from the input that held it,
+  g = (r_old - T_amb) / (T_map(I) - T_map(0)), within ``gain_limits``; otherwise the preset
+  moves the integrator by u_ff(r_new) - u_ff(r_old), as ``positional`` does.
+* **Predictive brake.** A setpoint step of at least ``brake_threshold`` runs at the actuator
+  limit towards it (the integrator holding the preset) until the predicted temperature, one
+  command ahead, reaches the setpoint: y_p + h dx^/dt >= r (h = ``brake_lookahead``, dx^/dt
+  the model's slope under that limit). Then the PI takes over from the preset: near the
+  minimum-time response of the bound (bang, then the holding input), with the PI correcting
+  whatever the model got wrong.
+* **Bumpless switching** without touching the integrator (so it keeps meaning "the input
+  that holds r"): at a region change the transfer term b takes the difference the new Kp
+  would make, b = u_old - Kp_new e - I (as far as the clamp allows), and decays with
+  ``bumpless_decay`` T_b. The same at a run-time gain change.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .base import check_finite
+from .predictive_config import PARAMETERS, PredictiveConfig
+from .predictor import SmithPredictor
+from .switching_pi import SwitchingLaw, SwitchingPIStep, region_of
+
+
+def transfer_term(term: float, u_old: float, free: float, lo: float, hi: float) -> float:
+    """The transfer term for which ``free + term`` clamps to ``u_old`` (the old law's clamped
+    output), as close to ``term`` as possible; ``free``: the new law's output without it."""
+    if lo < u_old < hi:
+        return u_old - free
+    if u_old >= hi:
+        return max(term, hi - free)
+    return min(term, lo - free)
+
+
+@dataclass(frozen=True)
+class PredictiveStep(SwitchingPIStep):
+    """One update of form ``predictive``."""
+
+    predicted: float = 0.0  # y_p[k], degC
+    braking: int = 0  # +1 / -1 while at the actuator limit towards the setpoint, else 0
+    gain: float = 1.0  # the learnt plant gain relative to the map
+    transfer: float = 0.0  # b[k], V
+
+    def telemetry(self) -> dict[str, object]:
+        return {**super().telemetry(), "predicted_degC": f"{self.predicted:.3f}",
+                "braking": self.braking, "learnt_gain": f"{self.gain:.3f}"}
+
+
+class PredictiveSwitchingPI(SwitchingLaw):
+    """Switching PI on the Smith-predicted temperature; call :meth:`update` once per sample."""
+
+    parameters = PARAMETERS
+    config: PredictiveConfig
+
+    @classmethod
+    def config_from_parameters(cls, values: dict) -> PredictiveConfig:
+        return PredictiveConfig.from_parameters(values)
+
+    def __init__(self, config: PredictiveConfig | None = None) -> None:
+        super().__init__(config or PredictiveConfig())
+
+    def reset(self, output: float = 0.0, error: float | None = None) -> None:
+        super().reset(output, error)
+        c = self.config
+        kp = c.kp[self._region]
+        self._integral = c.clamp(self._u - (0.0 if error is None else kp * error))
+        self._transfer = 0.0
+        self._braking = 0
+        self._gain = 1.0
+        self._ambient: float | None = None
+        self._setpoint: float | None = None
+        self._new_predictor()
+
+    def _new_predictor(self) -> None:
+        c = self.config
+        self._predictor = SmithPredictor(c.sample_time, c.sensor_lag, c.delay_samples,
+                                         c.measurement_filter)
+
+    def forget_history(self) -> None:
+        """After a gap: the predictor starts again at the next sample, no previous error."""
+        super().forget_history()
+        self._new_predictor()
+
+    def reconfigure(self, config: PredictiveConfig) -> None:
+        """New gains or model at run time: the transfer term keeps the output continuous."""
+        old = self.config
+        if self._e_prev is not None:  # (divided by the decay the next sample applies first)
+            region = min(self._region, config.regions - 1)
+            self._transfer += (old.kp[min(self._region, old.regions - 1)]
+                               - config.kp[region]) * self._e_prev / self._decay(config)
+        super().reconfigure(config)
+        if (config.sensor_lag, config.delay_samples, config.measurement_filter) != (
+                old.sensor_lag, old.delay_samples, old.measurement_filter):
+            self._new_predictor()
+
+    @staticmethod
+    def _decay(c: PredictiveConfig) -> float:
+        """exp(-Ts/T_b): what is left of the transfer term after one sample."""
+        return math.exp(-c.sample_time / c.bumpless_decay) if c.bumpless_decay > 0 else 1e-12
+
+    # ---- the model -------------------------------------------------------------------------
+    def model_temperature(self, u: float) -> float:
+        """T_model(u) = T_amb + g (T_map(u) - T_map(0)): where input ``u`` settles."""
+        c = self.config
+        ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
+        return ambient + self._gain * (c.map_temperature(u) - c.map_temperature(0.0))
+
+    def holding_input(self, temperature: float) -> float:
+        """u_ff(r) with the learnt gain and the measured ambient."""
+        c = self.config
+        ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
+        return c.feedforward(c.map_temperature(0.0) + (temperature - ambient) / self._gain)
+
+    def _predict(self, measurement: float) -> float:
+        """Advance the model by the sample that passed (input u[k-1]), then y_p[k]."""
+        p, c = self._predictor, self.config
+        if p.started:
+            p.advance(self.model_temperature(self._u), c.time_constant(self._u))
+        return p.predict(measurement)
+
+    # ---- setpoint changes ------------------------------------------------------------------
+    def _learn_gain(self, predicted: float) -> None:
+        """g from the input that held the old setpoint, if the loop had settled there."""
+        c = self.config
+        if not c.learn_gain or self._braking or abs(self._setpoint - predicted) >= c.learn_band:
+            return
+        rise = c.map_temperature(self._integral) - c.map_temperature(0.0)
+        if rise > max(c.learn_band, 1e-6):
+            ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
+            self._gain = min(max((self._setpoint - ambient) / rise, c.gain_min), c.gain_max)
+
+    def _new_setpoint(self, setpoint: float, measurement: float, predicted: float) -> None:
+        """The integrator preset, the learnt gain, and whether to brake."""
+        c = self.config
+        if self._setpoint is None:
+            if self._u <= c.output_min and self._ambient is None:
+                self._ambient = measurement  # at rest with the heater off: the ambient
+                self._integral = self.holding_input(setpoint)
+            else:
+                self._integral += self.holding_input(setpoint) - self.holding_input(predicted)
+        else:
+            before, gain = self.holding_input(self._setpoint), self._gain
+            self._learn_gain(predicted)
+            if self._gain != gain:
+                self._integral = self.holding_input(setpoint)
+            else:
+                self._integral += self.holding_input(setpoint) - before
+        self._integral = c.clamp(self._integral)
+        step = setpoint - predicted
+        self._braking = 0
+        if c.brake_threshold > 0 and abs(step) >= c.brake_threshold:
+            self._braking = 1 if step > 0 else -1
+        self._setpoint = setpoint
+
+    def _still_braking(self, setpoint: float, predicted: float, limited: bool) -> bool:
+        """At the limit until y_p, one command ahead, reaches the setpoint."""
+        if not self._braking or limited:
+            return False
+        c = self.config
+        limit = c.output_max if self._braking > 0 else c.output_min
+        slope = self._predictor.slope(self.model_temperature(limit), c.time_constant(limit))
+        ahead = predicted + c.brake_lookahead * slope
+        return self._braking * (setpoint - ahead) > 0
+
+    # ---- one sample ------------------------------------------------------------------------
+    def update(self, setpoint: float, measurement: float,
+               applied: float | None = None) -> PredictiveStep:
+        check_finite(setpoint, measurement)
+        limited = self._track_applied(applied)
+        predicted = self._predict(measurement)
+        if setpoint != self._setpoint:
+            self._new_setpoint(setpoint, measurement, predicted)
+        if not self._still_braking(setpoint, predicted, limited):
+            self._braking = 0
+            return self._pi_step(setpoint, measurement, predicted, limited)
+        c = self.config
+        u = c.output_max if self._braking > 0 else c.output_min
+        old, e = self._region, setpoint - predicted
+        region = region_of(self._u, c.region_bounds, old, c.hysteresis)
+        self._u, self._e_prev, self._region, self._transfer = u, e, region, 0.0
+        return self._step(u, region, setpoint - measurement, predicted, 0.0, u, old)
+
+    def _pi_step(self, setpoint: float, measurement: float, predicted: float,
+                 limited: bool) -> PredictiveStep:
+        c = self.config
+        e = setpoint - predicted
+        e_prev = 0.0 if self._e_prev is None else self._e_prev
+        old = self._region
+        region = region_of(self._u, c.region_bounds, old, c.hysteresis)
+        kp, ki, ts = c.kp[region], c.ki[region], c.sample_time
+        held = self._integral
+        b = self._transfer * self._decay(c)
+        if region != old:  # bumpless: the new law continues the old one's output
+            u_old = c.clamp(c.kp[old] * e + held + b)
+            b = transfer_term(b, u_old, kp * e + held, c.output_min, c.output_max)
+        integral = held + ki * ts / 2 * (e + e_prev)
+        v = kp * e + integral + b
+        u = c.clamp(v)
+        if limited or (v != u and (v - u) * e > 0):  # held off by the bench, or clamped
+            integral = held                          # with the error pushing further out
+        self._integral, self._transfer = c.clamp(integral), b
+        self._u, self._e_prev, self._region = u, e, region
+        return self._step(u, region, setpoint - measurement, predicted, kp * e, v, old)
+
+    def _step(self, u, region, error, predicted, proportional, v, old) -> PredictiveStep:
+        return PredictiveStep(output=u, region=region, error=error, proportional=proportional,
+                              integral=self._integral, unsaturated=v, switched=region != old,
+                              predicted=predicted, braking=self._braking, gain=self._gain,
+                              transfer=self._transfer)
