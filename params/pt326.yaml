@@ -36,15 +36,28 @@
     ki: [0.11, 0.13, 0.12]     # eq. (3) (V/(degC s))
     region_bounds: [1.0, 2.0]  # previous actuator value, V
     hysteresis: 0.05           # V around each bound
-    form: positional           # or: velocity (the paper's literal eq. 3, for comparison)
+    form: predictive           # the three PI laws on the Smith-predicted temperature, with a
+                               # predictive brake (docs/controller.md); or positional (the PI
+                               # on the measurement, derivative), velocity (eq. 3 as published)
     # steady-state feedforward: the input that holds each temperature. Default: the paper's
     # staircase (section III: 0, 1, 2, 3 V -> 29.6, 39.5, 48.7, 59.0 degC); `tune` writes it
     # from your own bench's identification.
     use_feedforward: true
     feedforward_temperatures: [29.6, 39.5, 48.7, 59.0]
     feedforward_inputs: [0.0, 1.0, 2.0, 3.0]
-    derivative_time: 0.2       # s: derivative on the measurement (0 = the paper's PI)
+    derivative_time: 0.2       # s: derivative on the measurement (form positional only)
     derivative_filter: 0.3     # s: its first-order filter
+    # form predictive: the plant model of its predictor and brake (the paper's identification)
+    model_time_constants: [5.0, 6.5, 15.0, 16.0]  # s, heater, at the feedforward inputs (eq. 2)
+    sensor_lag: 0.3            # s, the thermistor's air-path lag
+    transport_delay: 0.1       # s, heater to sensor (rounded to samples)
+    measurement_filter: 0.1    # s, first-order filter of the measurement (predicted: no lag)
+    bumpless_decay: 0.5        # s, the region-switch transfer term decays with this
+    learn_gain: true           # scale the feedforward map by the gain learnt at each setpoint
+    gain_limits: [0.5, 2.0]
+    learn_band: 0.5            # degC: learn only when settled this close
+    brake_threshold: 1.0       # degC: larger steps at the limit until the predictive brake
+    brake_lookahead: 0.1       # s: the brake looks one command ahead
     setpoint_limits: [25.0, 70.0]  # degC; others are refused and the previous one kept
     temperature_timeout: 1.0       # s without a temperature sample: stop integrating, WARN
 
