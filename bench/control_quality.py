@@ -257,6 +257,21 @@ def report(results: dict, bound: dict, sweep: list[dict], seconds: float) -> str
     return "\n".join(head + body + noise_table(results) + sweep_table(sweep))
 
 
+def run(quick: bool = False, bound_cache: Path | None = None) -> dict:
+    """For bench/run_all.py: the whole comparison (quick: without the Tf sweep); the bound
+    takes ~3 min unless cached."""
+    t0 = time.perf_counter()
+    profile = paper_experiment()
+    cached = bool(bound_cache and bound_cache.exists())
+    bound = bounds(profile, bound_cache)
+    results = evaluate(profile, bound)
+    sweep = [] if quick else filter_sweep(profile, bound)
+    return {"bound": bound, "results": results, "sweep": sweep,
+            "markdown": report(results, bound, sweep, time.perf_counter() - t0)
+            + ("\n(The bound was read from a cache this script had computed: "
+               f"`--bound-cache {bound_cache.name}`.)\n" if cached else "")}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--markdown", type=Path, help="also write the report here")
@@ -265,19 +280,14 @@ def main(argv=None) -> int:
                    "exists, else compute it (~3 min) and write it there")
     p.add_argument("--no-sweep", action="store_true", help="skip the Tf sweep")
     args = p.parse_args(argv)
-    t0 = time.perf_counter()
-    profile = paper_experiment()
-    bound = bounds(profile, args.bound_cache)
-    results = evaluate(profile, bound)
-    sweep = [] if args.no_sweep else filter_sweep(profile, bound)
-    text = report(results, bound, sweep, time.perf_counter() - t0)
-    print(text)
+    res = run(args.no_sweep, args.bound_cache)
+    print(res["markdown"])
     if args.markdown:
         args.markdown.write_text("## Control quality against the honest bound\n\nCommand: "
                                  "`.venv/bin/python bench/control_quality.py --markdown "
-                                 "bench/control_quality.md`\n\n" + text + "\n")
+                                 "bench/control_quality.md`\n\n" + res["markdown"] + "\n")
     if args.json:
-        args.json.write_text(json.dumps({"bound": bound, "results": results, "sweep": sweep},
+        args.json.write_text(json.dumps({k: v for k, v in res.items() if k != "markdown"},
                                         indent=1))
     return 0
 
