@@ -3,6 +3,7 @@ point: a new law through the registry runs through the graph with no other file 
 
 import numpy as np
 import pytest
+import yaml
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
@@ -38,7 +39,13 @@ def main_job_loop():
 
 def test_the_simulation_equals_the_lockstep_graph_sample_for_sample(tmp_path):
     profile = paper_experiment()
-    graph = run_closed_loop(tmp_path, profile, params_file=PARAMS / "pt326.yaml")
+    # the main job's file, with a lock-step timeout no stall of this machine reaches: a
+    # timeout moves the plant on without the answer, which the simulation never does
+    data = read_params_file(PARAMS / "pt326.yaml")
+    data["/**/driver"]["ros__parameters"]["lockstep_timeout"] = 30.0
+    params = tmp_path / "pt326.yaml"
+    params.write_text(yaml.safe_dump(data))
+    graph = run_closed_loop(tmp_path / "run", profile, params_file=params)
     msgs = read_messages(graph.bag)
     controller, backend = main_job_loop()
     run = simulate(backend, controller, profile)

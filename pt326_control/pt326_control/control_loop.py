@@ -32,8 +32,9 @@ def loop_parameters() -> Schema:
               "literal eq. 3)", choices=forms()),
         Param("setpoint_limits", [25.0, 70.0], "Setpoints outside [min, max] degC are refused",
               size=2),
-        Param("temperature_timeout", 1.0, "Seconds (wall) without a temperature sample before "
-              "the loop is reported stale", bounds=(0.01, 3600.0)),
+        Param("temperature_timeout", 1.0, "Seconds without a temperature sample (on the node's "
+              "clock: simulated under use_sim_time) before the loop is reported stale",
+              bounds=(0.01, 3600.0)),
     ), "control loop")
 
 
@@ -107,7 +108,7 @@ class ControlLoop:
             self.applied = value
 
     def on_temperature(self, temperature: float, now: float) -> Answer:
-        """One sample at monotonic time ``now``: the command that answers it."""
+        """One sample at time ``now`` (s, the node's clock): the command that answers it."""
         if not math.isfinite(temperature):
             return Answer(None, warn=self._refuse(f"refused non-finite temperature "
                                                   f"{temperature!r}; not integrated"))

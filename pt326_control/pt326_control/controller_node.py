@@ -12,8 +12,6 @@ and every registered law's schemas, validated as a whole set. This module only m
 
 from __future__ import annotations
 
-import time
-
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -86,7 +84,7 @@ class ControllerNode(Node):
             self.get_logger().warn(line, throttle_duration_sec=1.0)
 
     def _on_temperature(self, msg: Temperature) -> None:
-        answer = self.loop.on_temperature(msg.temperature, time.monotonic())
+        answer = self.loop.on_temperature(msg.temperature, self._now())
         if answer.warn:
             self.get_logger().warn(answer.warn, throttle_duration_sec=1.0)
         if answer.log:
@@ -96,8 +94,13 @@ class ControllerNode(Node):
         self._cmd_pub.publish(Float64(data=answer.output))
         self._region_pub.publish(UInt8(data=answer.region + 1))
 
+    def _now(self) -> float:
+        """The node's clock: simulated time under use_sim_time, so a lock-step graph that the
+        machine stalls (the clock stops with it) is not taken for a loop without samples."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
     def _watch_temperature(self) -> None:
-        warning = self.loop.watch(time.monotonic())
+        warning = self.loop.watch(self._now())
         if warning:
             self.get_logger().warn(warning)
 
