@@ -336,21 +336,41 @@ class DriverNode(Node):
         self._diag_pub.publish(diagnostic_array(self, "pt326 driver", level, message, values))
 
     def shutdown(self) -> None:
-        """Heater to 0 V and release the bench (called on Ctrl-C / SIGTERM / exit); no sample
-        or command is taken after this."""
+        """Heater to 0 V, confirmed, and the bench released (Ctrl-C / SIGTERM / exit); no
+        sample or command is taken after this. Says so in one line. Safe to call twice: once
+        0 V is confirmed a second call does nothing; after a failure it tries again.
+
+        Confirmed means the backend's ``write_output(0.0)`` returned (a real backend raises
+        BackendError when the DAQ did not take it); ``close()`` then writes 0 V again and
+        releases the device. Under ``run_node`` this runs while ROS is still up (nothing else
+        shuts it down), so the line goes to the node's logger and 0 V to ``applied_command``;
+        when ROS is already down it is printed to stderr.
+        """
         self._stopped = self._paused = True
+        if getattr(self, "_heater_off_confirmed", False):
+            return
+        problem = None
+        try:
+            self.backend.write_output(HEATER_OFF)
+        except BackendError as exc:
+            problem = str(exc)
         try:
             self.backend.close()
-            self._applied = HEATER_OFF
-            if self.context.ok():
-                self._applied_pub.publish(Float64(data=HEATER_OFF))
         except BackendError as exc:
-            self.get_logger().error(f"could not write 0 V on shutdown: {exc}")
-        finally:
-            if self.context.ok():
-                self.get_logger().info("driver stopped: heater at 0 V")
-            else:  # ROS is already down (Ctrl-C, SIGTERM): its logger cannot publish any more
-                print("[driver] driver stopped: heater at 0 V", file=sys.stderr, flush=True)
+            problem = problem or str(exc)
+        self._applied = HEATER_OFF
+        self._heater_off_confirmed = problem is None
+        line = ("driver stopped: heater at 0 V" if problem is None else
+                f"driver stopped, but 0 V could not be confirmed: {problem}; switch the heater "
+                "off at the bench")
+        if self.context.ok():
+            if problem is None:
+                self._applied_pub.publish(Float64(data=HEATER_OFF))
+                self.get_logger().info(line)
+            else:  # (rclpy keys a log call by its line: one severity per line)
+                self.get_logger().error(line)
+        else:  # ROS is already down: its logger cannot publish any more
+            print(f"[driver] {line}", file=sys.stderr, flush=True)
 
 
 def main(args=None) -> int:

@@ -14,8 +14,10 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from .backends.base import BackendError
+from .orderly_stop import StopSignals, report, shut_down_ros, spin_until_stopped, stop_node
 
 #: Samples, commands and setpoints: reliable, so lock-step never loses the sample it waits for,
 #: and deep enough that a burst of samples is not dropped while a callback runs.
@@ -57,34 +59,45 @@ def diagnostic_array(node: Node, name: str, level: int, message: str,
 
 
 def run_node(make_node: Callable[[], Node], args=None) -> int:
-    """Spin one node until Ctrl-C / SIGTERM, then shut it down cleanly.
+    """Spin one node until Ctrl-C / SIGTERM, then stop it in order (:mod:`.orderly_stop`).
 
-    A node's ``shutdown()`` (if it has one) runs before it is destroyed: the driver writes 0 V
-    there. Configuration errors raised while the node is built are printed as one line, not a
-    traceback, and the process exits with status 2.
+    The process keeps SIGINT and SIGTERM to itself (rclpy's handler, which shuts ROS down from
+    another thread, is not installed): a signal only asks the spin loop to stop; then the
+    node's timers are cancelled, its ``shutdown()`` (if it has one) runs while ROS is still up
+    (the driver writes 0 V, confirms it and says so), the node is destroyed and ROS shut down,
+    each step once, in this order. More signals during the stop, and after it until the
+    process exits, are ignored. Exit status 0,
+    or 1 if a step of the stop failed (said in one line each). Configuration errors raised
+    while the node is built are printed as one line, not a traceback, and the process exits
+    with status 2.
     """
-    rclpy.init(args=args if args is not None else sys.argv)
+    stop = StopSignals().install()  # before init: a signal during start-up is a stop request
     node = None
+    status = 0
     try:
-        executor = SingleThreadedExecutor()
+        rclpy.init(args=args if args is not None else sys.argv,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        context = rclpy.get_default_context()
+        executor = SingleThreadedExecutor(context=context)
         try:
-            node = make_node()
-        except (ValueError, BackendError) as exc:  # bad configuration or no bench: say it
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok():
-            raise  # a real error
-        # else: Ctrl-C/SIGTERM arrived while starting; shut down as below
+            try:
+                node = make_node()
+            except (ValueError, BackendError) as exc:  # bad configuration or no bench: say it
+                print(f"error: {exc}", file=sys.stderr)
+                return 2
+            executor.add_node(node)
+            spin_until_stopped(executor, context, stop)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass  # a callback stuck past the third signal, or ROS shut down from elsewhere
+        finally:
+            stop.stopping = True
+            problems = stop_node(node, executor) if node is not None else []
+            try:
+                shut_down_ros(context, executor)
+            except Exception as exc:  # noqa: BLE001 - said below, as every other step
+                problems.append(f"ROS shutdown: {type(exc).__name__}: {exc}")
+            report(problems, stop)
+            status = 1 if problems else 0
     finally:
-        if node is not None:
-            shutdown = getattr(node, "shutdown", None)
-            if shutdown is not None:
-                shutdown()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+        stop.ignore_from_now()  # what is left is the interpreter's exit
+    return status

@@ -1,0 +1,134 @@
+"""One orderly stop for every node process: Ctrl-C, SIGTERM, ``ros2 launch`` and its second SIGINT.
+
+rclpy's own signal handler shuts the ROS context down from a thread of its own while the main
+thread may still be cleaning up, so a node that writes 0 V and logs it on the way out races it
+(``rcl_shutdown already called``, a lost log line), and the default SIGINT handler raises
+KeyboardInterrupt wherever the main thread happens to be (a second Ctrl-C inside
+``destroy_node``). Here the process keeps the signals to itself, and the stop runs in one
+order, in the main thread, each step safe to run twice and tried even if an earlier one
+failed::
+
+    signal          -> a stop request (a flag; nothing is torn down in the handler)
+    stop spinning   -> the spin loop sees the flag within POLL_S and returns
+    stop timers     -> every timer of the node cancelled: no callback after this
+    node.shutdown() -> the node's own last words: the driver writes 0 V, confirms it and says so
+    destroy         -> the node is removed from the executor and destroyed
+    ROS shutdown    -> the context is shut down (by this code only: nothing races it)
+
+Signals that arrive during the stop are counted and ignored (no KeyboardInterrupt, no
+traceback), and once it has run they are ignored until the process exits. Only when a callback never returns (the flag cannot be seen) does a third signal
+raise KeyboardInterrupt inside it, so a stuck process can still be stopped, and the same
+stop then runs.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+
+#: Longest the spin loop waits before it looks at the stop flag again (s).
+POLL_S = 0.1
+#: Signals before a stuck spin loop is interrupted by force.
+FORCE_AFTER = 3
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class StopSignals:
+    """SIGINT and SIGTERM as a stop request, from :meth:`install` until :meth:`restore`."""
+
+    def __init__(self) -> None:
+        self.received: list[str] = []
+        self.stopping = False  # set when the stop sequence begins: never raise after that
+        self._previous: dict[int, object] = {}
+
+    @property
+    def requested(self) -> str | None:
+        """The name of the first signal received, or None."""
+        return self.received[0] if self.received else None
+
+    def install(self) -> "StopSignals":
+        if threading.current_thread() is threading.main_thread():
+            for sig in STOP_SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._on_signal)
+        return self
+
+    def restore(self) -> None:
+        """The handlers from before :meth:`install` (for a caller that goes on living)."""
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()
+
+    def ignore_from_now(self) -> None:
+        """The stop has run and the process is about to exit: ignore SIGINT and SIGTERM for
+        good. (A Python handler would be reset to the default one while the interpreter
+        finalises, and a late second Ctrl-C would then kill the process with status -2;
+        SIG_IGN is kept to the end.)"""
+        self.stopping = True
+        if threading.current_thread() is threading.main_thread():
+            for sig in STOP_SIGNALS:
+                signal.signal(sig, signal.SIG_IGN)
+        self._previous.clear()
+
+    def _on_signal(self, signum, _frame) -> None:
+        self.received.append(signal.Signals(signum).name)
+        if len(self.received) >= FORCE_AFTER and not self.stopping:
+            raise KeyboardInterrupt  # the spin loop is stuck in a callback: break out of it
+
+
+def spin_until_stopped(executor, context, stop: StopSignals) -> None:
+    """Spin until a stop signal, or until ROS is shut down from elsewhere."""
+    while stop.requested is None and context.ok():
+        executor.spin_once(timeout_sec=POLL_S)
+
+
+def stop_node(node, executor=None) -> list[str]:
+    """The stop sequence for one node (see the module's docstring); returns one line per step
+    that failed (empty: all done). Safe to call twice: done steps are not repeated."""
+    done = node.__dict__.setdefault("_pt326_stop_steps", set())
+    problems: list[str] = []
+
+    def step(name, action) -> None:
+        if name in done:
+            return
+        try:
+            action()
+            done.add(name)
+        except Exception as exc:  # noqa: BLE001 - every later step must still run
+            problems.append(f"{name}: {type(exc).__name__}: {exc}")
+
+    def cancel_timers():
+        for timer in list(node.timers):
+            timer.cancel()
+
+    def last_words():
+        shutdown = getattr(node, "shutdown", None)
+        if shutdown is not None:
+            shutdown()
+
+    def destroy():
+        if executor is not None:
+            executor.remove_node(node)
+        node.destroy_node()
+
+    step("stop timers", cancel_timers)
+    step("node shutdown", last_words)
+    step("destroy", destroy)
+    return problems
+
+
+def shut_down_ros(context, executor=None) -> None:
+    """Stop the executor, then the context (a no-op when already down)."""
+    if executor is not None:
+        executor.shutdown()
+    context.try_shutdown()
+
+
+def report(problems: list[str], stop: StopSignals) -> None:
+    """Say what went wrong in the stop, and which extra signals were ignored (stderr)."""
+    for line in problems:
+        print(f"error while stopping: {line}", file=sys.stderr, flush=True)
+    extra = stop.received[1:]
+    if extra:
+        print(f"(received {', '.join(extra)} while stopping: ignored, the stop ran to the end)",
+              file=sys.stderr, flush=True)
