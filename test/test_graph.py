@@ -6,6 +6,7 @@ DDS domain, and drives them with rclpy executors.
 
 import numpy as np
 import pytest
+from matplotlib.figure import Figure
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -24,10 +25,22 @@ from conftest import PARAMS
 
 @pytest.fixture(scope="module")
 def three_regions(tmp_path_factory):
-    """35, 45 and 55 degC (regions I, II, III), 120 s each, recorded."""
+    """35, 45 and 55 degC (regions I, II, III), 120 s each, recorded; the figure it drew is
+    kept (``result.drawn``) to be read through matplotlib's objects."""
     out = tmp_path_factory.mktemp("run")
     profile = SetpointProfile.from_steps([35.0, 45.0, 55.0], [120.0])
-    result = run_closed_loop(out, profile, params_file=PARAMS / "pt326.yaml")
+    drawn = []
+    save = Figure.savefig
+
+    def keep(fig, *args, **kwargs):
+        drawn.append(fig)
+        return save(fig, *args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Figure, "savefig", keep)
+        result = run_closed_loop(out, profile, params_file=PARAMS / "pt326.yaml")
+    assert len(drawn) == 1
+    result.drawn = drawn[0]
     return result, read_messages(result.bag)
 
 
@@ -55,17 +68,79 @@ def test_the_bag_holds_every_sample(three_regions):
     # one per interval between samples, and the 0 V the driver writes when it stops
     assert len(msgs["/applied_command"]) == n
     assert msgs["/applied_command"][-1][1].data == 0.0
-    t = scalar_series(msgs, "/temperature").t
-    assert np.allclose(np.diff(t), 0.1, atol=0.1 + 1e-6)  # sim-time stamps, no gaps
-    assert msgs["/diagnostics"]
+    # sim-time stamps (the temperature's header, the others' receipt): every sample exactly
+    # Ts after the one before, no gap, no repeat
+    for topic in ("/temperature", "/voltage", "/actuator_command", "/active_region"):
+        t = scalar_series(msgs, topic).t
+        assert np.allclose(np.diff(t), 0.1, rtol=0, atol=1e-6), topic
+    applied = scalar_series(msgs, "/applied_command").t
+    assert np.allclose(np.diff(applied[:-1]), 0.1, rtol=0, atol=1e-6)
+    assert applied[-1] == pytest.approx(applied[-2], abs=1e-6)  # the final 0 V, at the stop
 
 
-def test_figure_and_metrics_are_written(three_regions):
+def test_every_node_reports_its_health_by_name_and_nothing_is_wrong(three_regions):
+    _, msgs = three_regions
+    statuses = [s for _, m in msgs["/diagnostics"] for s in m.status]
+    names = {"pt326 driver": "/driver", "pt326 calibration": "/calibration",
+             "pt326 switching_pi": "/switching_pi", "pt326 setpoint_profile": "/setpoint_profile"}
+    assert {s.name for s in statuses} == set(names)
+    for s in statuses:
+        assert s.hardware_id == names[s.name]
+    waiting = "waiting for a controller to connect"  # the driver, before lock-step starts
+    for s in statuses:
+        expected_warn = s.name == "pt326 driver" and s.message == waiting
+        assert s.level == (s.WARN if expected_warn else s.OK), (s.name, s.message)
+    driver = [s.message for s in statuses if s.name == "pt326 driver"]
+    assert driver[-1] == "sampling"
+    assert waiting not in driver[driver.index("sampling"):]  # only before the first sample
+    controller = [s for s in statuses if s.name == "pt326 switching_pi"]
+    assert controller[-1].message == "controlling, region 3"  # 55 degC at the end
+    values = {kv.key: kv.value for kv in controller[-1].values}
+    assert values["refused_inputs"] == "0" and values["region"] == "3"
+
+
+def test_metrics_are_written(three_regions):
     result, _ = three_regions
-    assert result.figure.stat().st_size > 10_000
     assert [round(m.to_degC) for m in result.metrics] == [35, 45, 55]
     for m in result.metrics:
         assert abs(m.steady_state_error_degC) < 0.1
+
+
+def test_the_figure_draws_temperature_reference_actuator_and_regions(three_regions):
+    """What is drawn, read through matplotlib's objects (the paper's Figs. 7-8): the
+    temperature with its reference over the whole run, the actuator with the region bounds,
+    the active region shaded I, II, III in turn."""
+    result, msgs = three_regions
+    assert result.figure.is_file()
+    fig = result.drawn
+    ax_t, ax_u = fig.axes
+    lines = {line.get_label(): line for line in ax_t.get_lines()}
+    assert set(lines) == {"reference", "temperature"}
+    for label, topic in (("temperature", "/temperature"), ("reference", "/setpoint")):
+        series = scalar_series(msgs, topic)
+        x, y = (np.asarray(a, dtype=float) for a in lines[label].get_data())
+        assert np.array_equal(x, series.t) and np.array_equal(y, series.y), label
+    x, y = lines["reference"].get_data()
+    assert set(np.asarray(y)) == {35.0, 45.0, 55.0}
+    assert x[0] == pytest.approx(0.1, abs=0.11) and x[-1] == pytest.approx(360.0, abs=0.2)
+    t = lines["temperature"].get_ydata()
+    assert min(t) == pytest.approx(29.6, abs=0.5) and 55.0 < max(t) < 56.0
+    assert ax_t.get_ylabel() == "temperature (°C)"
+    assert ax_u.get_ylabel() == "actuator (DAQ V)" and ax_u.get_xlabel() == "time (s)"
+    assert ax_u.get_ylim() == (-0.1, 4.3)
+    u_lines = ax_u.get_lines()
+    actuator = [ln for ln in u_lines if ln.get_label() == "actuator"]
+    assert len(actuator) == 1
+    command = scalar_series(msgs, "/actuator_command")
+    assert np.array_equal(np.asarray(actuator[0].get_ydata(), dtype=float), command.y)
+    assert 0.0 <= min(command.y) and max(command.y) <= 4.095
+    bounds = sorted(ln.get_ydata()[0] for ln in u_lines if ln.get_label() != "actuator")
+    assert bounds == [1.0, 2.0]  # the region bounds, as horizontal lines
+    spans = sorted((p.get_x(), p.get_x() + p.get_width()) for p in ax_u.patches)
+    assert spans[0][0] == pytest.approx(x[0], abs=0.11)
+    assert spans[-1][1] == pytest.approx(360.0, abs=0.2)
+    legend = [text.get_text() for text in ax_u.get_legend().get_texts()]
+    assert legend == ["region I", "region II", "region III", "actuator"]
 
 
 class Bench:
