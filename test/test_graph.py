@@ -99,6 +99,16 @@ def test_every_node_reports_its_health_by_name_and_nothing_is_wrong(three_region
     assert values["refused_inputs"] == "0" and values["region"] == "3"
 
 
+def test_the_recorded_setpoint_holds_each_step_for_its_duration(three_regions):
+    _, msgs = three_regions
+    sp = scalar_series(msgs, "/setpoint")
+    changes = sp.t[1:][np.diff(sp.y) != 0]
+    assert list(sp.y[np.r_[0, np.flatnonzero(np.diff(sp.y)) + 1]]) == [35.0, 45.0, 55.0]
+    assert changes == pytest.approx([120.0, 240.0], abs=0.1 + 1e-6)  # within one sample
+    assert changes[1] - changes[0] == pytest.approx(120.0, abs=1e-6)  # 45 degC: exactly 120 s
+    assert sp.t[-1] == pytest.approx(360.0, abs=0.1 + 1e-6)
+
+
 def test_metrics_are_written(three_regions):
     result, _ = three_regions
     assert [round(m.to_degC) for m in result.metrics] == [35, 45, 55]
