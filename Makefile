@@ -8,7 +8,7 @@ PKGS   := pt326_sim pt326_driver pt326_control pt326_identification
 STAMP  := $(VENV)/.installed
 OUT    ?=
 
-.PHONY: venv experiment test colcon clean
+.PHONY: venv experiment test colcon mutation clean
 
 venv: $(STAMP)
 
@@ -24,6 +24,12 @@ experiment: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+# Mutation testing (mutmut) of the safety and correctness cores against their fast unit tests;
+# results in build/mutation/summary.md (docs/mutation.md: the last full run). Not in CI: slow.
+#   make mutation                      every module;  make mutation MODULES="interlocks lockstep"
+mutation: $(STAMP)
+	$(BIN)/python tools/mutation.py $(MODULES)
 
 # Build the packages as a ROS 2 workspace would (install/<pkg>/lib/<pkg>/<executable>).
 colcon: $(STAMP)

@@ -7,6 +7,7 @@ the output is clamped (a test that fails with the condition removed or inverted)
 The controller's names are imported here only, to be easy to follow when they move."""
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -18,7 +19,10 @@ from pt326_control.switching_pi import PAPER_FEEDFORWARD, SwitchingPI, Switching
 #: The positional (integrator-as-state) form, the default.
 POSITIONAL = "anti_windup"
 
-DETERMINISTIC = settings(max_examples=200, deadline=None, derandomize=True, database=None,
+#: Examples per property; fewer under mutation testing (tools/mutation.py), where the suite
+#: runs once per mutant.
+EXAMPLES = int(os.environ.get("PT326_HYPOTHESIS_EXAMPLES", "200"))
+DETERMINISTIC = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
                          suppress_health_check=[HealthCheck.too_slow])
 
 temperatures = st.floats(min_value=-50.0, max_value=150.0, allow_nan=False)

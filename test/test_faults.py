@@ -311,6 +311,7 @@ def rss_mb():
         return int(f.read().split()[1]) * resource.getpagesize() / 2**20
 
 
+@pytest.mark.timeout(2700)  # its own waits allow 600 + 1800 s on a loaded machine
 def test_soak_a_simulated_hour_in_lock_step(rig_factory):
     rig = rig_factory(keep=1000,  # the test's own records are bounded
                       driver_params={"lockstep_timeout": 0.5})

@@ -38,3 +38,23 @@ def test_a_sample_never_answered_is_resynchronised_at_the_next_timeout():
     h.sample_published()
     assert h.command_received()
     assert h.missed == 2
+
+
+def test_after_an_extra_command_the_next_answer_still_steps():
+    """An extra command is not counted as an answer in advance (mutation testing: with it
+    counted, the next sample's own answer would not step)."""
+    h = LockstepHandshake()
+    h.sample_published()
+    assert h.command_received()
+    assert not h.command_received()  # extra
+    assert (h.published, h.answered) == (1, 1)
+    h.sample_published()
+    assert h.command_received()  # the answer to sample 1 steps
+
+
+def test_a_timeout_before_any_sample_only_counts_a_miss():
+    h = LockstepHandshake()
+    h.timed_out()
+    assert (h.missed, h.published, h.answered) == (1, 0, 0)
+    h.sample_published()
+    assert h.command_received()
