@@ -37,14 +37,16 @@ PACKAGES = ("pt326_sim", "pt326_driver", "pt326_control", "pt326_identification"
 #: module name -> (its file under src/, its fast unit tests)
 MODULES = {
     "interlocks": ("pt326_driver/interlocks.py",
-                   ["test_interlocks.py", "test_boundaries_trip.py"]),
+                   ["test_interlocks.py", "test_boundaries_trip.py", "test_interlocks_exact.py"]),
     "lockstep": ("pt326_driver/lockstep.py", ["test_lockstep.py"]),
     "calibration": ("pt326_driver/calibration.py",
-                    ["test_calibration.py", "test_interlocks.py"]),
+                    ["test_calibration.py", "test_calibration_exact.py", "test_interlocks.py",
+                     "test_interlocks_exact.py"]),
     "usb1208fs_protocol": ("pt326_driver/backends/usb1208fs_protocol.py",
                            ["test_usb1208fs.py"]),
     "switching_pi": ("pt326_control/switching_pi.py",
-                     ["test_switching_pi.py", "test_boundaries_integrator.py"]),
+                     ["test_switching_pi.py", "test_boundaries_integrator.py",
+                      "test_switching_pi_exact.py"]),
     "process_models": ("pt326_identification/process_models.py",
                        ["test_identification_models.py"]),
 }
