@@ -48,7 +48,7 @@ MODULES = {
                      ["test_switching_pi.py", "test_boundaries_integrator.py",
                       "test_switching_pi_exact.py"]),
     "process_models": ("pt326_identification/process_models.py",
-                       ["test_identification_models.py"]),
+                       ["test_identification_models.py", "test_process_models_exact.py"]),
 }
 #: Tests in those files that need a ROS graph, a subprocess or the repository's own layout.
 DESELECT = [
