@@ -8,7 +8,7 @@ PKGS   := pt326_sim pt326_driver pt326_control pt326_identification
 STAMP  := $(VENV)/.installed
 OUT    ?=
 
-.PHONY: venv experiment test lint docs colcon clean
+.PHONY: venv experiment test lint docs colcon mutation clean
 
 venv: $(STAMP)
 
@@ -31,6 +31,12 @@ lint: $(STAMP)
 # Regenerate docs/parameters.md from the nodes' parameter schemas (a test checks it is current).
 docs: $(STAMP)
 	$(BIN)/python -m pt326_control.parameter_docs
+
+# Mutation testing (mutmut) of the safety and correctness cores against their fast unit tests;
+# results in build/mutation/summary.md (docs/mutation.md: the last full run). Not in CI: slow.
+#   make mutation                      every module;  make mutation MODULES="interlocks lockstep"
+mutation: $(STAMP)
+	$(BIN)/python bench/mutation.py $(MODULES)
 
 # Build the packages as a ROS 2 workspace would (install/<pkg>/lib/<pkg>/<executable>).
 colcon: $(STAMP)

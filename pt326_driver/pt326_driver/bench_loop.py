@@ -58,6 +58,7 @@ class BenchLoop:
         self.paused = False
         self.stopped = False
         self.fault: str | None = None
+        self.heater_off_confirmed = False  # by shutdown()
         self.applied = HEATER_OFF  # the volts the bench holds now, as far as we know
         self._waiting_since: float | None = None
         self._watchdog_reported = False
@@ -82,14 +83,30 @@ class BenchLoop:
         self.paused = True
 
     def shutdown(self) -> tuple[bool, str]:
-        """Heater to 0 V and release the bench; nothing is written after this. Safe to call
-        twice. (True, line) when 0 V was written, (False, why) when it could not be."""
+        """Heater to 0 V, confirmed, and the bench released; nothing is written after this.
+
+        Confirmed means the backend's ``write_output(0.0)`` returned (a real backend raises
+        BackendError when the DAQ did not take it); ``close()`` then writes 0 V again and
+        releases the device. (True, line) when confirmed, (False, why) when not. Safe to call
+        twice: once 0 V is confirmed a second call does nothing; after a failure it tries
+        again."""
         self.stopped = self.paused = True
+        if self.heater_off_confirmed:
+            return True, "driver stopped: heater at 0 V"
+        problem = None
+        try:
+            self.backend.write_output(HEATER_OFF)
+        except BackendError as exc:
+            problem = str(exc)
         try:
             self.backend.close()
         except BackendError as exc:
-            return False, f"could not write 0 V on shutdown: {exc}"
+            problem = problem or str(exc)
         self.applied = HEATER_OFF
+        self.heater_off_confirmed = problem is None
+        if problem is not None:
+            return False, (f"driver stopped, but 0 V could not be confirmed: {problem}; switch "
+                           "the heater off at the bench")
         return True, "driver stopped: heater at 0 V"
 
     # ---- inputs ---------------------------------------------------------------------------

@@ -163,16 +163,22 @@ class DriverNode(Node):
         self._diag_pub.publish(health_array(self, "pt326 driver", self.loop.health()))
 
     def shutdown(self) -> None:
-        """Heater to 0 V and release the bench (called on Ctrl-C / SIGTERM / exit); no sample
-        or command is taken after this."""
+        """Heater to 0 V, confirmed, and the bench released (Ctrl-C / SIGTERM / exit): the
+        loop's :meth:`~.bench_loop.BenchLoop.shutdown`, said in one line. Under ``run_node`` this
+        runs while ROS is still up, so the line goes to the node's logger and 0 V to
+        ``applied_command``; when ROS is already down it is printed to stderr. Safe to call
+        twice (the loop does nothing once 0 V is confirmed; the line is said once)."""
+        already = self.loop.heater_off_confirmed
         ok, line = self.loop.shutdown()
+        if already:
+            return
         if self.context.ok():
             if ok:
                 self._applied_pub.publish(Float64(data=HEATER_OFF))
                 self.get_logger().info(line)
-            else:
+            else:  # (rclpy keys a log call by its line: one severity per line)
                 self.get_logger().error(line)
-        else:  # ROS is already down (Ctrl-C, SIGTERM): its logger cannot publish any more
+        else:  # ROS is already down: its logger cannot publish any more
             print(f"[driver] {line}", file=sys.stderr, flush=True)
 
 
