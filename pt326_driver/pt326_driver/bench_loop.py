@@ -17,6 +17,11 @@ Faults. A backend error (I/O, unplugged DAQ) -> 0 V attempted, the device closed
 (nothing made up) until :meth:`reopen_if_faulted` (called once a second) opens it again, 0 V
 first. The interlock decides what reaches the heater in every state; after :meth:`shutdown`
 nothing does.
+
+Commanders. The node polls the ROS graph and hands the publishers of ``actuator_command`` to
+:meth:`commanders`; the :class:`~.command_arbiter.CommandArbiter` decides whether their
+commands are obeyed. Not obeyed (two or more publishers, or not ``command_source``): 0 V at
+once, every command ignored, ERROR in :meth:`health`; obeyed again: 0 V until a fresh command.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import math
 from dataclasses import dataclass, field
 
 from .backends.base import Backend, BackendError
+from .command_arbiter import CommandArbiter, other_drivers
 from .health import ERROR, OK, WARN, Health
 from .interlocks import HEATER_OFF, HeaterInterlock
 from .lockstep import LockstepHandshake
@@ -45,13 +51,16 @@ class Tick:
 
 class BenchLoop:
     def __init__(self, backend: Backend, interlock: HeaterInterlock, sample_time: float,
-                 lockstep: bool = False, lockstep_timeout: float = 0.5) -> None:
+                 lockstep: bool = False, lockstep_timeout: float = 0.5,
+                 arbiter: CommandArbiter | None = None) -> None:
         if lockstep and not backend.simulated:
             raise ValueError("lockstep needs a simulated backend; real time cannot wait")
         self.backend, self.interlock = backend, interlock
         self.sample_time, self.lockstep = sample_time, lockstep
         self.lockstep_timeout = lockstep_timeout
         self.handshake = LockstepHandshake()
+        self.arbiter = arbiter or CommandArbiter()
+        self.other_drivers: list[str] = []
         self.samples = 0
         self.sim_time = 0.0
         self.started = False
@@ -98,6 +107,9 @@ class BenchLoop:
         tick = Tick()
         if self.stopped:
             return tick  # shut down: the heater stays at 0 V whatever still arrives
+        if self.arbiter.blocked:
+            self.arbiter.ignored += 1  # whose it is cannot be told: none is used
+            return tick
         answers_current = self.lockstep and self.handshake.command_received()
         if not self.interlock.accept_command(volts):
             tick.log("warn", f"refused non-finite actuator command {volts!r}")
@@ -112,6 +124,36 @@ class BenchLoop:
 
     def reset_trip(self) -> tuple[bool, str]:
         return self.interlock.reset_trip()
+
+    def commanders(self, command_publishers: list[str], voltage_publishers: list[str] | None
+                   = None, me: str = "") -> Tick:
+        """What the graph shows now: the nodes publishing ``actuator_command`` (and, when
+        given, ``voltage``: another driver there is warned about), fully qualified names."""
+        tick = Tick()
+        for level, text in self.arbiter.observe(command_publishers):
+            tick.log(level, text)
+        self._apply_arbiter(tick)
+        if voltage_publishers is not None:
+            others = other_drivers(voltage_publishers, me)
+            if others and others != self.other_drivers:
+                tick.log("warn", f"another driver publishes voltage here: {', '.join(others)}"
+                                 " (two benches on one namespace and domain?)")
+            self.other_drivers = others
+        return tick
+
+    def set_command_source(self, source: str) -> Tick:
+        tick = Tick()
+        for level, text in self.arbiter.set_source(source):
+            tick.log(level, text)
+        self._apply_arbiter(tick)
+        return tick
+
+    def _apply_arbiter(self, tick: Tick) -> None:
+        blocked = self.arbiter.blocked
+        if blocked != self.interlock.commands_blocked:
+            self.interlock.block_commands(blocked)
+            if blocked and not self.stopped:
+                self._write(HEATER_OFF, tick)  # at once, not at the next sample
 
     # ---- time -----------------------------------------------------------------------------
     def step(self, now: float) -> Tick:
@@ -212,8 +254,11 @@ class BenchLoop:
         """The driver's status; the refused-command count starts again after each report."""
         il = self.interlock
         level, message = OK, "sampling"
+        conflict = self.arbiter.problem()
         if self.fault is not None:
             level, message = ERROR, f"bench unreachable: {self.fault}"
+        elif conflict:
+            level, message = ERROR, f"{conflict}; heater held at 0 V"
         elif il.tripped:
             level, message = ERROR, il.trip_reason
         elif not self.started:
@@ -221,6 +266,9 @@ class BenchLoop:
         elif il.watchdog_expired:
             level, message = WARN, (f"no actuator_command for {il.samples_since_command} "
                                     "samples: heater held at 0 V")
+        elif self.other_drivers:
+            level, message = WARN, (f"another driver publishes voltage here: "
+                                    f"{', '.join(self.other_drivers)}")
         elif il.refused:
             level, message = WARN, f"refused {il.refused} non-finite commands"
         values = {"samples": self.samples, "command_V": f"{il.command:.4f}",
@@ -228,7 +276,9 @@ class BenchLoop:
                   "temperature_degC": ("-" if il.last_temperature is None
                                        else f"{il.last_temperature:.2f}"),
                   "refused_commands": il.refused,
+                  "command_publishers": ", ".join(self.arbiter.publishers) or "-",
+                  "ignored_commands": self.arbiter.ignored,
                   "missed_lockstep_samples": self.handshake.missed,
                   "sim_time_s": f"{self.sim_time:.1f}", **self.backend.describe()}
-        il.refused = 0
+        il.refused = self.arbiter.ignored = 0
         return Health(level, message, values)

@@ -24,12 +24,13 @@ from std_srvs.srv import Trigger
 
 from .backends.base import Backend
 from .bench_loop import BenchLoop, Tick
+from .command_arbiter import CommandArbiter, node_fqn, qualified
 from .driver_parameters import (
     PARAMETERS,
     backend_module,
     backend_parameters,
     backend_values,
-    interlock_settings,
+    driver_settings,
 )
 from .interlocks import HEATER_OFF, HeaterInterlock
 from .node_parameters import NodeParameters, declare_schema
@@ -43,6 +44,10 @@ from .node_tools import (
 )
 from .parameter_schema import Schema, params_in
 
+#: wall seconds between two looks at the graph for the publishers of actuator_command (and
+#: once per sample the count): how long a new publisher can be obeyed before it is seen
+COMMANDERS_POLL_PERIOD = 0.1
+
 
 class DriverNode(Node):
     shutdown_first = True  # an in-process graph stops the heater before anything else
@@ -52,14 +57,15 @@ class DriverNode(Node):
         name = declare_schema(self, params_in(PARAMETERS, ["backend"]))["backend"]
         own = params_in(PARAMETERS, [n for n in PARAMETERS.names if n != "backend"])
         extra = backend_parameters(name) if backend is None else Schema(())
-        self.params = NodeParameters(self, own + extra, interlock_settings, self._apply)
+        self.params = NodeParameters(self, own + extra, driver_settings, self._apply)
         values = self.params.values
         if backend is None:
             backend = backend_module(name).backend_from_parameters(
                 backend_values(name, values), log=self.get_logger().info)
         self.loop = BenchLoop(backend, HeaterInterlock(*self.params.config),
                               values["sample_time"], values["lockstep"],
-                              values["lockstep_timeout"])
+                              values["lockstep_timeout"],
+                              CommandArbiter(self._source(values["command_source"])))
         self._autostart = values["autostart"]
         self._voltage_pub = self.create_publisher(Float64, "voltage", SAMPLE_QOS)
         self._applied_pub = self.create_publisher(Float64, "applied_command", SAMPLE_QOS)
@@ -67,7 +73,11 @@ class DriverNode(Node):
                                               DIAGNOSTICS_QOS)
         self._clock_pub = (self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
                            if self.loop.lockstep else None)
-        self.create_subscription(Float64, "actuator_command", self._on_command, SAMPLE_QOS)
+        sub = self.create_subscription(Float64, "actuator_command", self._on_command,
+                                       SAMPLE_QOS)
+        self._command_topic, self._voltage_topic = (sub.topic_name,
+                                                    self._voltage_pub.topic_name)
+        self._commanders_seen = -1  # publishers of actuator_command at the last poll
         self.create_service(Trigger, "reset_trip", self._on_reset_trip)
         self.loop.open()  # writes 0 V; no device: BackendError with what to do
         self._start_timers()
@@ -86,6 +96,7 @@ class DriverNode(Node):
         self.create_timer(1.0, lambda: self._publish(self.loop.reopen_if_faulted()),
                           clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self.create_timer(COMMANDERS_POLL_PERIOD, self._poll_commanders, clock=steady)
 
     # ---- what the loop uses, for in-process graphs and tests ------------------------------
     @property
@@ -120,6 +131,29 @@ class DriverNode(Node):
         self.loop.interlock.config, self.loop.interlock.calibration = settings
         if "lockstep_timeout" in changed:
             self.loop.lockstep_timeout = self.params["lockstep_timeout"]
+        if "command_source" in changed:
+            self._publish(self.loop.set_command_source(
+                self._source(self.params["command_source"])))
+
+    # ---- one commander: the graph polled, the decision the loop's ------------------------
+    def _source(self, name: str) -> str:
+        return qualified(name, self.get_namespace())
+
+    def _publisher_names(self, topic: str) -> list[str]:
+        return [node_fqn(i.node_namespace, i.node_name)
+                for i in self.get_publishers_info_by_topic(topic)]
+
+    def _poll_commanders(self) -> None:
+        """Every COMMANDERS_POLL_PERIOD and whenever the count of publishers changes."""
+        commanders = self._publisher_names(self._command_topic)
+        self._commanders_seen = len(commanders)
+        self._publish(self.loop.commanders(commanders, self._publisher_names(self._voltage_topic),
+                                           self.get_fully_qualified_name()))
+
+    def _check_commanders(self) -> None:
+        """Once per sample: the count is cheap (the names cost ten times more)."""
+        if self.count_publishers(self._command_topic) != self._commanders_seen:
+            self._poll_commanders()
 
     def _publish(self, tick: Tick) -> None:
         if tick.applied is not None:
@@ -131,6 +165,7 @@ class DriverNode(Node):
             self._clock_pub.publish(clock)
         if tick.voltage is not None:
             self._voltage_pub.publish(Float64(data=tick.voltage))
+            self._check_commanders()
         logger = self.get_logger()
         for level, text in tick.logs:
             if level == "error":

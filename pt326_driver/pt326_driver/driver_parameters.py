@@ -1,7 +1,8 @@
 """The driver node's parameters (one schema) and the interlock and backend they configure.
 
 Plain Python; no ROS. The backend's own parameters come from its module
-(``backends/<name>.py``: ``PARAMETERS``, ``backend_from_parameters``) under its prefix (``sim.``, ``usb1208fs.``).
+(``backends/<name>.py``: ``PARAMETERS``, ``backend_from_parameters``) under its prefix
+(``sim.``, ``usb1208fs.``).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import importlib
 from pt326_sim.facts import DAQ_OUTPUT_RANGE, EQ1_COEFFICIENTS, SAMPLE_TIME
 
 from .calibration import Calibration
+from .command_arbiter import command_source_problem
 from .interlocks import InterlockConfig
 from .parameter_schema import Param, Schema
 
@@ -44,6 +46,9 @@ PARAMETERS = Schema((
           "Consecutive implausible readings before the sensor-fault trip", bounds=(1, None)),
     Param("calibration_coefficients", list(EQ1_COEFFICIENTS), "T(V) for the trip, highest "
           "power first: the calibration node's coefficients"),
+    Param("command_source", "", "The only node obeyed on actuator_command (a name, resolved "
+          "in the driver's namespace, or fully qualified); empty: any node while it is the "
+          "only publisher. Two or more publishers: none is obeyed, heater at 0 V"),
 ), "driver")
 
 
@@ -58,6 +63,14 @@ def interlock_settings(values: dict) -> tuple[InterlockConfig, Calibration]:
                              signal_limits=(float(signal[0]), float(signal[1])),
                              sensor_fault_samples=int(values["sensor_fault_samples"]))
     return config, Calibration(tuple(values["calibration_coefficients"]))
+
+
+def driver_settings(values: dict) -> tuple[InterlockConfig, Calibration]:
+    """The whole set checked (``command_source`` too) -> the interlock's settings."""
+    problem = command_source_problem(values["command_source"])
+    if problem:
+        raise ValueError(problem)
+    return interlock_settings(values)
 
 
 def backend_module(name: str):

@@ -13,6 +13,8 @@
   ``sensor_fault_samples`` samples in a row -> 0 V, latched like the trip (a broken or
   unplugged thermistor reads as very cold and would otherwise get full heat);
 * after a reset the heater stays off until the controller sends a fresh command;
+* commands blocked (more than one commander, ``command_arbiter.py``) -> 0 V, and when they
+  are obeyed again the heater stays off until a fresh command, as after a reset;
 * an unknown bench state (I/O error, not yet opened) -> 0 V.
 """
 
@@ -75,6 +77,7 @@ class HeaterInterlock:
         self.last_temperature: float | None = None
         self.last_signal: float | None = None
         self.implausible_samples = 0
+        self.commands_blocked = False
 
     # ---- inputs ---------------------------------------------------------------------------
     def accept_command(self, volts: float) -> bool:
@@ -133,6 +136,13 @@ class HeaterInterlock:
         self.command = HEATER_OFF  # off until the controller sends a fresh command
         return True, f"trip reset at {t:.1f} degC; heater off until the next command"
 
+    def block_commands(self, blocked: bool) -> None:
+        """Blocked: 0 V whatever the command; the command is dropped either way, so the
+        heater stays off until a fresh one arrives after the block."""
+        if blocked != self.commands_blocked:
+            self.commands_blocked = blocked
+            self.command = HEATER_OFF
+
     # ---- output ---------------------------------------------------------------------------
     @property
     def watchdog_expired(self) -> bool:
@@ -140,7 +150,7 @@ class HeaterInterlock:
 
     def output(self) -> float:
         """The volts to hold over the coming sample."""
-        if self.tripped or self.watchdog_expired:
+        if self.tripped or self.watchdog_expired or self.commands_blocked:
             return HEATER_OFF
         c = self.config
         return min(max(self.command, c.output_min), c.output_max)  # limits may have moved

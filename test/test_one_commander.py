@@ -1,0 +1,77 @@
+"""One commander at a time, through the graph: a rogue publisher beside the controller.
+
+Tried as on a shared lab network: a second node publishes 4.0 V on the bench's
+``actuator_command`` while the controller runs. The driver must not heat the bench, must name
+both nodes on /diagnostics, and must resume control once the rogue has gone.
+"""
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from sensor_msgs.msg import Temperature
+from std_msgs.msg import Float64
+from test_faults import rig_factory  # noqa: F401  (the fixture)
+
+
+def add_rogue(rig, name="rogue", volts=4.0):
+    """A node answering every temperature sample with ``volts`` on actuator_command."""
+    rogue = rig.graph.add(Node, name)
+    pub = rogue.create_publisher(Float64, "actuator_command", 10)
+    rogue.create_subscription(Temperature, "temperature",
+                              lambda _m: pub.publish(Float64(data=volts)), 10)
+    return rogue
+
+
+def last_driver_status(rig):
+    rig.diagnostics.clear()
+    assert rig.graph.spin_until(lambda: rig.status("pt326 driver"), timeout=5)
+    return rig.status("pt326 driver")[-1]
+
+
+def test_a_rogue_beside_the_controller_does_not_heat_the_bench_and_is_named(rig_factory):  # noqa: F811
+    rig = rig_factory()
+    rig.start({"actuator_command": 1, "setpoint": 1})
+    rig.setpoint(45.0)
+    rig.run(60.0)
+    assert np.mean(rig.temps[-50:]) == pytest.approx(45.0, abs=0.5)
+    rogue = add_rogue(rig)
+    arbiter = rig.driver.loop.arbiter
+    assert rig.graph.spin_until(lambda: arbiter.blocked, timeout=10)
+    n, hot = len(rig.backend.writes), rig.temps[-1]
+    rig.run(20.0)
+    after = rig.backend.writes[n - 1:]
+    assert len(after) > 150 and set(after) == {0.0}  # nothing, not the rogue's 4 V
+    assert rig.temps[-1] < hot - 5.0  # the bench cools
+    status = last_driver_status(rig)
+    assert status.level == DiagnosticStatus.ERROR
+    assert "/rogue" in status.message and "/switching_pi" in status.message
+    values = {kv.key: kv.value for kv in status.values}
+    assert "/rogue" in values["command_publishers"]
+
+    rig.graph.remove(rogue)  # it leaves: the controller is alone again
+    assert rig.graph.spin_until(lambda: not arbiter.blocked, timeout=10)
+    rig.run(60.0)
+    assert max(rig.applied[-300:]) > 1.0  # the loop commands again
+    assert np.mean(rig.temps[-50:]) == pytest.approx(45.0, abs=0.5)
+    assert last_driver_status(rig).level == DiagnosticStatus.OK
+
+
+def test_command_source_obeys_only_the_named_node(rig_factory):  # noqa: F811
+    rig = rig_factory(controller=False, driver_params={"command_source": "switching_pi"})
+    add_rogue(rig, "stranger", volts=3.0)
+    rig.start({"actuator_command": 1})
+    rig.run(5.0)
+    assert set(rig.backend.writes) == {0.0}  # alone on the topic, and still not obeyed
+    status = last_driver_status(rig)
+    assert status.level == DiagnosticStatus.ERROR and "/stranger" in status.message
+    client = AsyncParameterClient(rig.probe, "driver")
+    assert rig.graph.spin_until(client.services_are_ready, timeout=10)
+    result = rig.call(client.set_parameters([Parameter("command_source", value="stranger")]))
+    assert result.results[0].successful
+    rig.run(2.0)
+    assert rig.backend.writes[-1] == 3.0
+    bad = rig.call(client.set_parameters([Parameter("command_source", value="not a node")]))
+    assert not bad.results[0].successful and "command_source" in bad.results[0].reason
