@@ -23,6 +23,7 @@ setup(
             'calibration = pt326_driver.calibration_node:main',
             'list_daq = pt326_driver.daq_tools:list_daq_main',
             'blink_daq = pt326_driver.daq_tools:blink_daq_main',
+            'repair = pt326_driver.bag_repair:main',
         ],
     },
 )
