@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -55,8 +56,11 @@ class RunResult:
 def run_closed_loop(output_dir: str | Path, profile: SetpointProfile,
                     params_file: str | Path | None = None, controller: dict | None = None,
                     plant: dict | None = None, progress=None,
-                    stop_on_signals: bool = False) -> RunResult:
+                    stop_on_signals: bool = False, network: dict | None = None) -> RunResult:
     """Run the loop through the graph for ``profile.end`` simulated seconds, then analyse it.
+
+    ``network``: :class:`InProcessGraph`'s ``discovery`` and ``domain_id`` (default: discovery
+    off, nothing outside this process hears the graph or is heard by it).
 
     With ``stop_on_signals``, Ctrl-C/SIGTERM end the run early but in order: heater to 0 V,
     every message so far in the bag, and the analysis of what was recorded.
@@ -64,7 +68,7 @@ def run_closed_loop(output_dir: str | Path, profile: SetpointProfile,
     output_dir = Path(output_dir)
     bag = output_dir / "bag"
     started = time.monotonic()
-    with InProcessGraph() as graph:
+    with InProcessGraph(**(network or {})) as graph:
         if stop_on_signals:
             graph.stop_on_signals()
         driver = graph.add(DriverNode, params_file=params_file, use_sim_time=False,
@@ -149,7 +153,29 @@ def _parse(argv):
                    help="sensor hole (default: the parameters', 1)")
     p.add_argument("--throttle", type=float, default=None,
                    help="throttle angle, deg, 20..90 (default: the parameters', 40)")
+    p.add_argument("--discovery", choices=tuple(DISCOVERY), default="off",
+                   help="who can see the graph: off (default: this process only), localhost "
+                        "(other processes on this machine, e.g. ros2 topic echo), subnet (the "
+                        "whole network: other benches too; only when you mean it)")
+    p.add_argument("--domain-id", type=int, default=None,
+                   help="ROS_DOMAIN_ID with --discovery localhost/subnet (default: the "
+                        "environment's, else 0); give each bench its own")
     return p.parse_args(argv)
+
+
+#: --discovery -> ROS_AUTOMATIC_DISCOVERY_RANGE
+DISCOVERY = {"off": "OFF", "localhost": "LOCALHOST", "subnet": "SUBNET"}
+
+
+def network_options(discovery: str, domain_id: int | None) -> dict:
+    """The in-process graph's network: off (a private domain), or on this domain."""
+    if discovery == "off":
+        return {"discovery": "OFF"}
+    if domain_id is None:
+        domain_id = int(os.environ.get("ROS_DOMAIN_ID") or 0)
+    if not 0 <= domain_id <= 232:
+        raise ValueError(f"--domain-id must be within 0..232, got {domain_id}")
+    return {"discovery": DISCOVERY[discovery], "domain_id": domain_id}
 
 
 def main(argv=None) -> int:
@@ -169,6 +195,11 @@ def main(argv=None) -> int:
         if problems:
             print(f"error: {args.params_file}: {problems[0]}", file=sys.stderr)
             return 2
+    try:
+        network = network_options(args.discovery, args.domain_id)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     out = Path(args.output_dir) if args.output_dir else Path("runs") / stamp
     if (out / "bag").exists():
@@ -185,8 +216,12 @@ def main(argv=None) -> int:
 
     print(f"closed-loop experiment: setpoints {list(profile.values)} degC, "
           f"{profile.end:.0f} s simulated, lock-step through the ROS 2 graph")
+    if args.discovery != "off":
+        print(f"  discovery {network['discovery']}, ROS_DOMAIN_ID {network['domain_id']}: "
+              "other processes can hear this graph")
     result = run_closed_loop(out, profile, params_file=args.params_file, controller=controller,
-                             plant=plant, progress=progress, stop_on_signals=True)
+                             plant=plant, progress=progress, stop_on_signals=True,
+                             network=network)
     if args.output_dir is None:
         latest = Path("runs") / "latest"
         if latest.is_symlink() or not latest.exists():

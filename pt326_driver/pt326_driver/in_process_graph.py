@@ -6,7 +6,8 @@ the same node classes that ``ros2 run`` starts, wired by topic names, spun by on
 participant; by default (``isolated``) its automatic discovery is OFF, so its nodes match
 each other inside the participant and nothing else on the machine can hear them or be heard:
 two runs at the same time never mix. ``isolated=False`` keeps discovery on this machine
-(LOCALHOST) for a graph that must meet other processes.
+(LOCALHOST, unless the environment says otherwise) for a graph that must meet other processes;
+``discovery`` names the range outright (``OFF``, ``LOCALHOST``, ``SUBNET``).
 
 Ctrl-C / SIGTERM (with :meth:`InProcessGraph.stop_on_signals`) do not tear the graph down
 mid-callback: they ask the spin loop to stop, and :meth:`close` then shuts down in order —
@@ -31,12 +32,12 @@ from rclpy.signals import SignalHandlerOptions
 
 class InProcessGraph:
     def __init__(self, namespace: str = "", domain_id: int | None = None,
-                 isolated: bool = True) -> None:
+                 isolated: bool = True, discovery: str | None = None) -> None:
         self.namespace = namespace
         self.context = Context()
         key = "ROS_AUTOMATIC_DISCOVERY_RANGE"
         saved = os.environ.get(key)
-        os.environ[key] = "OFF" if isolated else (saved or "LOCALHOST")
+        os.environ[key] = discovery or ("OFF" if isolated else (saved or "LOCALHOST"))
         try:  # rcl reads the discovery range when the context is initialised
             rclpy.init(context=self.context,
                        domain_id=random.randint(1, 101) if domain_id is None else domain_id,
