@@ -4,7 +4,9 @@
 
 * a setpoint that is not finite or lies outside ``setpoint_limits`` is refused (the previous
   one stays); until a first setpoint arrives every sample is answered with 0 V;
-* a non-finite temperature is refused and never integrated;
+* a non-finite temperature is refused and never integrated, and so is one outside
+  ``PLAUSIBLE_TEMPERATURE`` (no reading of this bench; 1e308 would overflow the derivative
+  filter to infinity and hold it there);
 * the law runs once per temperature sample, so with no samples it does not integrate; after
   ``temperature_timeout`` seconds without one the loop is *stale*, and when samples return the
   law forgets its history (no derivative or previous error across the gap);
@@ -35,6 +37,10 @@ def loop_parameters() -> Schema:
         Param("temperature_timeout", 1.0, "Seconds (wall) without a temperature sample before "
               "the loop is reported stale", bounds=(0.01, 3600.0)),
     ), "control loop")
+
+
+#: degC: below absolute zero or above this no sensor of a hot-air blower reads
+PLAUSIBLE_TEMPERATURE = (-273.15, 1000.0)
 
 
 @dataclass(frozen=True)
@@ -111,6 +117,10 @@ class ControlLoop:
         if not math.isfinite(temperature):
             return Answer(None, warn=self._refuse(f"refused non-finite temperature "
                                                   f"{temperature!r}; not integrated"))
+        lo, hi = PLAUSIBLE_TEMPERATURE
+        if not lo <= temperature <= hi:
+            return Answer(None, warn=self._refuse(f"refused implausible temperature "
+                                                  f"{temperature!r} degC; not integrated"))
         self._last_sample_at = now
         log = None
         if self.stale:
