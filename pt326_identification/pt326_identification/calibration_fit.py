@@ -40,6 +40,10 @@ from .cli_support import InputError, params_file, rounded, run_command, write_ya
 DEFAULT_ORDER = 3
 
 
+#: a table beyond these is no calibration of a DAQ's input (and overflows the fit)
+PLAUSIBLE_VOLTS, PLAUSIBLE_DEGC = 1e3, 1e4
+
+
 class CalibrationFitError(InputError):
     """A table that cannot give a calibration; the message says why."""
 
@@ -153,7 +157,14 @@ def fit_calibration(voltages, temperatures, order: int = DEFAULT_ORDER,
     if len(np.unique(v)) < order + 1:
         raise CalibrationFitError(f"only {len(np.unique(v))} distinct voltages; an "
                                   f"order-{order} fit needs {order + 1}")
-    coefficients = tuple(float(c) for c in np.polyfit(v, t, order))
+    if np.max(np.abs(v)) > PLAUSIBLE_VOLTS or np.max(np.abs(t)) > PLAUSIBLE_DEGC:
+        raise CalibrationFitError(f"values beyond any bench's: |V| must be at most "
+                                  f"{PLAUSIBLE_VOLTS:g} V and |T| at most {PLAUSIBLE_DEGC:g} "
+                                  "degC")
+    try:
+        coefficients = tuple(float(c) for c in np.polyfit(v, t, order))
+    except np.linalg.LinAlgError as exc:
+        raise CalibrationFitError(f"the least-squares fit failed: {exc}") from None
     lo, hi = (float(v.min()), float(v.max())) if signal_range is None else \
         (float(signal_range[0]), float(signal_range[1]))
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):

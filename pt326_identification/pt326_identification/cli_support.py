@@ -20,8 +20,8 @@ from __future__ import annotations
 import math
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import yaml
 
@@ -44,14 +44,22 @@ def run_command(body: Callable[[], int]) -> int:
         sys.stdout = open(os.devnull, "w")
         return 0
     except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        _error(str(exc))
     except FileNotFoundError as exc:
-        print(f"error: no such file: {exc.filename or exc}", file=sys.stderr)
+        _error(f"no such file: {exc.filename or exc}")
     except IsADirectoryError as exc:
-        print(f"error: {exc.filename or exc} is a directory, not a file", file=sys.stderr)
+        _error(f"{exc.filename or exc} is a directory, not a file")
     except yaml.YAMLError as exc:
-        print(f"error: not valid YAML: {str(exc).splitlines()[0]}", file=sys.stderr)
+        _error(f"not valid YAML: {str(exc).splitlines()[0]}")
+    except UnicodeDecodeError as exc:  # a binary file where text was expected
+        _error(f"not a text file: byte {exc.start} is not {exc.encoding}")
     return EXIT_BAD_INPUT
+
+
+def _error(message: str) -> None:
+    """One line on stderr, whatever the message holds (a library's may span lines)."""
+    print("error: " + " ".join(line.strip() for line in message.splitlines() if line.strip()),
+          file=sys.stderr)
 
 
 def add_bench_arguments(parser, what: str = "simulated bench") -> None:

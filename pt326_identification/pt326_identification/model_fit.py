@@ -36,6 +36,10 @@ STRUCTURE_NAMES = {"fo": "first order", "fopdt": "first order + dead time",
                    "sopdt": "second order + dead time"}
 
 
+#: data beyond this are no measurement of a bench, and squaring them overflows
+MAX_MAGNITUDE = 1e100
+
+
 class FitError(ValueError):
     """Data a model cannot be fitted to; the message says why."""
 
@@ -113,6 +117,10 @@ def fit_model(structure: str, segments: list[Segment], sample_time: float,
     y = np.concatenate([s.y - s.y_initial for s in segments])
     if not np.all(np.isfinite(y)) or not all(np.all(np.isfinite(s.u)) for s in segments):
         raise FitError("the data hold non-finite values")
+    scale = max(float(np.max(np.abs(y), initial=0.0)),
+                *(float(np.max(np.abs(s.u), initial=0.0)) for s in segments))
+    if not scale < MAX_MAGNITUDE:  # the sums of squares would overflow to inf
+        raise FitError(f"the data are too large to fit (values up to {scale:.3g})")
     if not any(np.any(np.diff(s.u, prepend=s.u_initial) != 0) for s in segments):
         raise FitError("the input never changes, so the data say nothing about the dynamics")
     longest = max(len(s.u) for s in segments) * ts
