@@ -52,7 +52,7 @@ def on_disk(bag):
 
 @pytest.fixture
 def domain():
-    domain_id = random.randint(120, 160)
+    domain_id = random.randint(1, 101)  # the range ROS calls safe on Linux
     context = Context()
     rclpy.init(context=context, domain_id=domain_id,
                signal_handler_options=SignalHandlerOptions.NO)

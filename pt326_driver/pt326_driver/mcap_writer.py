@@ -12,7 +12,7 @@ moment leaves one — except when the kill lands inside that one write, which ``
 (``bag_repair.py``) recovers: the chunks before it are intact.
 
 The summary is rewritten each time, so a flush costs about 150 bytes per chunk written so
-far (an hour at one flush a second: about 0.5 MB a flush), on top of the new data.
+far (an hour at two flushes a second: about 1 MB a flush), on top of the new data.
 """
 
 from __future__ import annotations
