@@ -244,9 +244,9 @@ def repair(target: Path, force: bool = False, say=print) -> Path:
         damaged = mcap.with_name(mcap.name + ".damaged")
         os.replace(mcap, damaged)
         os.replace(tmp, mcap)
-        say(f"{mcap.name}: {problem.rstrip('.')}; salvaged {written} messages on {len(found.channels)} "
-            f"channels (stopped at byte {found.stopped_at}: {found.reason}); the original "
-            f"is kept as {damaged.name}")
+        say(f"{mcap.name}: {problem.rstrip('.')}; salvaged {written} messages on "
+            f"{len(found.channels)} channels (stopped at byte {found.stopped_at}: "
+            f"{found.reason}); the original is kept as {damaged.name}")
     document = metadata_from(mcap)
     write_metadata(bag, document)
     info = document["rosbag2_bagfile_information"]
