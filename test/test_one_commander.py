@@ -37,10 +37,13 @@ def test_a_rogue_beside_the_controller_does_not_heat_the_bench_and_is_named(rig_
     rig.setpoint(45.0)
     rig.run(60.0)
     assert np.mean(rig.temps[-50:]) == pytest.approx(45.0, abs=0.5)
+    before = len(rig.backend.writes)
     rogue = add_rogue(rig)
     arbiter = rig.driver.loop.arbiter
     assert rig.graph.spin_until(lambda: arbiter.blocked, timeout=10)
     n, hot = len(rig.backend.writes), rig.temps[-1]
+    # the count is checked every sample: the rogue's 4 V reaches the heater one sample at most
+    assert rig.backend.writes[before:n].count(4.0) <= 1
     rig.run(20.0)
     after = rig.backend.writes[n - 1:]
     assert len(after) > 150 and set(after) == {0.0}  # nothing, not the rogue's 4 V
