@@ -24,11 +24,23 @@ from std_msgs.msg import Float64
 from pt326_driver.node_tools import SAMPLE_QOS
 from pt326_driver.recording import FLUSH_PERIOD, read_messages
 
+#: the recorder in a process of its own, and beside it a witness node that writes the wall
+#: time of every sample the process receives to stdout, unbuffered, so that what it received
+#: is known after the kill
 RECORDER = """
-import sys, rclpy
+import os, sys, time, rclpy
+from rclpy.executors import SingleThreadedExecutor
+from std_msgs.msg import Float64
+from pt326_driver.node_tools import SAMPLE_QOS
 from pt326_driver.recorder_node import BagRecorderNode
 rclpy.init()
-rclpy.spin(BagRecorderNode(sys.argv[1], {"voltage": "std_msgs/msg/Float64"}))
+executor = SingleThreadedExecutor()
+executor.add_node(BagRecorderNode(sys.argv[1], {"voltage": "std_msgs/msg/Float64"}))
+witness = rclpy.create_node("witness")
+witness.create_subscription(Float64, "voltage",
+                            lambda m: os.write(1, f"{time.time_ns()}\\n".encode()), SAMPLE_QOS)
+executor.add_node(witness)
+executor.spin()
 """
 RATE_HZ = 50.0
 
@@ -67,13 +79,13 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_missing_at_most_one_second(
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id),
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     proc = subprocess.Popen([sys.executable, "-c", RECORDER, str(bag)], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
     node = Node("sender", context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     pub = node.create_publisher(Float64, "voltage", SAMPLE_QOS)
     try:
-        wait_for(lambda: pub.get_subscription_count() > 0, 30, "the recorder to connect")
+        wait_for(lambda: pub.get_subscription_count() > 1, 30, "the recorder to connect")
         wait_for(lambda: (bag / "metadata.yaml").exists(), 10, "metadata.yaml at the start")
         sent, next_at = 0, time.monotonic()
 
@@ -93,7 +105,7 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_missing_at_most_one_second(
         more = sent + int(2 * RATE_HZ)
         send_until(lambda: sent >= more, 30, "two more seconds")
         proc.send_signal(signal.SIGKILL)
-        killed_at = time.time()
+        received = [int(line) * 1e-9 for line in proc.stdout.read().split()]
         proc.wait(timeout=10)
     finally:
         if proc.poll() is None:
@@ -103,9 +115,11 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_missing_at_most_one_second(
     messages = read_messages(bag)["/voltage"]  # opens as it is: no repair
     got = [m.data for _, m in messages]
     assert got == [float(k) for k in range(len(got))]  # nothing lost in between
+    # everything the process had received up to one second before its last sample is in the
+    # bag (a measure of the flushing, not of how fast DDS delivered)
     last_stamp = messages[-1][0] * 1e-9  # the recorder's clock: when it took the sample
-    assert killed_at - last_stamp <= 1.0, (
-        f"{killed_at - last_stamp:.2f} s of samples missing (flush period {FLUSH_PERIOD} s)")
+    missing = received[-1] - last_stamp
+    assert missing <= 1.0, f"{missing:.2f} s of samples missing (flush every {FLUSH_PERIOD} s)"
 
 
 def test_an_experiment_killed_with_sigkill_leaves_a_bag_that_opens(tmp_path):
