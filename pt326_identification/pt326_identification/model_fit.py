@@ -36,6 +36,10 @@ from .process_models import fit_percent, simulate
 STRUCTURE_NAMES = {k: s.label for k, s in STRUCTURES.items()}
 
 
+#: data beyond this are no measurement of a bench, and squaring them overflows
+MAX_MAGNITUDE = 1e100
+
+
 class FitError(ValueError):
     """Data a model cannot be fitted to; the message says why."""
 
@@ -162,6 +166,10 @@ def check_data(segments: list[Segment], sample_time: float) -> None:
         raise FitError("the sample time must be a positive number")
     if not all(np.all(np.isfinite(s.y)) and np.all(np.isfinite(s.u)) for s in segments):
         raise FitError("the data hold non-finite values")
+    scale = max(max(float(np.max(np.abs(s.y), initial=0.0)),
+                    float(np.max(np.abs(s.u), initial=0.0))) for s in segments)
+    if not scale < MAX_MAGNITUDE:  # the sums of squares would overflow to inf
+        raise FitError(f"the data are too large to fit (values up to {scale:.3g})")
     if not any(np.any(np.diff(s.u, prepend=s.u_initial) != 0) for s in segments):
         raise FitError("the input never changes, so the data say nothing about the dynamics")
 
