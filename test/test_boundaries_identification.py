@@ -33,7 +33,8 @@ def staircase_csv(path, levels, hold_s=40.0):
 def identify(tmp_path, levels, bounds=None):
     csv = staircase_csv(tmp_path / "steps.csv", levels)
     out = tmp_path / "models.yaml"
-    argv = [str(csv), "--method", "steps", "-o", str(out)]
+    # a CSV is "other" by default (no regions); the bounds 1 and 2 V are a PT326's
+    argv = [str(csv), "--method", "steps", "--plant", "pt326", "-o", str(out)]
     if bounds is not None:
         argv += ["--bounds", *map(str, bounds)]
     assert identify_main(argv) == 0
@@ -83,7 +84,8 @@ def test_the_region_bounds_the_file_declares_are_the_ones_used(tmp_path):
 def test_a_bound_given_on_the_command_line_is_honoured_to_the_volt(tmp_path, delta, region):
     data = identify(tmp_path, [1.25, 1.75 + delta], bounds=[1.5])
     assert [r["region"] for r in data["regions"]] == [region]
-    assert data["region_bounds"] == [1.5]
+    # one region identified: no bound between models, but the one it was identified with
+    assert data["region_bounds"] == [] and data["identified_with_bounds"] == [1.5]
 
 
 def spans_warnings(data):
@@ -96,4 +98,4 @@ def test_a_step_that_ends_on_a_bound_does_not_span_it_and_one_just_past_it_does(
     past = identify(tmp_path, [0.5, 1.0 + 1e-6])
     assert regions_of_steps(past) == {(0.5, 1.0): "I"}  # (rounded in the file)
     (warning,) = spans_warnings(past)
-    assert "[1.0] V" in warning and "region I by its mid-level" in warning
+    assert "bound(s) [1.0]" in warning and "region I by its mid-level" in warning
