@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from pt326_sim.paper_check import first_order_fit, staircase
-from pt326_sim.plant import ADC_FULL_SCALE_V, ADC_MAX_COUNT, PT326Plant, plant_with
+from pt326_sim.plant import (ADC_FULL_SCALE_V, ADC_MAX_COUNT, PT326Plant, calibration_inverse,
+                             invert_by_newton, plant_with)
 
 TS = 0.1
 EQ1 = np.poly1d((0.072, -0.3033, 2.2459, 38.1792))
@@ -49,6 +50,32 @@ def test_measured_signal_inverts_eq1_without_noise():
     for temp in (25.0, 29.6, 45.0, 70.0):
         assert EQ1(plant.signal_for_temperature(temp)) == pytest.approx(temp, abs=1e-9)
     assert EQ1(plant.measure()) == pytest.approx(29.6, abs=1e-9)
+
+
+def test_closed_form_inverse_round_trips_and_equals_newton_over_the_range():
+    """eq. (1)'s closed-form inverse: T(V(T)) = T and V(T(V)) = V over and beyond the measured
+    signal range (-3..8 V), and the same V as Newton's method (the former measure()) to 1e-9 V,
+    so the simulated runs are unchanged."""
+    inverse = calibration_inverse(EQ1.coeffs)
+    volts = np.linspace(-3.5, 9.0, 5001)
+    temps = np.linspace(EQ1(-3.5), EQ1(9.0), 5001)
+    assert max(abs(inverse(EQ1(v)) - v) for v in volts) <= 1e-9
+    assert max(abs(EQ1(inverse(t)) - t) for t in temps) <= 1e-9
+    assert max(abs(inverse(t) - invert_by_newton(EQ1.coeffs, t)) for t in temps) <= 1e-9
+    plant = plant_with(noise_base=0.0, noise_per_degree=0.0, quantize=False)
+    for t in (20.0, 29.6, 45.0, 70.0, 80.0):
+        assert plant.signal_for_temperature(t) == pytest.approx(
+            invert_by_newton(EQ1.coeffs, t), abs=1e-9)
+
+
+def test_inverse_of_other_calibrations_falls_back_to_newton():
+    line = calibration_inverse((2.0, 30.0))
+    assert line(40.0) == pytest.approx(5.0)
+    flat_point = (1.0, -3.0, 3.0, 39.0)  # (V - 1)^3 + 40: b^2 = 3ac, outside the closed form
+    quartic = (0.001, 0.072, -0.3033, 2.2459, 38.1792)
+    for coeffs, t in ((flat_point, 41.0), (quartic, 50.0)):
+        v = calibration_inverse(coeffs)(t)
+        assert np.polyval(coeffs, v) == pytest.approx(t, abs=1e-9)
 
 
 def test_noise_grows_with_temperature():
