@@ -12,13 +12,15 @@ Controllers:
    gains switched on the region of u[k-1] (bounds 1 and 2 V, no hysteresis).
 2. ``single PI``: region II's gains (1.5, 0.13) everywhere, same velocity form.
 3. ``ours``: what ``switching_pi`` runs with params/pt326.yaml (the main job's parameters).
-4. ``bound``: the time-optimal response under the actuator limits: full heater (or heater off
-   for a fall) until the plant's true temperature reaches the target, then the input that holds
-   it, computed on the same plant from the previous setpoint's steady state.
+4. ``bound``: the minimum-time response with at most 1 % overshoot (bench/minimum_time_bound.py,
+   where it is documented): full heater (or heater off for a fall) for a searched time, an
+   optional opposite pulse, then the holding input, on the same plant from the previous
+   setpoint's steady state, noise-free. No controller of this loop can settle faster.
 
 Each controller's rise and settling times are also given as a ratio to the bound's. The whole
-comparison runs twice: on the default plant and on a mismatched one (sensor at position 3,
-throttle at 60 deg) with the same gains and feedforward map.
+comparison runs on three plants with the same gains and feedforward map: the default plant, a
+mismatched one (sensor at position 3, throttle at 60 deg) and one no parameter was tuned on
+(ambient 22 degC, throttle 30 deg, sensor at position 2).
 
     .venv/bin/python bench/control_quality.py [--quick]
 """
@@ -33,7 +35,6 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from scipy.optimize import brentq
 
 REPO = Path(__file__).resolve().parents[1]
 for pkg in ("pt326_sim", "pt326_driver", "pt326_control"):
@@ -46,10 +47,12 @@ from pt326_control.switching_pi_node import config_from_parameters  # noqa: E402
 from pt326_driver.calibration import Calibration  # noqa: E402
 from pt326_sim.plant import PT326Plant, plant_with  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from minimum_time_bound import PLANTS, BoundStep, minimum_time_response  # noqa: E402
+from minimum_time_bound import table as bound_table  # noqa: E402
+
 TS = 0.1
 SEED = 0
-PLANTS = {"default plant": {}, "mismatched plant (position 3, throttle 60 deg)":
-          {"sensor_position": 3, "throttle_deg": 60.0}}
 GOALS = {"rise": 1.1, "settling": 1.25, "overshoot_pct": 1.0}
 
 
@@ -88,40 +91,6 @@ def closed_loop(config: SwitchingPIConfig, overrides: dict, profile) -> dict:
     return {"t": t, "y": y, "u": u, "r": r, "switched": switched.astype(bool)}
 
 
-def holding_input(plant: PT326Plant, temperature: float) -> float:
-    """The DAQ input at which the plant settles at ``temperature``."""
-    top = plant.params.input_max
-    return brentq(lambda v: plant.steady_state_temperature(v) - temperature, 0.0, top)
-
-
-def time_optimal(overrides: dict, profile) -> dict:
-    """Bang to the target, then hold; each step from the previous setpoint's steady state."""
-    ts, ys, us, rs = [], [], [], []
-    starts = list(profile.times) + [profile.end]
-    for i, r1 in enumerate(profile.values):
-        plant = make_plant(overrides)
-        r0 = plant.params.ambient_temperature if i == 0 else profile.values[i - 1]
-        if i > 0:  # settle the plant at r0 (no noise needed for that)
-            plant.set_input(holding_input(plant, r0))
-            for _ in range(int(300 / TS)):
-                plant.step(TS)
-        hold = holding_input(plant, r1)
-        bang = plant.params.input_max if r1 > r0 else 0.0
-        reached = False
-        cal = Calibration()
-        for k in range(int(round((starts[i + 1] - starts[i]) / TS))):
-            ts.append(starts[i] + k * TS)
-            ys.append(cal.temperature(plant.measure()))
-            rs.append(r1)
-            if not reached and (plant.temperature - r1) * (r1 - r0) >= 0:
-                reached = True
-            us.append(hold if reached else bang)
-            plant.set_input(us[-1])
-            plant.step(TS)
-    return {"t": np.array(ts), "y": np.array(ys), "u": np.array(us), "r": np.array(rs),
-            "switched": np.zeros(len(ts), bool)}
-
-
 def switch_jumps(run: dict) -> tuple[float, float]:
     """(largest |u[k] - u[k-1]| at a sample where the active region changed, the 99th
     percentile of |u[k] - u[k-1]| over the other unsaturated samples) in volts: a switch is a
@@ -135,13 +104,14 @@ def switch_jumps(run: dict) -> tuple[float, float]:
 
 
 def evaluate(overrides: dict, profile) -> dict:
-    out = {"bound": time_optimal(overrides, profile)}
+    out = {"bound": minimum_time_response(overrides, profile)}
     for name, cfg in controllers().items():
         out[name] = closed_loop(cfg, overrides, profile)
     table = {}
     for name, run in out.items():
         rows = step_metrics(run["t"], run["y"], run["r"])
         table[name] = {"steps": [m.as_dict() for m in rows], "switch_jump_V": switch_jumps(run)}
+    table["bound"]["inputs"] = [b.as_dict() for b in out["bound"]["steps"]]
     bound = table["bound"]["steps"]
     for name, res in table.items():
         for m, b in zip(res["steps"], bound):
@@ -162,6 +132,8 @@ def markdown(results: dict) -> str:
     lines = []
     for plant_name, table in results.items():
         lines += [f"### {plant_name}", "",
+                  "The bound's inputs (bench/minimum_time_bound.py):", "",
+                  bound_table([BoundStep(**b) for b in table["bound"]["inputs"]]), "",
                   "| controller | step (degC) | rise s (x bound) | overshoot % | "
                   "settling s (x bound) | IAE degC.s | max jump at a switch V "
                   "(99th pct elsewhere) |",
@@ -198,7 +170,7 @@ def verdict(table: dict) -> str:
 
 
 def run(quick: bool = False) -> dict:
-    profile = paper_experiment()  # both plants even when quick: it takes seconds
+    profile = paper_experiment()  # all three plants even when quick: it takes seconds
     results = {name: evaluate(over, profile) for name, over in PLANTS.items()}
     header = (f"Nonlinear simulated plant, profile {list(profile.values)} degC x "
               f"{profile.times[1]:.0f} s, noise on, seed {SEED}; machine: "
