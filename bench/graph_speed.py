@@ -21,9 +21,22 @@ What it measures
   parameters and noise seed as the driver's defaults. A second pass times each call on its
   own (``time.perf_counter`` around each), to show where the pure loop's time goes.
 * **Ratio**: median pure iterations/s over median graph iterations/s, both from this run.
+* **Bare graph**: three nodes and nothing else — ``source`` publishes sample k on ``a``,
+  ``relay`` answers on ``b``, ``sink`` answers on ``c``, and ``source`` publishes sample k + 1
+  when that answer arrives: the same three hops per iteration as driver -> calibration ->
+  switching_pi -> driver, std_msgs/Float64, the same QoS (``SAMPLE_QOS``), the same
+  :class:`InProcessGraph` (one context, its executor) spun by the same ``spin_until`` loop,
+  ``use_sim_time`` false. Default rclpy ``Node`` options (parameter services, /rosout, QoS event
+  handlers: what every rclpy node carries) and, as a second reference, ``minimal`` nodes
+  (``start_parameter_services=False``, ``enable_rosout=False``, no default QoS event handlers).
+  The graph's rate is given as a fraction of the bare graph's, measured in the same run.
 * **What-if**: the same graph with the InProcessGraph's ``SingleThreadedExecutor`` replaced by
   ``rclpy.experimental.EventsExecutor`` (swapped in by this script before any node is added;
   no project code changes), to show what the executor costs. Labelled as such everywhere.
+  ``--what-if`` adds two more, each patching rclpy's ``Node`` for the run only (no project code
+  changes): *lean nodes* (no parameter services, no /rosout, no default QoS event handlers: the
+  wait set shrinks from about 124 entities to about 24) on the SingleThreadedExecutor, and lean
+  nodes on the EventsExecutor.
 * For reference, one call of ``run_closed_loop`` itself (full mode only): the wall time it
   reports (graph build, discovery, loop, drain, shutdown), and the whole call timed here
   (also the bag read-back, the figure and the metrics).
@@ -31,7 +44,7 @@ What it measures
 Each figure is the median of repeated runs (the min..max of the runs is printed next to it).
 ``--quick``: a 100 s simulated profile (1000 iterations), 3 repetitions, no run_closed_loop.
 
-    .venv/bin/python bench/graph_speed.py [--quick] [--repeats N]
+    .venv/bin/python bench/graph_speed.py [--quick] [--repeats N] [--what-if]
 """
 
 from __future__ import annotations
@@ -56,9 +69,12 @@ def _profile(quick: bool):
     return paper_experiment()
 
 
-def graph_run(profile, workdir: Path, executor: str = "single") -> dict:
+def graph_run(profile, workdir: Path, executor: str = "single", lean: bool = False) -> dict:
     """One lock-step run through the graph, built as run_closed_loop builds it
-    (``executor="events"``: the what-if with rclpy's EventsExecutor)."""
+    (``executor="events"``: the what-if with rclpy's EventsExecutor; ``lean``: the what-if
+    with every node built without parameter services, /rosout and QoS event handlers)."""
+    import contextlib
+
     from pt326_control.in_process_graph import wait_for_subscribers
     from pt326_control.setpoint_profile_node import SetpointProfileNode
     from pt326_control.switching_pi_node import SwitchingPINode
@@ -68,12 +84,13 @@ def graph_run(profile, workdir: Path, executor: str = "single") -> dict:
 
     bag = workdir / "bag"
     with C.make_graph(executor=executor) as graph:
-        driver = graph.add(DriverNode, use_sim_time=False,
-                           parameters={"lockstep": True, "autostart": False})
-        graph.add(CalibrationNode)
-        graph.add(SwitchingPINode)
-        graph.add(SetpointProfileNode, profile, parameters={"absolute_time": True})
-        recorder = graph.add(BagRecorderNode, bag)
+        with (_LeanNodes() if lean else contextlib.nullcontext()):
+            driver = graph.add(DriverNode, use_sim_time=False,
+                               parameters={"lockstep": True, "autostart": False})
+            graph.add(CalibrationNode)
+            graph.add(SwitchingPINode)
+            graph.add(SetpointProfileNode, profile, parameters={"absolute_time": True})
+            recorder = graph.add(BagRecorderNode, bag)
         wait_for_subscribers(graph, driver, {"voltage": 2, "temperature": 2, "setpoint": 2,
                                              "actuator_command": 2, "applied_command": 1,
                                              "active_region": 1})
@@ -94,6 +111,90 @@ def graph_run(profile, workdir: Path, executor: str = "single") -> dict:
             "it_per_s": iterations / w.wall_s, "cpu_per_it_us": 1e6 * w.cpu_s / iterations,
             "lockstep_timeouts": missed, "recorded_commands": recorded,
             "final_temperature": final_t}
+
+
+# ---- the bare graph: three nodes in a ring, nothing else ---------------------------------
+def _bare_node_classes():
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+
+    from pt326_driver.node_tools import SAMPLE_QOS
+
+    class Source(Node):
+        def __init__(self, iterations: int, **kw) -> None:
+            super().__init__("source", **kw)
+            self.iterations, self.answers = iterations, 0
+            self._pub = self.create_publisher(Float64, "a", SAMPLE_QOS)
+            self.create_subscription(Float64, "c", self._on_answer, SAMPLE_QOS)
+
+        def start(self) -> None:
+            self._pub.publish(Float64(data=0.0))
+
+        def _on_answer(self, msg) -> None:
+            self.answers += 1
+            if self.answers < self.iterations:
+                self._pub.publish(Float64(data=msg.data + 1.0))
+
+    class Relay(Node):
+        def __init__(self, name: str, sub: str, pub: str, **kw) -> None:
+            super().__init__(name, **kw)
+            self._pub = self.create_publisher(Float64, pub, SAMPLE_QOS)
+            self.create_subscription(Float64, sub, lambda m: self._pub.publish(m), SAMPLE_QOS)
+
+    return Source, Relay
+
+
+class _LeanNodes:
+    """Context manager: every rclpy Node built inside has no parameter services, no /rosout
+    publisher and no default QoS event handlers (a what-if: nothing in the project changes)."""
+
+    def __enter__(self):
+        import rclpy.node as rn
+        from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+
+        self._rn, self._saved = rn, (rn.Node.__init__, rn.PublisherEventCallbacks,
+                                     rn.SubscriptionEventCallbacks)
+        init = rn.Node.__init__
+
+        def lean_init(node, *args, **kwargs):
+            kwargs.setdefault("start_parameter_services", False)
+            kwargs.setdefault("enable_rosout", False)
+            init(node, *args, **kwargs)
+
+        rn.Node.__init__ = lean_init
+        rn.PublisherEventCallbacks = lambda: PublisherEventCallbacks(use_default_callbacks=False)
+        rn.SubscriptionEventCallbacks = lambda: SubscriptionEventCallbacks(
+            use_default_callbacks=False)
+        return self
+
+    def __exit__(self, *exc):
+        rn = self._rn
+        rn.Node.__init__, rn.PublisherEventCallbacks, rn.SubscriptionEventCallbacks = self._saved
+
+
+def bare_run(iterations: int, executor: str = "single", minimal: bool = False) -> dict:
+    """The bare ring source -> relay -> sink -> source, ``iterations`` round trips."""
+    import contextlib
+
+    from pt326_control.in_process_graph import wait_for_subscribers
+
+    Source, Relay = _bare_node_classes()
+    with (_LeanNodes() if minimal else contextlib.nullcontext()):
+        graph = C.make_graph(executor=executor)
+        source = graph.add(Source, iterations, use_sim_time=False)
+        graph.add(Relay, "relay", "a", "b", use_sim_time=False)
+        graph.add(Relay, "sink", "b", "c", use_sim_time=False)
+    with graph:
+        wait_for_subscribers(graph, source, {"a": 1})
+        sink = graph.nodes[-1]
+        wait_for_subscribers(graph, sink, {"c": 1})
+        with C.CpuWindow() as w:
+            source.start()
+            ok = graph.spin_until(lambda: source.answers >= iterations, timeout=120.0)
+        if not ok:
+            raise TimeoutError(f"the bare graph stalled after {source.answers} round trips")
+    return {"iterations": iterations, "wall_s": w.wall_s, "cpu_s": w.cpu_s,
+            "it_per_s": iterations / w.wall_s, "cpu_per_it_us": 1e6 * w.cpu_s / iterations}
 
 
 def _cores():
@@ -152,55 +253,92 @@ def reference_run_closed_loop(profile, workdir: Path) -> dict:
             "x_real_time": r.sim_s / r.wall_s, "x_real_time_call": r.sim_s / call_s}
 
 
-def run(quick: bool = False, repeats: int | None = None) -> dict:
-    m = C.print_header("graph speed: lock-step loop through DDS vs. the pure cores", quick)
+#: The loops each repetition runs, in this order (graph and references back to back).
+#: (key, label, executor, what)
+LOOPS = [
+    ("graph", "graph: lock-step through DDS (driver, calibration, switching_pi, setpoint, bag)",
+     "single", "graph"),
+    ("bare", "bare graph: source -> relay -> sink -> source, default rclpy nodes", "single",
+     "bare"),
+    ("bare_minimal", "bare graph, minimal nodes (no parameter services, /rosout, QoS event "
+     "handlers)", "single", "bare_minimal"),
+    ("events", "what-if: the same graph, rclpy `EventsExecutor` swapped in (no code changed)",
+     "events", "graph"),
+    ("bare_events", "bare graph on the `EventsExecutor`", "events", "bare"),
+]
+WHAT_IF_LOOPS = [
+    ("graph_lean", "what-if: the same graph, lean nodes (no parameter services, /rosout, QoS "
+     "event handlers; rclpy patched for the run)", "single", "graph_lean"),
+    ("events_lean", "what-if: lean nodes on the `EventsExecutor`", "events", "graph_lean"),
+]
+
+
+def _one(what: str, executor: str, profile, workdir: Path) -> dict:
+    iterations = round(profile.end / TS)
+    if what == "graph":
+        return graph_run(profile, workdir, executor=executor)
+    if what == "graph_lean":
+        return graph_run(profile, workdir, executor=executor, lean=True)
+    return bare_run(iterations, executor=executor, minimal=what == "bare_minimal")
+
+
+def run(quick: bool = False, repeats: int | None = None, what_if: bool = False) -> dict:
+    m = C.print_header("graph speed: lock-step loop through DDS vs. a bare graph and the pure "
+                       "cores", quick)
     repeats = repeats or (3 if quick else 5)
     profile = _profile(quick)
+    loops = LOOPS + (WHAT_IF_LOOPS if what_if else [])
     print(f"profile {list(profile.values)} degC, {profile.end:.0f} s simulated = "
           f"{round(profile.end / TS)} iterations at Ts {TS} s; {repeats} repetitions each")
-    graph, pure, events = [], [], []
+    runs: dict[str, list[dict]] = {key: [] for key, *_ in loops}
+    pure = []
     with tempfile.TemporaryDirectory(prefix="bench_graph_speed_") as tmp:
         pure_run(_profile(True))  # warm-up (imports, scipy's first calls)
+        bare_run(200)
         for i in range(repeats):
-            g = graph_run(profile, Path(tmp) / f"g{i}")
+            line = []
+            for key, _, executor, what in loops:
+                r = _one(what, executor, profile, Path(tmp) / f"{key}{i}")
+                runs[key].append(r)
+                t = r.get("lockstep_timeouts")
+                line.append(f"{key} {r['it_per_s']:.0f} it/s ({r['cpu_per_it_us']:.0f} us CPU)"
+                            + (f" timeouts {t}" if t else ""))
             p = pure_run(profile)
-            e = graph_run(profile, Path(tmp) / f"e{i}", executor="events")
-            graph.append(g)
             pure.append(p)
-            events.append(e)
-            print(f"  run {i + 1}: graph {g['it_per_s']:8.1f} it/s ({g['it_per_s'] * TS:6.1f}x "
-                  f"real time, {g['cpu_per_it_us']:.0f} us CPU/it, lock-step timeouts "
-                  f"{g['lockstep_timeouts']}), pure cores {p['it_per_s']:9.1f} it/s; what-if "
-                  f"EventsExecutor {e['it_per_s']:8.1f} it/s (timeouts {e['lockstep_timeouts']})",
+            print(f"  run {i + 1}: " + "; ".join(line) + f"; pure {p['it_per_s']:.0f} it/s",
                   flush=True)
         breakdown = pure_breakdown(profile)
         rcl = None if quick else reference_run_closed_loop(profile, Path(tmp))
 
-    g_med = C.median(r["it_per_s"] for r in graph)
+    med = {k: C.median(r["it_per_s"] for r in v) for k, v in runs.items()}
+    cpu = {k: C.median(r["cpu_per_it_us"] for r in v) for k, v in runs.items()}
     p_med = C.median(r["it_per_s"] for r in pure)
-    cpu_med = C.median(r["cpu_per_it_us"] for r in graph)
-    ratio = p_med / g_med
-    # the same ratio per repetition (graph and pure measured back to back)
-    ratios = [p["it_per_s"] / g["it_per_s"] for g, p in zip(graph, pure)]
-    timeouts = sum(r["lockstep_timeouts"] for r in graph)
-    e_med = C.median(r["it_per_s"] for r in events)
-    e_cpu = C.median(r["cpu_per_it_us"] for r in events)
-    e_timeouts = sum(r["lockstep_timeouts"] for r in events)
-    e_speedup = [e["it_per_s"] / g["it_per_s"] for g, e in zip(graph, events)]
-    print(f"graph (DDS, 5 nodes + bag): median {g_med:.1f} it/s = {g_med * TS:.1f}x real time "
-          f"at Ts {TS} s (runs {C.spread(r['it_per_s'] for r in graph)} it/s); "
-          f"{cpu_med:.0f} us process CPU per iteration; lock-step timeouts {timeouts}")
+    g_med = med["graph"]
+    timeouts = {k: sum(r.get("lockstep_timeouts", 0) for r in v) for k, v in runs.items()}
+
+    def per_rep(num, den):  # a ratio per repetition (the two measured back to back)
+        return [a["it_per_s"] / b["it_per_s"] for a, b in zip(runs[num], runs[den])]
+
+    ratios = [p["it_per_s"] / g["it_per_s"] for g, p in zip(runs["graph"], pure)]
+    of_bare = per_rep("graph", "bare")
+    events_of_bare = per_rep("events", "bare_events")
+    e_speedup = per_rep("events", "graph")
+    for key, label, *_ in loops:
+        print(f"{label}: median {med[key]:.1f} it/s = {med[key] * TS:.1f}x real time "
+              f"(runs {C.spread(r['it_per_s'] for r in runs[key])}); {cpu[key]:.0f} us process "
+              f"CPU per iteration" + (f"; lock-step timeouts {timeouts[key]}"
+                                      if key in ("graph", "events") else ""))
     print(f"pure cores, one loop: median {p_med:.1f} it/s = {p_med * TS:.0f}x real time "
           f"(runs {C.spread(r['it_per_s'] for r in pure)} it/s)")
-    print(f"ratio pure/graph: {ratio:.1f} (per repetition {C.spread(ratios)})")
-    print(f"what-if, the same graph on rclpy.experimental.EventsExecutor: median {e_med:.1f} it/s "
-          f"= {e_med * TS:.1f}x real time, {e_cpu:.0f} us CPU/it, {e_med / g_med:.2f}x the "
-          f"SingleThreadedExecutor (per repetition {C.spread(e_speedup)}); lock-step timeouts "
-          f"{e_timeouts}")
+    print(f"graph / bare graph, SingleThreadedExecutor: {C.median(of_bare):.2f} (per repetition "
+          f"{C.spread(of_bare)}); on the EventsExecutor: {C.median(events_of_bare):.2f} "
+          f"(per repetition {C.spread(events_of_bare)}); goal >= 0.70")
+    print(f"ratio pure/graph: {p_med / g_med:.1f} (per repetition {C.spread(ratios)}); "
+          f"EventsExecutor / SingleThreadedExecutor on the graph: {C.median(e_speedup):.2f}x")
     print("pure loop, median cost per call (us): "
           + ", ".join(f"{k} {v:.1f}" for k, v in breakdown.items()))
-    print(f"sanity: final plant temperature graph {graph[0]['final_temperature']:.2f} degC, "
-          f"pure {pure[0]['final_temperature']:.2f} degC")
+    print(f"sanity: final plant temperature graph {runs['graph'][0]['final_temperature']:.2f} "
+          f"degC, pure {pure[0]['final_temperature']:.2f} degC")
     if rcl:
         print(f"run_closed_loop itself: {rcl['samples']} samples, {rcl['sim_s']:.0f} s simulated; "
               f"its own wall_time_s (graph build, discovery, loop, drain, shutdown) "
@@ -208,26 +346,30 @@ def run(quick: bool = False, repeats: int | None = None) -> dict:
               f"(also the bag read-back, figure and metrics) {rcl['call_s']:.1f} s = "
               f"{rcl['x_real_time_call']:.1f}x real time")
 
-    rows = [["graph: lock-step through DDS (driver, calibration, switching_pi, setpoint, bag)",
-             f"{g_med:.1f}", C.spread(r["it_per_s"] for r in graph), f"{g_med * TS:.1f}x",
-             f"{cpu_med:.0f}"],
-            ["what-if: the same graph, rclpy `EventsExecutor` swapped in (no code changed)",
-             f"{e_med:.1f}", C.spread(r["it_per_s"] for r in events), f"{e_med * TS:.1f}x",
-             f"{e_cpu:.0f}"],
-            ["pure cores in one Python loop (no middleware)", f"{p_med:.1f}",
-             C.spread(r["it_per_s"] for r in pure), f"{p_med * TS:.0f}x",
-             f"{1e6 * C.median(r['cpu_s'] / r['iterations'] for r in pure):.0f}"]]
+    rows = [[label, f"{med[key]:.1f}", C.spread(r["it_per_s"] for r in runs[key]),
+             f"{med[key] * TS:.1f}x", f"{cpu[key]:.0f}"] for key, label, *_ in loops]
+    rows.append(["pure cores in one Python loop (no middleware)", f"{p_med:.1f}",
+                 C.spread(r["it_per_s"] for r in pure), f"{p_med * TS:.0f}x",
+                 f"{1e6 * C.median(r['cpu_s'] / r['iterations'] for r in pure):.0f}"])
     md = [f"Profile {list(profile.values)} degC, {profile.end:.0f} s simulated "
           f"({round(profile.end / TS)} iterations at Ts = {TS} s); median of {repeats} "
-          "repetitions (graph and pure loop alternated); window = from `driver.start()` to the "
-          "last sample (graph build, discovery and bag read-back excluded).", "",
+          "repetitions (all loops alternated within each repetition); window = from the first "
+          "sample to the last answer (graph build, discovery and bag read-back excluded). The "
+          "bare graph: three nodes in a ring (three hops per iteration, as driver -> "
+          "calibration -> switching_pi -> driver), Float64, the same QoS, context, executor and "
+          "spin loop.", "",
           C.md_table(["loop", "iterations/s (median)", "runs min..max", "x real time",
                       "CPU us/iteration"], rows), "",
-          f"- Ratio pure/graph: **{ratio:.1f}** (per repetition {C.spread(ratios)}); "
-          f"lock-step timeouts in the graph runs: {timeouts}.",
-          f"- What-if EventsExecutor / SingleThreadedExecutor: **{e_med / g_med:.2f}x** (per "
-          f"repetition {C.spread(e_speedup)}; lock-step timeouts {e_timeouts}); experimental "
-          "in rclpy, measured here only to show what the executor costs.",
+          f"- Graph / bare graph (same executor, same repetition): **{C.median(of_bare):.2f}** "
+          f"on the SingleThreadedExecutor (per repetition {C.spread(of_bare)}), "
+          f"**{C.median(events_of_bare):.2f}** on the EventsExecutor (per repetition "
+          f"{C.spread(events_of_bare)}); goal >= 0.70 and >= 150x real time.",
+          f"- Ratio pure/graph: **{p_med / g_med:.1f}** (per repetition {C.spread(ratios)}); "
+          f"lock-step timeouts in the graph runs: {timeouts['graph']}.",
+          f"- What-if EventsExecutor / SingleThreadedExecutor on the graph: "
+          f"**{C.median(e_speedup):.2f}x** (per repetition {C.spread(e_speedup)}; lock-step "
+          f"timeouts {timeouts['events']}); experimental in rclpy, measured here to show what "
+          "the executor costs (docs/performance.md).",
           "- Pure loop, median cost per call: "
           + ", ".join(f"`{k}` {v:.1f} us" for k, v in breakdown.items()) + "."]
     if rcl:
@@ -238,12 +380,14 @@ def run(quick: bool = False, repeats: int | None = None) -> dict:
                   f"{rcl['x_real_time_call']:.1f}x real time.")
     return {"name": "graph_speed", "machine": m, "quick": quick, "repeats": repeats,
             "graph_it_per_s": g_med, "graph_x_real_time": g_med * TS,
-            "graph_cpu_us_per_it": cpu_med, "pure_it_per_s": p_med,
-            "pure_x_real_time": p_med * TS, "ratio": ratio, "ratios": ratios,
-            "lockstep_timeouts": timeouts, "breakdown_us": breakdown,
-            "events_executor_it_per_s": e_med, "events_executor_speedup": e_med / g_med,
-            "events_runs": events,
-            "run_closed_loop": rcl, "graph_runs": graph, "pure_runs": pure,
+            "graph_cpu_us_per_it": cpu["graph"], "pure_it_per_s": p_med,
+            "pure_x_real_time": p_med * TS, "ratio": p_med / g_med, "ratios": ratios,
+            "graph_of_bare": C.median(of_bare), "events_graph_of_bare": C.median(events_of_bare),
+            "lockstep_timeouts": timeouts["graph"], "breakdown_us": breakdown,
+            "medians_it_per_s": med, "cpu_us_per_it": cpu,
+            "events_executor_it_per_s": med["events"],
+            "events_executor_speedup": C.median(e_speedup),
+            "runs": runs, "run_closed_loop": rcl, "pure_runs": pure,
             "markdown": "\n".join(md)}
 
 
@@ -251,8 +395,10 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="short profile, 3 repetitions")
     p.add_argument("--repeats", type=int, default=None, help="repetitions (default 5; quick 3)")
+    p.add_argument("--what-if", action="store_true",
+                   help="also the graph with lean nodes, on both executors")
     args = p.parse_args(argv)
-    run(args.quick, args.repeats)
+    run(args.quick, args.repeats, args.what_if)
     return 0
 
 
