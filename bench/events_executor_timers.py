@@ -171,6 +171,49 @@ def run_case(executor_name: str, variant: str, n: int, window: float, work_ms: f
             "machine_stalls": stalls["stall_count"]}
 
 
+def _table(rows: list[dict]) -> str:
+    return C.md_table(
+        ["executor", "variant", "N", "ticks / expected", "missing", "gaps > 1.5 T (in a stall)",
+         "early ticks < 0.5 T", "worst gap ms", "never ticked", "lateness p50 / p99 ms",
+         "CPU %", "machine stalls"],
+        [[r["executor"], r["variant"], r["n"], f"{r['ticks']} / {r['expected']}", r["missing"],
+          f"{r['late_gaps']} ({r['late_gaps_in_stall']})", r["early_ticks"],
+          f"{r['worst_gap_ms']:.0f}", r["timers_never_ticked"],
+          f"{r['lateness_p50_ms']:.2f} / {r['lateness_p99_ms']:.2f}", f"{r['cpu_pct']:.1f}",
+          r["machine_stalls"]] for r in rows])
+
+
+def sweep(ns, window: float, work_ms: float, variants, executors) -> list[dict]:
+    rows = []
+    for variant in variants:
+        for n in ns:
+            for ex in executors:
+                r = run_case(ex, variant, n, window, work_ms if variant == "work" else 0.0)
+                rows.append(r)
+                print(f"{ex:7s} {variant:17s} N={n:4d}: ticks {r['ticks']:6d} / expected "
+                      f"{r['expected']:6d} (missing {r['missing']:5d}); gaps > 1.5 periods "
+                      f"{r['late_gaps']:4d} ({r['late_gaps_in_stall']} in a machine stall), "
+                      f"early (< 0.5 periods) {r['early_ticks']}, "
+                      f"worst {r['worst_gap_ms']:.0f} ms; timers that never ticked "
+                      f"{r['timers_never_ticked']}; lateness p50/p99 {r['lateness_p50_ms']:.2f}/"
+                      f"{r['lateness_p99_ms']:.2f} ms; CPU {r['cpu_pct']:.1f} %; machine stalls "
+                      f"{r['machine_stalls']}", flush=True)
+    return rows
+
+
+def run(quick: bool = False) -> dict:
+    """For bench/run_all.py: N = 1, 10, 50 (quick: 1, 10), 5 s windows (quick: 3 s)."""
+    m = C.print_header("EventsExecutor timer ticks: N timers at 10 Hz, ticks counted", quick)
+    ns, window = ((1, 10), 3.0) if quick else ((1, 10, 50), 5.0)
+    rows = sweep(ns, window, 1.0, ["one clock", "node per timer", "work", "sim time"],
+                 ["events", "single"])
+    md = (f"N timers at 10 Hz on one executor for {window:.0f} s windows (`work`: 1 ms of CPU "
+          "per callback; `sim time`: driven by /clock at about 10x). A tick missing or a gap "
+          "over 1.5 periods outside a machine stall would be the executor's; see "
+          "docs/performance.md for the diagnosis.\n\n" + _table(rows))
+    return {"name": "events_executor_timers", "machine": m, "rows": rows, "markdown": md}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--ns", type=int, nargs="+", default=[1, 8, 32, 100])
@@ -183,32 +226,9 @@ def main(argv=None) -> int:
     p.add_argument("--executors", nargs="+", default=["events", "single"])
     args = p.parse_args(argv)
     C.print_header("EventsExecutor timer ticks: N timers at 10 Hz, ticks counted", False)
-    rows = []
-    for variant in args.variants:
-        for n in args.ns:
-            for ex in args.executors:
-                r = run_case(ex, variant, n, args.window,
-                             args.work_ms if variant == "work" else 0.0)
-                rows.append(r)
-                print(f"{ex:7s} {variant:17s} N={n:4d}: ticks {r['ticks']:6d} / expected "
-                      f"{r['expected']:6d} (missing {r['missing']:5d}); gaps > 1.5 periods "
-                      f"{r['late_gaps']:4d} ({r['late_gaps_in_stall']} in a machine stall), "
-                      f"early (< 0.5 periods) {r['early_ticks']}, "
-                      f"worst {r['worst_gap_ms']:.0f} ms; timers that never ticked "
-                      f"{r['timers_never_ticked']}; lateness p50/p99 {r['lateness_p50_ms']:.2f}/"
-                      f"{r['lateness_p99_ms']:.2f} ms; CPU {r['cpu_pct']:.1f} %; machine stalls "
-                      f"{r['machine_stalls']}", flush=True)
+    rows = sweep(args.ns, args.window, args.work_ms, args.variants, args.executors)
     print()
-    print(C.md_table(["executor", "variant", "N", "ticks / expected", "missing",
-                      "gaps > 1.5 T (in a stall)", "early ticks < 0.5 T", "worst gap ms",
-                      "never ticked",
-                      "lateness p50 / p99 ms", "CPU %", "machine stalls"],
-                     [[r["executor"], r["variant"], r["n"], f"{r['ticks']} / {r['expected']}",
-                       r["missing"], f"{r['late_gaps']} ({r['late_gaps_in_stall']})",
-                       r["early_ticks"],
-                       f"{r['worst_gap_ms']:.0f}", r["timers_never_ticked"],
-                       f"{r['lateness_p50_ms']:.2f} / {r['lateness_p99_ms']:.2f}",
-                       f"{r['cpu_pct']:.1f}", r["machine_stalls"]] for r in rows]))
+    print(_table(rows))
     return 0
 
 

@@ -1,8 +1,10 @@
 """Run every benchmark and regenerate bench/RESULTS.md.
 
 Runs, one after the other in this process, each script's ``run(quick) -> dict`` (each dict has
-a ``markdown`` key): ``control_quality`` (if bench/control_quality.py exists; skipped with a
-note otherwise), ``graph_speed``, ``latency``, ``scale``, ``identification``. A benchmark that
+a ``markdown`` key): ``control_quality`` (the controllers against the minimum-time bound of
+bench/minimum_time_bound.py on the default, the mismatched and an untuned plant),
+``graph_speed`` (the graph beside a bare three-node graph on the same executor),
+``events_executor_timers``, ``latency``, ``scale``, ``identification``. A benchmark that
 fails is reported in its section (with the error) and the others still run. Prints the machine
 (CPU model from /proc/cpuinfo, cores, Python, rclpy, RMW) and writes bench/RESULTS.md: the
 machine, the date, the command, one section per benchmark with its table, and how long each
@@ -11,6 +13,7 @@ took.
     .venv/bin/python bench/run_all.py            # the full runs (about 20 minutes)
     .venv/bin/python bench/run_all.py --quick    # short runs (a few minutes)
     .venv/bin/python bench/run_all.py --only graph_speed identification
+    .venv/bin/python bench/run_all.py --only control_quality --update   # replace one section
 """
 
 from __future__ import annotations
@@ -26,13 +29,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _common as C  # noqa: E402
 
 BENCHMARKS = [
-    ("control_quality", "Control quality"),
-    ("graph_speed", "Graph speed: lock-step simulation through DDS vs. the pure cores"),
+    ("control_quality", "Control quality against the minimum-time bound, three plants"),
+    ("graph_speed", "Graph speed: lock-step simulation through DDS vs. a bare graph and the "
+     "pure cores"),
+    ("events_executor_timers", "EventsExecutor timer ticks (a minimal reproduction)"),
     ("latency", "Real-time latency and sample-period jitter"),
     ("scale", "Scale: N benches in real time at 10 Hz"),
     ("identification", "Identification on the real PT326 record"),
 ]
 RESULTS = C.BENCH_DIR / "RESULTS.md"
+#: Section titles of earlier versions, so --update replaces them instead of adding a second.
+OLD_TITLES = {"control_quality": "Control quality",
+              "graph_speed": "Graph speed: lock-step simulation through DDS vs. the pure cores"}
 
 
 def run_one(name: str, quick: bool) -> dict:
@@ -85,17 +93,42 @@ def render(results: dict, quick: bool, machine: dict, command: str) -> str:
     return "\n".join(lines)
 
 
+def update(old: str, results: dict, quick: bool, machine: dict, command: str) -> str:
+    """``old`` RESULTS.md with the sections of ``results`` replaced (or added, in BENCHMARKS
+    order) and a line saying which sections were regenerated, when and by what."""
+    fresh = render(results, quick, machine, command)
+
+    def sections(text: str) -> tuple[str, dict[str, str]]:
+        head, *parts = text.split("\n## ")
+        return head, {p.split("\n", 1)[0]: "## " + p for p in parts}
+
+    head, old_sections = sections(old)
+    _, new_sections = sections(fresh)
+    la = ", ".join(f"{v:.2f}" for v in machine["load_average"])
+    titles = [t for _, t in BENCHMARKS if t in new_sections]
+    note = (f"- Sections regenerated on {machine['date']} by `{command}` (load average {la}): "
+            + ", ".join(f"*{t}*" for t in titles) + "; the others are from the run above.")
+    head = head.rstrip("\n") + "\n" + note + "\n"
+    merged = {**old_sections, **new_sections}
+    order = [t for _, t in BENCHMARKS if t in merged] + [t for t in merged
+                                                         if t not in dict(BENCHMARKS).values()]
+    return "\n".join([head] + [merged[t].rstrip("\n") + "\n" for t in order])
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="each benchmark's short run")
     p.add_argument("--only", nargs="+", choices=[n for n, _ in BENCHMARKS], default=None,
-                   help="run only these (RESULTS.md then holds only these)")
+                   help="run only these (RESULTS.md then holds only these, unless --update)")
+    p.add_argument("--update", action="store_true",
+                   help="replace only the sections run in the existing RESULTS.md, keep the rest")
     args = p.parse_args(argv)
     machine = C.machine()
     print(C.machine_line(machine))
     print(f"note: {C.LOAD_NOTE}")
     command = ".venv/bin/python bench/run_all.py" + (" --quick" if args.quick else "") + (
-        " --only " + " ".join(args.only) if args.only else "")
+        " --only " + " ".join(args.only) if args.only else "") + (
+        " --update" if args.update else "")
     results = {}
     for name, title in BENCHMARKS:
         if args.only and name not in args.only:
@@ -108,7 +141,15 @@ def main(argv=None) -> int:
             print(f"FAILED: {r['error']}")
         else:
             print(f"({name}: {r['elapsed_s']:.0f} s)")
-    RESULTS.write_text(render(results, args.quick, machine, command))
+    if args.update and RESULTS.is_file():
+        # a section title may have changed: drop the old title of a benchmark run now
+        old = RESULTS.read_text()
+        for name, title in OLD_TITLES.items():
+            if name in results:
+                old = old.replace(f"\n## {title}\n", f"\n## {dict(BENCHMARKS)[name]}\n")
+        RESULTS.write_text(update(old, results, args.quick, machine, command))
+    else:
+        RESULTS.write_text(render(results, args.quick, machine, command))
     print(f"\nwrote {RESULTS}")
     return 1 if any("error" in r for r in results.values()) else 0
 
