@@ -19,7 +19,12 @@ comparison, on ``SingleThreadedExecutor``:
   message is a clock jump, which the EventsExecutor's timer manager handles by re-evaluating
   the timers).
 
-Per tick, its lateness: how long after its ideal time t_first + k T it ran (T = 0.1 s).
+Per tick, its lateness: how long after its ideal time t_first + k T it ran (T = 0.1 s); and
+whether it ran *before* its timer was due (right after the call, rcl has moved the next call to
+due time + T, so more than T left until it means an early call: a timer dispatched twice, as the
+EventsExecutor's timer manager can do if it re-evaluates the timers before a posted dispatch has
+run; an early tick, a gap under half a period, can also be a late tick followed by an on-time
+one).
 
 Bare 10 Hz sleep loops pinned to each CPU (bench/_sleep_baseline.py) run in the same window:
 a late tick that overlaps one of their stalls (> 20 ms late) is the machine's, not the
@@ -98,10 +103,17 @@ def run_case(executor_name: str, variant: str, n: int, window: float, work_ms: f
     def now():
         return node.get_clock().now().nanoseconds * 1e-9 if sim else pc()
 
+    premature = [0]  # callbacks that ran before their timer was due: dispatched twice
+
     def make_cb(i):
         def cb():
             if recording[0]:
                 ticks[i].append(now())
+                # after rcl_timer_call the next call is (due time) + T; more than T ahead
+                # means this call came before its due time
+                left = timers[i].time_until_next_call()
+                if left is not None and left > PERIOD * 1e9 + 1e6:
+                    premature[0] += 1
             if work_ms > 0:
                 end = pc() + work_ms * 1e-3
                 while pc() < end:
@@ -164,7 +176,8 @@ def run_case(executor_name: str, variant: str, n: int, window: float, work_ms: f
     worst = max((b - a for a, b in gaps), default=0.0)
     return {"executor": executor_name, "variant": variant, "n": n, "expected": expected,
             "ticks": got, "missing": expected - got, "late_gaps": len(gaps),
-            "late_gaps_in_stall": in_stall, "early_ticks": doubles, "timers_never_ticked": never,
+            "late_gaps_in_stall": in_stall, "early_ticks": doubles,
+            "premature_calls": premature[0], "timers_never_ticked": never,
             "worst_gap_ms": 1e3 * worst, "cpu_pct": 100 * cpu / (w1 - w0),
             "lateness_p50_ms": 1e3 * C.percentile(lateness, 50),
             "lateness_p99_ms": 1e3 * C.percentile(lateness, 99),
@@ -174,10 +187,12 @@ def run_case(executor_name: str, variant: str, n: int, window: float, work_ms: f
 def _table(rows: list[dict]) -> str:
     return C.md_table(
         ["executor", "variant", "N", "ticks / expected", "missing", "gaps > 1.5 T (in a stall)",
-         "early ticks < 0.5 T", "worst gap ms", "never ticked", "lateness p50 / p99 ms",
+         "early ticks < 0.5 T", "called before due", "worst gap ms", "never ticked",
+         "lateness p50 / p99 ms",
          "CPU %", "machine stalls"],
         [[r["executor"], r["variant"], r["n"], f"{r['ticks']} / {r['expected']}", r["missing"],
           f"{r['late_gaps']} ({r['late_gaps_in_stall']})", r["early_ticks"],
+          r["premature_calls"],
           f"{r['worst_gap_ms']:.0f}", r["timers_never_ticked"],
           f"{r['lateness_p50_ms']:.2f} / {r['lateness_p99_ms']:.2f}", f"{r['cpu_pct']:.1f}",
           r["machine_stalls"]] for r in rows])
@@ -193,7 +208,8 @@ def sweep(ns, window: float, work_ms: float, variants, executors) -> list[dict]:
                 print(f"{ex:7s} {variant:17s} N={n:4d}: ticks {r['ticks']:6d} / expected "
                       f"{r['expected']:6d} (missing {r['missing']:5d}); gaps > 1.5 periods "
                       f"{r['late_gaps']:4d} ({r['late_gaps_in_stall']} in a machine stall), "
-                      f"early (< 0.5 periods) {r['early_ticks']}, "
+                      f"early (< 0.5 periods) {r['early_ticks']}, called before due "
+                      f"{r['premature_calls']}, "
                       f"worst {r['worst_gap_ms']:.0f} ms; timers that never ticked "
                       f"{r['timers_never_ticked']}; lateness p50/p99 {r['lateness_p50_ms']:.2f}/"
                       f"{r['lateness_p99_ms']:.2f} ms; CPU {r['cpu_pct']:.1f} %; machine stalls "
