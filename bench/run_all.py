@@ -107,7 +107,7 @@ def update(old: str, results: dict, quick: bool, machine: dict, command: str) ->
     la = ", ".join(f"{v:.2f}" for v in machine["load_average"])
     titles = [t for _, t in BENCHMARKS if t in new_sections]
     note = (f"- Sections regenerated on {machine['date']} by `{command}` (load average {la}): "
-            + ", ".join(f"*{t}*" for t in titles) + "; the others are from the run above.")
+            + ", ".join(f"*{t}*" for t in titles) + "; the other sections as stated above.")
     head = head.rstrip("\n") + "\n" + note + "\n"
     merged = {**old_sections, **new_sections}
     order = [t for _, t in BENCHMARKS if t in merged] + [t for t in merged
