@@ -8,7 +8,6 @@ readers are being rewritten), only that there is exactly one ``error:`` line.
 """
 
 import math
-import traceback
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -74,21 +73,9 @@ def one_error_line_or_success(rc, capsys):
     return out
 
 
-def in_identify_csv_reader(exc):
-    """The known crash (IndexError in identify's CSV reader, being rewritten)."""
-    frames = [f.name for f in traceback.extract_tb(exc.__traceback__)
-              if f.filename.endswith("recorded_data.py")]
-    return isinstance(exc, IndexError) and "read_csv" in frames
-
-
 def run(main, argv, capsys):
     try:
         rc = main(argv)
-    except IndexError as exc:  # known, and kept visible by the xfail test at the end
-        if not in_identify_csv_reader(exc):
-            raise
-        capsys.readouterr()
-        return
     except SystemExit as exc:  # argparse: its usage line and exit 2
         rc = exc.code
         capsys.readouterr()
@@ -163,10 +150,9 @@ def test_identify_on_a_bag_with_junk_metadata(tmp_path, capsys, name):
     run(identify.main, [str(bag)], capsys)
 
 
-@pytest.mark.xfail(reason="found by the fuzzing above: identify's CSV reader indexes a "
-                          "header's columns without checking the rows' width (IndexError); "
-                          "the reader is being rewritten", strict=False)
 def test_identify_on_a_csv_whose_header_names_other_columns(tmp_path, capsys):
+    """Found by the fuzzing above on the old reader (an IndexError: header columns indexed
+    without checking the rows' width); the rewritten reader refuses it in one line."""
     path = tmp_path / "record.csv"
     path.write_text("temperature_degC,signal_V\n"
                     + "".join(f"{0.1 * k},0.0,0.0\n" for k in range(12)))

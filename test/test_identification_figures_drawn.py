@@ -22,7 +22,7 @@ def drawn(tmp_path, monkeypatch):
 
     monkeypatch.setattr(Figure, "savefig", keep)
     csv = staircase_csv(tmp_path / "steps.csv", [0.0, 0.5, 1.5, 2.5])
-    assert identify_main([str(csv), "--method", "steps", "--figures",
+    assert identify_main([str(csv), "--method", "steps", "--plant", "pt326", "--figures",
                           str(tmp_path / "figs")]) == 0
     return {path.name: fig for fig, path in figures}, np.loadtxt(csv, delimiter=",",
                                                                skiprows=1)
@@ -45,11 +45,12 @@ def test_each_figure_shows_its_step_its_models_and_its_input(drawn, name, before
     t, u, y = data.T
     ax_y, ax_u = figs[name].axes
     by_label = {line.get_label(): line for line in ax_y.get_lines()}
-    assert sorted(by_label)[-1] == "measured"
+    assert "measured" in by_label
     models = [label for label in by_label if label != "measured"]
-    assert len(models) == 2  # first order, and first order + dead time
-    assert sorted(label.split(":")[0] for label in models) == ["first order",
-                                                               "first order + dead time"]
+    # every structure identify fitted, each once
+    assert sorted(label.split(":")[0] for label in models) == [
+        "first order", "first order + dead time", "second order + dead time",
+        "two lags in parallel + dead time"]
     measured = by_label["measured"]
     x, ym = (np.asarray(a, dtype=float) for a in measured.get_data())
     # the measured points are the record's own samples over that step
