@@ -57,6 +57,12 @@ class BagWriter:
             self._writer.close()
 
 
+def bag_topics(path: str | Path) -> dict[str, str]:
+    """The topics of a bag and their types: {topic: 'std_msgs/msg/Float64', ...}."""
+    with AnyReader([Path(path)], default_typestore=TYPESTORE) as reader:
+        return {c.topic: c.msgtype for c in reader.connections}
+
+
 def read_messages(path: str | Path, topics=None) -> dict[str, list[tuple[int, object]]]:
     """All messages of a bag (or of the named topics): {topic: [(bag time ns, message), ...]}."""
     out: dict[str, list] = {}
