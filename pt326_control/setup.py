@@ -21,6 +21,7 @@ setup(
             'switching_pi = pt326_control.controller_node:main',
             'setpoint_profile = pt326_control.setpoint_profile_node:main',
             'closed_loop_experiment = pt326_control.experiment:main',
+            'report = pt326_control.report:main',
         ],
     },
 )

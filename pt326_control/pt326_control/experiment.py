@@ -1,34 +1,49 @@
-"""The main job: the paper's closed-loop experiment (section IV, Figs. 7-8) on the simulated PT326.
+"""The main job: the paper's closed-loop experiment (section IV, Figs. 7-8), on the simulated
+PT326 or on a real bench.
 
-The real node graph runs in one process: ``driver`` (simulated backend, lock-step, publishing
-/clock), ``calibration``, ``switching_pi``, ``setpoint_profile`` and a bag recorder, all on sim
-time. Setpoint steps visit the three regions and come back (35 -> 45 -> 55 -> 45 -> 35 degC by
-default). Every topic goes to a rosbag2 bag in MCAP storage; the bag is then read back and
+The real node graph runs in one process: ``driver``, ``calibration``, ``switching_pi``,
+``setpoint_profile`` and a bag recorder. Setpoint steps visit the three regions and come back
+(35 -> 45 -> 55 -> 45 -> 35 degC by default). Every topic goes to a rosbag2 bag in MCAP
+storage; the bag is then read back by :mod:`.bag_report` (what ``report`` runs on any bag) and
 turned into a figure (PNG) and per-step metrics (a table here, JSON on disk).
+
+* Simulated, lock-step (default): the driver owns the clock (``/clock``, every node on sim
+  time) and the run is as fast as the graph and repeatable.
+* Real time (``--real-time``, and always with ``--backend usb1208fs``): every node on the wall
+  clock, the driver sampling on its timer, a live progress line once a second. The USB
+  backend's parameters (``usb1208fs.*``) come from the params file's driver section.
+
+Before anything is heated the profile is checked against the bench's limits
+(:mod:`.profile_limits`). The heater is at 0 V at the end and on every interruption (Ctrl-C,
+SIGTERM: the run stops in order, and what was recorded is analysed).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-import numpy as np
-
+from pt326_driver.backends.base import Backend, BackendError
 from pt326_driver.calibration_node import CalibrationNode
 from pt326_driver.driver_node import DriverNode
 from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
-from pt326_driver.params_files import ParamsFileError, read_params_file, shared_value_problems
+from pt326_driver.params_files import (
+    ParamsFileError,
+    node_values,
+    read_params_file,
+    shared_value_problems,
+)
 from pt326_driver.recorder_node import BagRecorderNode
-from pt326_driver.recording import read_messages, scalar_series
 
+from .bag_report import load_run, write_report
 from .controller_node import ControllerNode
 from .controllers import forms
-from .figures import closed_loop_figure
+from .profile_limits import bench_limits, profile_problems, start_warnings
+from .run_status import Every, LiveStatus, status_line
 from .setpoint_profile import (
     PAPER_EXPERIMENT_SETPOINTS,
     PAPER_EXPERIMENT_STEP_S,
@@ -36,7 +51,12 @@ from .setpoint_profile import (
     SetpointProfile,
 )
 from .setpoint_profile_node import SetpointProfileNode
-from .step_metrics import StepMetrics, format_table, step_metrics
+from .step_metrics import StepMetrics, format_table
+
+SAMPLE_TOPICS = ("voltage", "temperature", "actuator_command", "active_region")
+TITLES = {"simulated": "Switching PI control of the PT326 (simulated)",
+          "simulated real time": "Switching PI control of the PT326 (simulated, real time)",
+          "usb1208fs": "Switching PI control of the PT326 (USB-1208FS)"}
 
 
 @dataclass
@@ -48,93 +68,168 @@ class RunResult:
     metrics: list[StepMetrics]
     samples: int
     wall_s: float
-    sim_s: float
+    sim_s: float  # s of the profile run (simulated, or wall seconds in real time)
     interrupted: str | None = None  # the signal that ended the run early, if one did
+
+
+@dataclass
+class Bench:
+    """Which bench the graph drives: the driver's ``backend`` parameter (``simulated`` or
+    ``usb1208fs``), in lock-step or real time; ``backend_object`` hands the driver a backend
+    built elsewhere (tests: an emulated DAQ); ``plant``: the simulated bench's overrides."""
+
+    backend: str = "simulated"
+    real_time: bool = False
+    plant: dict | None = None
+    backend_object: Backend | None = None
+
+    @property
+    def lockstep(self) -> bool:
+        return self.backend == "simulated" and not self.real_time
+
+    @property
+    def kind(self) -> str:
+        return self.backend if not self.real_time or self.backend != "simulated" else (
+            "simulated real time")
+
+    def driver_parameters(self) -> dict:
+        values = {"lockstep": self.lockstep, "autostart": False} if self.lockstep else {
+            "lockstep": False}
+        if self.backend_object is None:
+            values["backend"] = self.backend
+        if self.backend == "simulated":
+            values.update({f"sim.{k}": v for k, v in (self.plant or {}).items()})
+        return values
 
 
 def run_closed_loop(output_dir: str | Path, profile: SetpointProfile,
                     params_file: str | Path | None = None, controller: dict | None = None,
                     plant: dict | None = None, progress=None,
-                    stop_on_signals: bool = False) -> RunResult:
-    """Run the loop through the graph for ``profile.end`` simulated seconds, then analyse it.
+                    stop_on_signals: bool = False, bench: Bench | None = None) -> RunResult:
+    """Run the loop through the graph for ``profile.end`` seconds, then analyse the bag.
 
-    With ``stop_on_signals``, Ctrl-C/SIGTERM end the run early but in order: heater to 0 V,
-    every message so far in the bag, and the analysis of what was recorded.
+    ``progress(LiveStatus)`` is called every tenth of the profile (lock-step) or every wall
+    second (real time). With ``stop_on_signals``, Ctrl-C/SIGTERM end the run early but in
+    order: heater to 0 V, every message so far in the bag, and the analysis of what was
+    recorded. A bench that cannot be opened raises BackendError (nothing was heated).
     """
+    bench = bench or Bench(plant=plant)
     output_dir = Path(output_dir)
     bag = output_dir / "bag"
     started = time.monotonic()
     with InProcessGraph() as graph:
         if stop_on_signals:
             graph.stop_on_signals()
-        driver = graph.add(DriverNode, params_file=params_file, use_sim_time=False,
-                           parameters={"lockstep": True, "autostart": False,
-                                       **{f"sim.{k}": v for k, v in (plant or {}).items()}})
-        graph.add(CalibrationNode, params_file=params_file)
-        graph.add(ControllerNode, params_file=params_file, parameters=controller)
-        graph.add(SetpointProfileNode, profile, parameters={"absolute_time": True})
-        recorder = graph.add(BagRecorderNode, bag)
-        wait_for_subscribers(graph, driver, {"voltage": 2, "temperature": 2, "setpoint": 2,
-                                             "actuator_command": 2, "applied_command": 1,
-                                             "active_region": 1})
-        driver.start()
-        next_report = [0.0]
-
-        def report() -> None:
-            if progress and driver.sim_time >= next_report[0]:
-                progress(driver.sim_time, profile.end)
-                next_report[0] += profile.end / 10
-
-        if not graph.spin_until(lambda: driver.sim_time >= profile.end - 1e-9,
-                                timeout=max(120.0, profile.end), on_spin=report):
-            if not graph.stop_requested:
-                raise TimeoutError(f"the loop stalled at sim time {driver.sim_time:.1f} s")
-        interrupted = graph.stop_requested
-        driver.pause()
-        samples = driver.samples
-        # drain: the last sample's temperature and answer reach the bag before it closes
-        graph.stop_requested = None
-        if not graph.spin_until(lambda: all(recorder.count(t) >= samples for t in
-                                            ("voltage", "temperature", "actuator_command",
-                                             "active_region")),
-                                timeout=10.0):
-            raise TimeoutError("the recorder did not receive every sample")
-        sim_s = driver.sim_time
+        run = _lockstep_run if bench.lockstep else _real_time_run
+        samples, sim_s, interrupted = run(graph, bench, bag, profile, params_file, controller,
+                                          progress or (lambda status: None))
     wall = time.monotonic() - started
-    if progress and not interrupted:
-        progress(profile.end, profile.end)
-
-    messages = read_messages(bag)
-    temperature = scalar_series(messages, "/temperature")
-    setpoint = scalar_series(messages, "/setpoint")
-    command = scalar_series(messages, "/actuator_command")
-    region = scalar_series(messages, "/active_region")
-    figure = closed_loop_figure(output_dir / "closed_loop.png", temperature, setpoint,
-                                command, region)
-    # the setpoint in force at each temperature sample
-    idx = np.searchsorted(setpoint.t, temperature.t, side="right") - 1
-    valid = idx >= 0
-    metrics = step_metrics(temperature.t[valid], temperature.y[valid], setpoint.y[idx[valid]])
-    metrics_file = output_dir / "metrics.json"
-    metrics_file.write_text(json.dumps({
+    report = write_report(load_run(bag), output_dir, TITLES[bench.kind], extra={
         "profile": {"times_s": profile.times, "setpoints_degC": profile.values,
                     "end_s": profile.end},
-        "samples": samples, "simulated_s": round(sim_s, 3), "wall_time_s": round(wall, 2),
-        "interrupted_by": interrupted,
-        "steps": [m.as_dict() for m in metrics]}, indent=2))
-    return RunResult(output_dir, bag, figure, metrics_file, metrics, samples, wall, sim_s,
-                     interrupted)
+        "bench": bench.kind, "samples": samples, "simulated_s": round(sim_s, 3),
+        "wall_time_s": round(wall, 2), "interrupted_by": interrupted})
+    return RunResult(output_dir, bag, report.figure, report.metrics_file, report.metrics,
+                     samples, wall, sim_s, interrupted)
+
+
+def _add_bench(graph, bench: Bench, params_file, use_sim_time: bool, controller: dict | None):
+    args = () if bench.backend_object is None else (bench.backend_object,)
+    driver = graph.add(DriverNode, *args, params_file=params_file, use_sim_time=False,
+                       parameters=bench.driver_parameters())
+    graph.add(CalibrationNode, params_file=params_file, use_sim_time=use_sim_time)
+    control = graph.add(ControllerNode, params_file=params_file, parameters=controller,
+                        use_sim_time=use_sim_time)
+    return driver, control
+
+
+def live_status(driver, control, t: float, end: float) -> LiveStatus:
+    """What the bench is doing now, read off the driver's and the controller's cores."""
+    loop, interlock = driver.loop, driver.loop.interlock
+    note = ("TRIPPED: " + interlock.trip_reason if interlock.tripped else
+            "bench unreachable: " + loop.fault if loop.fault else
+            "no actuator_command: heater held at 0 V" if interlock.watchdog_expired else "")
+    return LiveStatus(t, end, control.loop.setpoint, interlock.last_temperature,
+                      loop.applied, control.controller.region, note,
+                      "sim time" if loop.lockstep else "time")
+
+
+def _lockstep_run(graph, bench, bag, profile, params_file, controller, progress):
+    driver, control = _add_bench(graph, bench, params_file, True, controller)
+    graph.add(SetpointProfileNode, profile, parameters={"absolute_time": True})
+    recorder = graph.add(BagRecorderNode, bag)
+    wait_for_subscribers(graph, driver, {"voltage": 2, "temperature": 2, "setpoint": 2,
+                                         "actuator_command": 2, "applied_command": 1,
+                                         "active_region": 1})
+    driver.start()
+    every = Every(profile.end / 10)
+
+    def report() -> None:
+        if every.due(driver.sim_time):
+            progress(live_status(driver, control, driver.sim_time, profile.end))
+
+    if not graph.spin_until(lambda: driver.sim_time >= profile.end - 1e-9,
+                            timeout=max(120.0, profile.end), on_spin=report):
+        if not graph.stop_requested:
+            raise TimeoutError(f"the loop stalled at sim time {driver.sim_time:.1f} s")
+    interrupted = graph.stop_requested
+    driver.pause()
+    samples = driver.samples
+    # drain: the last sample's temperature and answer reach the bag before it closes
+    graph.stop_requested = None
+    drained = graph.spin_until(lambda: all(recorder.count(t) >= samples
+                                           for t in SAMPLE_TOPICS), timeout=10.0)
+    if not drained and not graph.stop_requested:  # a second Ctrl-C only cuts the drain short
+        raise TimeoutError("the recorder did not receive every sample")
+    interrupted = interrupted or graph.stop_requested
+    if not interrupted and every.due(profile.end):  # the end, unless just reported
+        progress(live_status(driver, control, profile.end, profile.end))
+    return samples, driver.sim_time, interrupted
+
+
+def _real_time_run(graph, bench, bag, profile, params_file, controller, progress):
+    driver, control = _add_bench(graph, bench, params_file, False, controller)
+    graph.add(BagRecorderNode, bag, use_sim_time=False)
+    wait_for_subscribers(graph, driver, {"voltage": 2, "temperature": 2,
+                                         "actuator_command": 2, "applied_command": 2,
+                                         "active_region": 1})
+    follower = graph.add(SetpointProfileNode, profile, use_sim_time=False)
+    wait_for_subscribers(graph, driver, {"setpoint": 2})
+    began, every, warned = time.monotonic(), Every(1.0), [False]
+
+    def report() -> None:
+        t = time.monotonic() - began
+        temperature = driver.loop.interlock.last_temperature
+        if not warned[0] and temperature is not None and bench.backend != "simulated":
+            warned[0] = True
+            for line in start_warnings(profile, temperature):
+                print(f"warning: {line}", file=sys.stderr, flush=True)
+        if every.due(t):
+            progress(live_status(driver, control, min(t, profile.end), profile.end))
+
+    graph.spin_until(lambda: follower.finished, timeout=profile.end + 60.0, on_spin=report)
+    interrupted = graph.stop_requested
+    elapsed = min(time.monotonic() - began, profile.end)
+    if not interrupted:
+        progress(live_status(driver, control, profile.end, profile.end))
+    return driver.samples, elapsed, interrupted
 
 
 def _parse(argv):
     p = argparse.ArgumentParser(
         prog="closed_loop_experiment",
-        description="Run the paper's closed-loop experiment on the simulated PT326 through the "
-                    "ROS 2 graph; write a bag, a figure and metrics.")
+        description="Run the paper's closed-loop experiment through the ROS 2 graph, on the "
+                    "simulated PT326 (lock-step, or --real-time) or on a real bench "
+                    "(--backend usb1208fs, in real time); write a bag, a figure and metrics.")
     p.add_argument("--output-dir", default=None,
                    help="where to write (default runs/<UTC time>; runs/latest points to it)")
     p.add_argument("--params-file", default=None,
-                   help="ROS parameter YAML for the nodes (e.g. params/pt326.yaml)")
+                   help="ROS parameter YAML for the nodes (e.g. params/pt326.yaml), the USB "
+                        "backend's usb1208fs.* included")
+    p.add_argument("--backend", choices=("simulated", "usb1208fs"), default=None,
+                   help="the bench (default: the params file's driver backend, else simulated)")
+    p.add_argument("--real-time", action="store_true",
+                   help="simulated bench in real time, as on hardware (usb1208fs always is)")
     p.add_argument("--setpoints", type=float, nargs="+", default=list(PAPER_EXPERIMENT_SETPOINTS),
                    help="setpoint steps, degC (default: %(default)s)")
     p.add_argument("--step-duration", type=float, nargs="+", default=[PAPER_EXPERIMENT_STEP_S],
@@ -144,62 +239,118 @@ def _parse(argv):
                    help="controller law (default: the parameters', positional; velocity = "
                         "the paper's literal eq. 3)")
     p.add_argument("--seed", type=int, default=None,
-                   help="noise seed of the simulated plant (default: the parameters', 0)")
+                   help="simulated bench: noise seed (default: the parameters', 0)")
     p.add_argument("--sensor-position", type=int, choices=(1, 2, 3), default=None,
-                   help="sensor hole (default: the parameters', 1)")
+                   help="simulated bench: sensor hole (default: the parameters', 1)")
     p.add_argument("--throttle", type=float, default=None,
-                   help="throttle angle, deg, 20..90 (default: the parameters', 40)")
+                   help="simulated bench: throttle angle, deg, 20..90 (default: the "
+                        "parameters', 40)")
     return p.parse_args(argv)
+
+
+class UsageError(ValueError):
+    """Bad input: printed as one ``error:`` line, exit status 2."""
+
+
+def _read_params(path) -> dict:
+    if not path:
+        return {}
+    try:
+        data = read_params_file(path)
+    except ParamsFileError as exc:
+        raise UsageError(str(exc)) from None
+    problems = shared_value_problems(data)
+    if problems:
+        raise UsageError(f"{path}: {problems[0]}")
+    return data
+
+
+def _plan(args) -> tuple[SetpointProfile, Bench]:
+    """The profile and the bench the arguments ask for, checked (UsageError: why not)."""
+    try:
+        profile = (SetpointProfile.from_file(args.profile_file) if args.profile_file
+                   else SetpointProfile.from_steps(args.setpoints, args.step_duration))
+    except ProfileError as exc:
+        raise UsageError(str(exc)) from None
+    data = _read_params(args.params_file)
+    backend = args.backend or node_values(data, "driver").get("backend", "simulated")
+    if backend not in ("simulated", "usb1208fs"):
+        raise UsageError(f"{args.params_file}: unknown driver backend {backend!r}")
+    given = {"seed": args.seed, "sensor_position": args.sensor_position,
+             "throttle_deg": args.throttle}
+    plant = {k: v for k, v in given.items() if v is not None}  # the rest: the params file
+    if plant and backend != "simulated":
+        raise UsageError(f"--{next(iter(plant)).replace('_deg', '').replace('_', '-')} is "
+                         "for the simulated bench only")
+    bench = Bench(backend, args.real_time or backend != "simulated", plant)
+    problems = profile_problems(profile, bench_limits(data, "", backend == "simulated", plant))
+    if problems:
+        raise UsageError(f"the profile leaves the bench's limits: {problems[0]}"
+                         + (f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""))
+    return profile, bench
+
+
+def progress_printer(real_time: bool, stream=None):
+    """Lock-step: a line every tenth of the run. Real time: one live line, rewritten every
+    second on a terminal (a new line every 10 s when the output is a file or a pipe)."""
+    stream = stream or sys.stdout
+    live = real_time and stream.isatty()
+    count = [0]
+
+    def show(status: LiveStatus) -> None:
+        count[0] += 1
+        done = status.t >= status.end
+        if live:
+            print("\r" + status_line(status), end="\n" if done else "", file=stream,
+                  flush=True)
+        elif not real_time or done or count[0] % 10 == 1:
+            print(status_line(status), file=stream, flush=True)
+
+    return show
 
 
 def main(argv=None) -> int:
     args = _parse(sys.argv[1:] if argv is None else argv)
     try:
-        profile = (SetpointProfile.from_file(args.profile_file) if args.profile_file
-                   else SetpointProfile.from_steps(args.setpoints, args.step_duration))
-    except ProfileError as exc:
+        profile, bench = _plan(args)
+    except UsageError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    if args.params_file:
-        try:
-            problems = shared_value_problems(read_params_file(args.params_file))
-        except ParamsFileError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        if problems:
-            print(f"error: {args.params_file}: {problems[0]}", file=sys.stderr)
-            return 2
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     out = Path(args.output_dir) if args.output_dir else Path("runs") / stamp
     if (out / "bag").exists():
         print(f"error: {out / 'bag'} exists; choose another --output-dir (runs are never "
               "overwritten)", file=sys.stderr)
         return 2
-    controller = {"form": args.form} if args.form else None
-    given = {"seed": args.seed, "sensor_position": args.sensor_position,
-             "throttle_deg": args.throttle}
-    plant = {k: v for k, v in given.items() if v is not None}  # the rest: the params file
-
-    def progress(t, end):
-        print(f"  sim time {t:6.1f} / {end:.0f} s", flush=True)
-
-    print(f"closed-loop experiment: setpoints {list(profile.values)} degC, "
-          f"{profile.end:.0f} s simulated, lock-step through the ROS 2 graph")
-    result = run_closed_loop(out, profile, params_file=args.params_file, controller=controller,
-                             plant=plant, progress=progress, stop_on_signals=True)
+    how = ("lock-step" if bench.lockstep else "in real time") + " through the ROS 2 graph"
+    print(f"closed-loop experiment on the {bench.backend} bench: setpoints "
+          f"{list(profile.values)} degC, {profile.end:.0f} s, {how}", flush=True)
+    try:
+        result = run_closed_loop(out, profile, params_file=args.params_file,
+                                 controller={"form": args.form} if args.form else None,
+                                 progress=progress_printer(bench.real_time),
+                                 stop_on_signals=True, bench=bench)
+    except (BackendError, ValueError) as exc:  # no bench, or parameters the nodes refuse
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     if args.output_dir is None:
         latest = Path("runs") / "latest"
         if latest.is_symlink() or not latest.exists():
             latest.unlink(missing_ok=True)
             latest.symlink_to(stamp)
+    return _summary(result, bench)
+
+
+def _summary(result: RunResult, bench: Bench) -> int:
     print(format_table(result.metrics))
-    print(f"{result.samples} samples, {result.sim_s:.0f} s simulated in {result.wall_s:.1f} s "
-          f"wall ({result.sim_s / result.wall_s:.0f}x real time)")
+    clock = "simulated" if bench.lockstep else "in real time"
+    print(f"{result.samples} samples, {result.sim_s:.0f} s {clock} in {result.wall_s:.1f} s "
+          f"wall ({result.sim_s / max(result.wall_s, 1e-9):.0f}x real time)")
     print(f"wrote: bag {result.bag} (MCAP), figure {result.figure}, "
           f"metrics {result.metrics_file}")
     if result.interrupted:
-        print(f"interrupted by {result.interrupted} at {result.sim_s:.1f} s simulated: heater "
-              "at 0 V, everything up to then is in the bag")
+        print(f"interrupted by {result.interrupted} at {result.sim_s:.1f} s: heater at 0 V, "
+              "everything up to then is in the bag")
         return 130
     return 0
 
