@@ -25,8 +25,9 @@ def message_class(msgtype: str):
 class BagRecorderNode(Node):
     shutdown_last = True  # an in-process graph stops it after the others, to keep their last words
     def __init__(self, path: str | Path, topics: dict[str, str] | None = None,
-                 storage: str = "mcap", **node_kwargs) -> None:
-        super().__init__("bag_recorder", **node_kwargs)
+                 storage: str = "mcap", node_name: str = "bag_recorder",
+                 **node_kwargs) -> None:
+        super().__init__(node_name, **node_kwargs)
         topics = dict(GRAPH_TOPICS if topics is None else topics)
         subs = {}
         for name, msgtype in topics.items():
