@@ -21,6 +21,7 @@ setup(
         'console_scripts': [
             'driver = pt326_driver.driver_node:main',
             'calibration = pt326_driver.calibration_node:main',
+            'record = pt326_driver.record:main',
             'list_daq = pt326_driver.daq_tools:list_daq_main',
             'blink_daq = pt326_driver.daq_tools:blink_daq_main',
         ],
