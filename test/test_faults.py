@@ -128,7 +128,7 @@ def test_controller_destroyed_mid_run_heater_off_within_the_watchdog(rig_factory
     t = rig.temps
     assert t[-1] < t[-80] - 2.0  # and the bench cools
     rig.graph.spin_for(1.1)  # a diagnostics period
-    warn = rig.status("pt326 driver")[-1]
+    warn = rig.status("pt326 /driver")[-1]
     assert warn.level == DiagnosticStatus.WARN and "no actuator_command" in warn.message
 
 
@@ -183,7 +183,7 @@ def test_bad_voltages_give_no_nan_downstream_and_are_reported(rig_factory):
     finite = [v for v in stream if math.isfinite(v)]
     assert len(temps) == len(finite) and all(math.isfinite(t) for t in temps)
     assert len(cmds) == len(finite) and all(0.0 <= u <= 4.095 for u in cmds)
-    cal = [s for s in diags if s.name == "pt326 calibration" and s.level == DiagnosticStatus.WARN]
+    cal = [s for s in diags if s.name == "pt326 /calibration" and s.level == DiagnosticStatus.WARN]
     assert cal, "calibration reported nothing"
 
     def total(key):  # each report covers its own second: add them up
@@ -228,14 +228,14 @@ def test_runaway_plant_trips_and_stays_tripped_until_reset_when_cool(rig_factory
                                                   "trip_reset_margin": 5.0})
     rig.start({"actuator_command": 1, "setpoint": 1})
     rig.setpoint(35.0)  # the controller asks for little; the stuck heater runs away
-    reset = rig.probe.create_client(Trigger, "reset_trip")
+    reset = rig.probe.create_client(Trigger, "/driver/reset_trip")
     assert rig.graph.spin_until(reset.service_is_ready, timeout=10)
     rig.run(60.0)
     assert rig.driver.interlock.tripped
     tripped_at = next(i for i, t in enumerate(rig.temps) if t > 55.0)
     assert all(u == 0.0 for u in rig.applied[tripped_at + 1:])
     rig.graph.spin_for(1.1)
-    err = rig.status("pt326 driver")[-1]
+    err = rig.status("pt326 /driver")[-1]
     assert err.level == DiagnosticStatus.ERROR and "over-temperature" in err.message
     # the fault clears inside the plant, the bench cools: the trip stays latched
     plant.params = replace(plant.params, stuck_input=None)

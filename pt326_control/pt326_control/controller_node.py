@@ -20,6 +20,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64, UInt8
 
+from pt326_driver.node_help import help_requested, print_usage
 from pt326_driver.node_parameters import NodeParameters
 from pt326_driver.node_tools import (
     DIAGNOSTICS_QOS,
@@ -27,6 +28,7 @@ from pt326_driver.node_tools import (
     SAMPLE_QOS,
     health_array,
     run_node,
+    status_name,
 )
 
 from .control_loop import ControlLoop, LoopConfig, loop_parameters
@@ -102,11 +104,14 @@ class ControllerNode(Node):
             self.get_logger().warn(warning)
 
     def _publish_diagnostics(self) -> None:
-        self._diag_pub.publish(health_array(self, f"pt326 {self.get_name()}",
+        self._diag_pub.publish(health_array(self, status_name(self),
                                             self.loop.health(self.form)))
 
 
 def main(args=None) -> int:
+    if help_requested(args):
+        return print_usage("pt326_control", "switching_pi", __doc__,
+                           loop_parameters() + all_parameters())
     return run_node(ControllerNode, args)
 
 

@@ -16,6 +16,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
+from pt326_driver.node_help import help_requested, print_usage
 from pt326_driver.node_parameters import NodeParameters
 from pt326_driver.node_tools import (
     DIAGNOSTICS_QOS,
@@ -24,6 +25,7 @@ from pt326_driver.node_tools import (
     SAMPLE_QOS,
     diagnostic_array,
     run_node,
+    status_name,
 )
 from pt326_driver.parameter_schema import Param, Schema
 
@@ -91,11 +93,13 @@ class SetpointProfileNode(Node):
                    "finished, holding the last setpoint" if self.finished else "following")
         values = {"setpoint_degC": self._current, "steps": len(self.profile.values),
                   "end_s": self.profile.end, "repeat": self.repeat}
-        self._diag_pub.publish(diagnostic_array(self, "pt326 setpoint_profile", OK, message,
+        self._diag_pub.publish(diagnostic_array(self, status_name(self), OK, message,
                                                 values))
 
 
 def main(args=None) -> int:
+    if help_requested(args):
+        return print_usage("pt326_control", "setpoint_profile", __doc__, PARAMETERS)
     return run_node(SetpointProfileNode, args)
 
 

@@ -4,12 +4,14 @@ Subscribes ``voltage`` (std_msgs/Float64); publishes ``temperature`` (sensor_msg
 stamped with the node's clock, so sim time under ``use_sim_time``) and ``diagnostics``.
 A non-finite voltage is refused (logged, nothing published). A voltage outside
 ``signal_range`` is converted but flagged (WARN on diagnostics, a log line): the cubic is only
-known over the range it was fitted on.
+known over the range it was fitted on. While no voltage arrives (none yet, or none for
+``voltage_timeout`` seconds) the status is WARN, never OK (``staleness.py``).
 """
 
 from __future__ import annotations
 
 import math
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
@@ -20,6 +22,7 @@ from std_msgs.msg import Float64
 from pt326_sim.facts import EQ1_COEFFICIENTS, MEASURED_SIGNAL_RANGE
 
 from .calibration import Calibration
+from .node_help import help_requested, print_usage
 from .node_parameters import NodeParameters
 from .node_tools import (
     DIAGNOSTICS_QOS,
@@ -29,8 +32,10 @@ from .node_tools import (
     WARN,
     diagnostic_array,
     run_node,
+    status_name,
 )
 from .parameter_schema import Param, Schema
+from .staleness import InputWatch
 
 PARAMETERS = Schema((
     Param("coefficients", list(EQ1_COEFFICIENTS), "Polynomial T(V), highest power first "
@@ -40,6 +45,8 @@ PARAMETERS = Schema((
     Param("frame_id", "pt326_sensor", "frame_id of the temperature"),
     Param("variance", 0.0, "Temperature variance to report (degC^2); 0 = unknown",
           bounds=(0.0, None)),
+    Param("voltage_timeout", 1.0, "Seconds (wall) without a voltage sample before the status "
+          "says the input is missing", bounds=(0.01, 3600.0)),
 ), "calibration")
 
 
@@ -55,6 +62,7 @@ class CalibrationNode(Node):
         self._out_of_range = 0
         self._published = 0
         self._last_problem = ""
+        self._input = InputWatch("voltage", self.params["voltage_timeout"], time.monotonic())
         self._pub = self.create_publisher(Temperature, "temperature", SAMPLE_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                               DIAGNOSTICS_QOS)
@@ -69,6 +77,7 @@ class CalibrationNode(Node):
         return self.params.config
 
     def _on_voltage(self, msg: Float64) -> None:
+        self._input.seen(time.monotonic())
         v = msg.data
         if not math.isfinite(v):
             self._refused += 1
@@ -89,16 +98,20 @@ class CalibrationNode(Node):
 
     def _publish_diagnostics(self) -> None:
         bad = self._refused or self._out_of_range
-        level = WARN if bad else OK
-        message = self._last_problem if bad else "converting"
+        self._input.timeout = self.params["voltage_timeout"]
+        missing = self._input.problem(time.monotonic())
+        level = WARN if bad or missing else OK
+        message = missing or (self._last_problem if bad else "converting")
         values = {"published": self._published, "refused_non_finite": self._refused,
                   "out_of_range": self._out_of_range,
                   "coefficients": list(self.calibration.coefficients)}
-        self._diag_pub.publish(diagnostic_array(self, "pt326 calibration", level, message, values))
+        self._diag_pub.publish(diagnostic_array(self, status_name(self), level, message, values))
         self._refused = self._out_of_range = 0  # each report covers the last second
 
 
 def main(args=None) -> int:
+    if help_requested(args):
+        return print_usage("pt326_driver", "calibration", __doc__, PARAMETERS)
     return run_node(CalibrationNode, args)
 
 

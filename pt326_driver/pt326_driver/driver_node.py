@@ -3,7 +3,8 @@
 Subscribes ``actuator_command`` (std_msgs/Float64, DAQ output volts); publishes ``voltage``
 (std_msgs/Float64, measured signal V), ``applied_command`` (std_msgs/Float64, the volts really
 held over the sample that passed), ``/diagnostics`` and, in lock-step, ``/clock``; serves
-``reset_trip`` (std_srvs/Trigger). Parameters: ``driver_parameters.py`` and the backend's.
+its own ``~/reset_trip`` (std_srvs/Trigger; ``/bench2/driver/reset_trip`` in ``/bench2``).
+Parameters: ``driver_parameters.py`` and the backend's.
 
 The sequencing, the interlock and the fault/reopen state machine are the pure
 :class:`~.bench_loop.BenchLoop`; this node hands it commands and timer ticks and publishes
@@ -25,6 +26,7 @@ from std_srvs.srv import Trigger
 from .backends.base import Backend
 from .bench_loop import BenchLoop, Tick
 from .driver_parameters import (
+    BACKENDS,
     PARAMETERS,
     backend_module,
     backend_parameters,
@@ -32,6 +34,7 @@ from .driver_parameters import (
     interlock_settings,
 )
 from .interlocks import HEATER_OFF, HeaterInterlock
+from .node_help import help_requested, print_usage
 from .node_parameters import NodeParameters, declare_schema
 from .node_tools import (
     CLOCK_QOS,
@@ -40,6 +43,7 @@ from .node_tools import (
     SAMPLE_QOS,
     health_array,
     run_node,
+    status_name,
 )
 from .parameter_schema import Schema, params_in
 
@@ -68,7 +72,7 @@ class DriverNode(Node):
         self._clock_pub = (self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
                            if self.loop.lockstep else None)
         self.create_subscription(Float64, "actuator_command", self._on_command, SAMPLE_QOS)
-        self.create_service(Trigger, "reset_trip", self._on_reset_trip)
+        self.create_service(Trigger, "~/reset_trip", self._on_reset_trip)
         self.loop.open()  # writes 0 V; no device: BackendError with what to do
         self._start_timers()
         mode = "lock-step" if self.loop.lockstep else "real time"
@@ -160,7 +164,7 @@ class DriverNode(Node):
         return response
 
     def _publish_diagnostics(self) -> None:
-        self._diag_pub.publish(health_array(self, "pt326 driver", self.loop.health()))
+        self._diag_pub.publish(health_array(self, status_name(self), self.loop.health()))
 
     def shutdown(self) -> None:
         """Heater to 0 V and release the bench (called on Ctrl-C / SIGTERM / exit); no sample
@@ -176,7 +180,20 @@ class DriverNode(Node):
             print(f"[driver] {line}", file=sys.stderr, flush=True)
 
 
+def help_schema() -> Schema:
+    """The driver's parameters and every backend's (those that can be imported)."""
+    schema = PARAMETERS
+    for name in BACKENDS:
+        try:
+            schema = schema + backend_parameters(name)
+        except (ValueError, AttributeError):  # a backend that is not available here
+            pass
+    return schema
+
+
 def main(args=None) -> int:
+    if help_requested(args):
+        return print_usage("pt326_driver", "driver", __doc__, help_schema())
     return run_node(DriverNode, args)
 
 

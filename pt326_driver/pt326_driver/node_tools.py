@@ -47,6 +47,11 @@ def diagnostic_array(node: Node, name: str, level: int, message: str,
     return msg
 
 
+def status_name(node: Node) -> str:
+    """A node's diagnostic status name, distinct per bench: ``pt326 /bench2/driver``."""
+    return f"pt326 {node.get_fully_qualified_name()}"
+
+
 def run_node(make_node: Callable[[], Node], args=None) -> int:
     """Spin one node until Ctrl-C / SIGTERM, then shut it down cleanly.
 

@@ -21,6 +21,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
+from pt326_driver.node_help import help_requested, print_usage
 from pt326_driver.node_parameters import NodeParameters
 from pt326_driver.node_tools import SAMPLE_QOS, run_node
 from pt326_driver.parameter_schema import Param, Schema
@@ -95,6 +96,8 @@ class StaircaseInputNode(Node):
 
 
 def main(args=None) -> int:
+    if help_requested(args):
+        return print_usage("pt326_identification", "input_staircase", __doc__, PARAMETERS)
     return run_node(StaircaseInputNode, args)
 
 
