@@ -5,6 +5,7 @@ The four packages' nodes all use these, so the conventions live in one place.
 
 from __future__ import annotations
 
+import signal
 import sys
 from collections.abc import Callable
 
@@ -59,6 +60,11 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
     there. Configuration errors raised while the node is built are printed as one line, not a
     traceback, and the process exits with status 2.
     """
+    # rclpy's handler (installed over this by init) stops the spin on Ctrl-C; under it SIGINT
+    # is ignored, so no KeyboardInterrupt lands wherever a later Ctrl-C comes, e.g. in the
+    # middle of the driver's 0 V or a recorder closing its bag (ros2 launch signals its
+    # process group, then each node: every node gets two), nor kills the exiting process
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     rclpy.init(args=args if args is not None else sys.argv)
     node = None
     try:
@@ -83,6 +89,8 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
                 shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
+        if args is not None:  # called from Python (tests): give the caller its handler back;
+            signal.signal(signal.SIGINT, previous)  # a process keeps ignoring until it exits
     return 0
 
 
