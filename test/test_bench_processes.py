@@ -6,6 +6,7 @@ import json
 import os
 import re
 import signal
+import time
 
 import pytest
 
@@ -126,3 +127,31 @@ def test_a_params_file_reaches_nodes_started_in_a_namespace(tmp_path):
     finally:
         rclpy.try_shutdown(context=ctx)
         assert node_proc.stop() == 0, node_proc.output
+
+
+def test_repeated_sigints_stop_the_driver_and_record_cleanly(tmp_path):
+    """What `ros2 launch` does on Ctrl-C (the terminal signals the process group, then launch
+    signals each node), and more: no KeyboardInterrupt traceback, the heater at 0 V, the bag
+    closed, exit status 0."""
+    from pt326_driver.recording import bag_topics
+
+    env = bench_env(11)
+    ns = ["--ros-args", "-r", f"__ns:=/twice_{os.getpid()}"]
+    procs = [Proc("driver", *ns, env=env), Proc("record", "-o", str(tmp_path / "bag"), *ns,
+                                                 env=env)]
+    try:
+        procs[0].wait_for(lambda line: "driver up" in line, 60)
+        procs[1].wait_for(lambda line: "messages" in line, 60)
+        for proc in procs:  # Ctrl-C, and more of them all through the shutdown
+            deadline = time.monotonic() + 30
+            while proc.proc.poll() is None and time.monotonic() < deadline:
+                proc.proc.send_signal(signal.SIGINT)
+                time.sleep(0.005)
+        for proc in procs:
+            assert proc.stop() == 0, proc.output
+            assert "Traceback" not in proc.output and "KeyboardInterrupt" not in proc.output
+    finally:
+        for proc in procs:
+            proc.kill()
+    assert "heater at 0 V" in procs[0].output
+    assert "/twice_" in next(iter(bag_topics(tmp_path / "bag")))

@@ -77,14 +77,14 @@ def main(args=None) -> int:
         print(f"error: {bag} exists; a bag is never overwritten (choose another -o)",
               file=sys.stderr)
         return 2
+    where = {}
     if options.namespace is not None:
         if not _NAMESPACE.match(options.namespace):
             print(f"error: --namespace {options.namespace!r} is not a ROS namespace "
                   "(e.g. /bench2)", file=sys.stderr)
             return 2
-        ns = "/" + options.namespace.strip("/")
-        argv += ["--ros-args", "-r", f"__ns:={ns}"]  # rcl takes several --ros-args blocks
-    return run_node(lambda: RecordNode(bag, options.storage), argv)
+        where["namespace"] = "/" + options.namespace.strip("/")
+    return run_node(lambda: RecordNode(bag, options.storage, **where), args)
 
 
 if __name__ == "__main__":
