@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = 'pt326_control'
@@ -9,6 +11,9 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+        # the paper's bench, the launch file's default params_file
+        ('share/' + package_name + '/params', ['../params/pt326.yaml']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
