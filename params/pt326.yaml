@@ -4,13 +4,6 @@
 # Keys are /**/<node>: they apply at the root and in any namespace (-r __ns:=/bench2).
 # Generated reference of every parameter: docs/parameters.md.
 
-# Values the driver and the controller must share, set once for every node of the bench:
-/**:
-  ros__parameters:
-    sample_time: 0.1            # s, the paper's
-    output_limits: [0.0, 4.095] # DAQ analog output, V: what the driver writes at most and
-                                # the controller's actuator limits
-
 /**/driver:
   ros__parameters:
     backend: simulated          # or usb1208fs (the real DAQ)
@@ -52,3 +45,13 @@
   ros__parameters:
     setpoints: [35.0, 45.0, 55.0, 45.0, 35.0]
     durations: [100.0]
+
+# Values the driver and the controller must share, set once for every node of the bench.
+# Keep this section LAST: rcl applies a file's sections in the order their keys first appear,
+# and a command line's -p name:=value joins the /** section, so with /** first a
+# `--params-file pt326.yaml -p backend:=usb1208fs` would lose to /**/driver's backend.
+/**:
+  ros__parameters:
+    sample_time: 0.1            # s, the paper's
+    output_limits: [0.0, 4.095] # DAQ analog output, V: what the driver writes at most and
+                                # the controller's actuator limits

@@ -155,3 +155,14 @@ def test_repeated_sigints_stop_the_driver_and_record_cleanly(tmp_path):
             proc.kill()
     assert "heater at 0 V" in procs[0].output
     assert "/twice_" in next(iter(bag_topics(tmp_path / "bag")))
+
+
+def test_the_params_file_keeps_its_shared_section_last():
+    """rcl applies a file's sections in the order their keys first appear, and -p on the
+    command line joins the /** section: with /** first, `--params-file params/pt326.yaml
+    -p backend:=usb1208fs` would silently keep /**/driver's backend (test_workspace checks
+    a -p kp override through a process)."""
+    import yaml
+
+    keys = list(yaml.safe_load((PARAMS / "pt326.yaml").read_text()))
+    assert keys[-1] == "/**" and keys.count("/**") == 1
