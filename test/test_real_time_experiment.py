@@ -137,3 +137,31 @@ def test_no_daq_is_one_error_line_and_nothing_heated(tmp_path, monkeypatch, caps
                             "--output-dir", str(tmp_path / "run")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: no USB-1208FS found") and "Traceback" not in err
+
+
+def test_ctrl_c_in_real_time_leaves_the_heater_at_0_v_and_the_run_analysed(tmp_path):
+    import signal
+    import subprocess
+
+    out = tmp_path / "run"
+    exe = Path(sys.executable).with_name("closed_loop_experiment")
+    proc = subprocess.Popen([str(exe), "--real-time", "--setpoints", "45", "--step-duration",
+                             "600", "--output-dir", str(out)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    seen = []
+    for line in proc.stdout:  # heating: the controller has its setpoint
+        seen.append(line)
+        if "setpoint 45.0 degC" in line:
+            break
+    for line in proc.stdout:  # and the next progress line
+        seen.append(line)
+        if "/ 600 s" in line:
+            break
+    proc.send_signal(signal.SIGINT)
+    rest, _ = proc.communicate(timeout=60)
+    output = "".join(seen) + rest
+    assert proc.returncode == 130, output
+    assert "interrupted by SIGINT" in output and "heater at 0 V" in output
+    msgs = read_messages(out / "bag")
+    assert msgs["/applied_command"][-1][1].data == 0.0
+    assert json.loads((out / "metrics.json").read_text())["interrupted_by"] == "SIGINT"
