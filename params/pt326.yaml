@@ -8,8 +8,8 @@
   ros__parameters:
     backend: simulated          # or usb1208fs (the real DAQ)
     command_timeout_samples: 3  # heater to 0 V when no command arrived for this many samples
-    trip_temperature: 75.0      # degC: over-temperature trip (latched; call reset_trip)
-    trip_reset_margin: 5.0      # degC below the limit before reset_trip is accepted
+    trip_temperature: 75.0      # degC: over-temperature trip (latched; call ~/reset_trip)
+    trip_reset_margin: 5.0      # degC below the limit before ~/reset_trip is accepted
     calibration_coefficients: [0.0720, -0.3033, 2.2459, 38.1792]  # must equal calibration's
     sim:
       sensor_position: 1
@@ -17,6 +17,10 @@
       ambient_temperature: 29.6
       noise: true
       seed: 0
+    # the real bench (backend: usb1208fs; every usb1208fs.* parameter: docs/hardware.md)
+    # usb1208fs:
+    #   serial_number: "01AB1234"   # quoted; list_daq shows it; empty: the only box attached
+    #   output_volts_scale: 1.0     # DAQ volts per commanded volt (the paper's x3.25 amplifier)
 
 /**/calibration:
   ros__parameters:
