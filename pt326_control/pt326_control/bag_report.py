@@ -97,14 +97,22 @@ def load_run(bag: str | Path, namespace: str | None = None) -> BenchRun:
                     series["actuator_command"], series["active_region"])
 
 
-def run_metrics(run: BenchRun) -> list[StepMetrics]:
-    """Per-step metrics of the temperature against the setpoint in force at each sample."""
+def reference(run: BenchRun) -> tuple[Series, Series]:
+    """The temperature samples that have a setpoint in force, and that setpoint at each (a
+    setpoint published once, e.g. by ``ros2 topic pub --times 3``, holds until the next)."""
     temperature, setpoint = run.temperature, run.setpoint
     idx = np.searchsorted(setpoint.t, temperature.t, side="right") - 1
     valid = idx >= 0
     if np.count_nonzero(valid) < 3:
         raise ReportError("fewer than 3 temperature samples with a setpoint in force")
-    return step_metrics(temperature.t[valid], temperature.y[valid], setpoint.y[idx[valid]])
+    t = temperature.t[valid]
+    return Series(t, temperature.y[valid]), Series(t, setpoint.y[idx[valid]])
+
+
+def run_metrics(run: BenchRun) -> list[StepMetrics]:
+    """Per-step metrics of the temperature against the setpoint in force at each sample."""
+    measured, wanted = reference(run)
+    return step_metrics(measured.t, measured.y, wanted.y)
 
 
 @dataclass
@@ -121,8 +129,8 @@ def write_report(run: BenchRun, output_dir: str | Path, title: str,
     ``output_dir``."""
     output_dir = Path(output_dir)
     metrics = run_metrics(run)
-    figure = closed_loop_figure(output_dir / "closed_loop.png", run.temperature, run.setpoint,
-                                run.command, run.region, title=title)
+    figure = closed_loop_figure(output_dir / "closed_loop.png", run.temperature,
+                                reference(run)[1], run.command, run.region, title=title)
     metrics_file = output_dir / "metrics.json"
     metrics_file.write_text(json.dumps({**(extra or {}),
                                         "steps": [m.as_dict() for m in metrics]}, indent=2))

@@ -46,7 +46,8 @@ def main(argv=None) -> int:
         return 2
     try:
         run = load_run(bag, args.namespace)
-        title = args.title or f"Switching PI control of the PT326: {bag.name}"
+        name = "/".join(bag.resolve().parts[-2:])
+        title = args.title or f"Switching PI control of the PT326: {name}"
         report = write_report(run, out, title, extra={
             "bag": str(bag), "namespace": run.namespace or "/",
             "temperature_samples": len(run.temperature.t)})
