@@ -4,19 +4,16 @@
 # Keys are /**/<node>: they apply at the root and in any namespace (-r __ns:=/bench2).
 # Generated reference of every parameter: docs/parameters.md.
 
-# Values two nodes must share (sample_time, output_limits: driver and switching_pi; the
-# calibration: driver and calibration) are checked equal by the tools that start a graph
-# (closed_loop_experiment, the launch file), which refuse a file where they differ. (No /**
-# section: rcl would then let these sections override `-p name:=value` on the command line.)
+# Values two nodes share are set once, in the /** section at the end (sample_time,
+# output_limits), or checked equal by the tools that start a graph (the calibration: driver
+# and calibration), which refuse a file where they differ.
 
 /**/driver:
   ros__parameters:
     backend: simulated          # or usb1208fs (the real DAQ)
-    sample_time: 0.1            # s, the paper's; = switching_pi's
-    output_limits: [0.0, 4.095] # DAQ analog output, V, at most; = switching_pi's
     command_timeout_samples: 3  # heater to 0 V when no command arrived for this many samples
-    trip_temperature: 75.0      # degC: over-temperature trip (latched; call reset_trip)
-    trip_reset_margin: 5.0      # degC below the limit before reset_trip is accepted
+    trip_temperature: 75.0      # degC: over-temperature trip (latched; call ~/reset_trip)
+    trip_reset_margin: 5.0      # degC below the limit before ~/reset_trip is accepted
     calibration_coefficients: [0.0720, -0.3033, 2.2459, 38.1792]  # must equal calibration's
     sim:
       sensor_position: 1
@@ -24,6 +21,10 @@
       ambient_temperature: 29.6
       noise: true
       seed: 0
+    # the real bench (backend: usb1208fs; every usb1208fs.* parameter: docs/hardware.md)
+    # usb1208fs:
+    #   serial_number: "01AB1234"   # quoted; list_daq shows it; empty: the only box attached
+    #   output_volts_scale: 1.0     # DAQ volts per commanded volt (the paper's x3.25 amplifier)
 
 /**/calibration:
   ros__parameters:
@@ -36,8 +37,6 @@
     ki: [0.11, 0.13, 0.12]     # eq. (3) (V/(degC s))
     region_bounds: [1.0, 2.0]  # previous actuator value, V
     hysteresis: 0.05           # V around each bound
-    sample_time: 0.1           # s; = driver's
-    output_limits: [0.0, 4.095] # V; = driver's
     form: predictive           # the three PI laws on the Smith-predicted temperature, with a
                                # predictive brake (docs/controller.md); or positional (the PI
                                # on the measurement, derivative), velocity (eq. 3 as published)
@@ -67,3 +66,13 @@
   ros__parameters:
     setpoints: [35.0, 45.0, 55.0, 45.0, 35.0]
     durations: [100.0]
+
+# Values the driver and the controller must share, set once for every node of the bench.
+# Keep this section LAST: rcl applies a file's sections in the order their keys first appear,
+# and a command line's -p name:=value joins the /** section, so with /** first a
+# `--params-file pt326.yaml -p backend:=usb1208fs` would lose to /**/driver's backend.
+/**:
+  ros__parameters:
+    sample_time: 0.1            # s, the paper's
+    output_limits: [0.0, 4.095] # DAQ analog output, V: what the driver writes at most and
+                                # the controller's actuator limits

@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = 'pt326_control'
@@ -9,6 +11,9 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+        # the paper's bench, the launch file's default params_file
+        ('share/' + package_name + '/params', ['../params/pt326.yaml']),
     ],
     # the console's page and its vendored uPlot ship inside the package (no CDN)
     package_data={'pt326_control.console': ['static/*.html', 'static/*.js', 'static/*.css',
@@ -25,6 +30,7 @@ setup(
             'setpoint_profile = pt326_control.setpoint_profile_node:main',
             'closed_loop_experiment = pt326_control.experiment:main',
             'console = pt326_control.console.cli:main',
+            'report = pt326_control.report:main',
         ],
     },
 )

@@ -74,8 +74,10 @@ def test_the_bench_file_gives_shared_values_that_agree():
     assert shared_value_problems(data) == []
     for node in ("driver", "switching_pi"):
         assert node_values(data, node)["sample_time"] == 0.1
-    data["/**/switching_pi"]["ros__parameters"]["sample_time"] = 0.2
-    assert "sample time" in shared_value_problems(data)[0]
+    assert list(data)[-1] == "/**"  # last: a command line's -p (which joins /**) then wins
+    split = {"/**/driver": {"ros__parameters": {"sample_time": 0.1}},
+             "/**/switching_pi": {"ros__parameters": {"sample_time": 0.2}}}
+    assert "sample time" in shared_value_problems(split)[0]
 
 
 def test_the_experiment_refuses_a_file_whose_nodes_disagree(tmp_path):

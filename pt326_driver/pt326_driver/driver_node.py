@@ -3,7 +3,8 @@
 Subscribes ``actuator_command`` (std_msgs/Float64, DAQ output volts); publishes ``voltage``
 (std_msgs/Float64, measured signal V), ``applied_command`` (std_msgs/Float64, the volts really
 held over the sample that passed), ``/diagnostics`` and, in lock-step, ``/clock``; serves
-``reset_trip`` (std_srvs/Trigger). Parameters: ``driver_parameters.py`` and the backend's.
+its own ``~/reset_trip`` (std_srvs/Trigger; ``/bench2/driver/reset_trip`` in ``/bench2``).
+Parameters: ``driver_parameters.py`` and the backend's.
 
 The sequencing, the interlock and the fault/reopen state machine are the pure
 :class:`~.bench_loop.BenchLoop`; this node hands it commands and timer ticks and publishes
@@ -26,6 +27,7 @@ from .backends.base import Backend
 from .bench_loop import BenchLoop, Tick
 from .command_arbiter import CommandArbiter, node_fqn, qualified
 from .driver_parameters import (
+    BACKENDS,
     PARAMETERS,
     backend_module,
     backend_parameters,
@@ -33,6 +35,7 @@ from .driver_parameters import (
     driver_settings,
 )
 from .interlocks import HEATER_OFF, HeaterInterlock
+from .node_help import help_requested, print_usage
 from .node_parameters import NodeParameters, declare_schema
 from .node_tools import (
     CLOCK_QOS,
@@ -41,6 +44,7 @@ from .node_tools import (
     SAMPLE_QOS,
     health_array,
     run_node,
+    status_name,
 )
 from .parameter_schema import Schema, params_in
 
@@ -78,7 +82,7 @@ class DriverNode(Node):
         self._command_topic, self._voltage_topic = (sub.topic_name,
                                                     self._voltage_pub.topic_name)
         self._commanders_seen = -1  # publishers of actuator_command at the last poll
-        self.create_service(Trigger, "reset_trip", self._on_reset_trip)
+        self.create_service(Trigger, "~/reset_trip", self._on_reset_trip)
         self.loop.open()  # writes 0 V; no device: BackendError with what to do
         self._start_timers()
         mode = "lock-step" if self.loop.lockstep else "real time"
@@ -195,7 +199,7 @@ class DriverNode(Node):
         return response
 
     def _publish_diagnostics(self) -> None:
-        self._diag_pub.publish(health_array(self, "pt326 driver", self.loop.health()))
+        self._diag_pub.publish(health_array(self, status_name(self), self.loop.health()))
 
     def shutdown(self) -> None:
         """Heater to 0 V, confirmed, and the bench released (Ctrl-C / SIGTERM / exit): the
@@ -217,7 +221,20 @@ class DriverNode(Node):
             print(f"[driver] {line}", file=sys.stderr, flush=True)
 
 
+def help_schema() -> Schema:
+    """The driver's parameters and every backend's (those that can be imported)."""
+    schema = PARAMETERS
+    for name in BACKENDS:
+        try:
+            schema = schema + backend_parameters(name)
+        except (ValueError, AttributeError):  # a backend that is not available here
+            pass
+    return schema
+
+
 def main(args=None) -> int:
+    if help_requested(args):
+        return print_usage("pt326_driver", "driver", __doc__, help_schema())
     return run_node(DriverNode, args)
 
 

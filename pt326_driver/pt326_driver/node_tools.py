@@ -5,6 +5,7 @@ The four packages' nodes all use these, so the conventions live in one place.
 
 from __future__ import annotations
 
+import signal
 import sys
 from collections.abc import Callable
 
@@ -47,6 +48,11 @@ def diagnostic_array(node: Node, name: str, level: int, message: str,
     msg = DiagnosticArray(status=[status])
     msg.header.stamp = node.get_clock().now().to_msg()
     return msg
+
+
+def status_name(node: Node) -> str:
+    """A node's diagnostic status name, distinct per bench: ``pt326 /bench2/driver``."""
+    return f"pt326 {node.get_fully_qualified_name()}"
 
 
 def run_node(make_node: Callable[[], Node], args=None) -> int:

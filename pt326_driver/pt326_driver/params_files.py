@@ -2,16 +2,16 @@
 
 A section applies to a node when its key matches the node: ``/**`` (every node), ``/**/name``
 (that node in any namespace: what this project writes, so a file serves every bench),
-``name`` and ``/name`` (the root namespace only), ``/ns/name``. Later, more specific keys
-win, as in rcl: ``/**`` < ``/**/name`` < ``name`` / ``/ns/name``.
+``name`` and ``/name`` (the root namespace only), ``/ns/name``. As in rcl, the sections apply
+in the order their keys first appear in the file, a later one overriding an earlier one; and
+a command line's ``-p name:=value`` joins the ``/**`` section, so a file whose ``/**`` section
+comes first would override ``-p`` with its ``/**/name`` sections. Keep ``/**`` last
+(``params/pt326.yaml`` does; a test checks it).
 
 Some values must agree between nodes (:data:`SHARED`): the driver's and the controller's
 sample time and output limits, the driver's trip calibration and the calibration node's.
 :func:`shared_value_problems` says where a file makes them disagree, and the tools that start a
-graph refuse such a file. (A ``/**`` section could set a shared name once, but rcl then lets
-every ``/**/node`` section override ``-p name:=value`` given on the command line, because
-``-p`` values join the file's ``/**`` entry, which is read first; this project's files have
-none.)
+graph refuse such a file.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ def read_params_file(path: str | Path) -> dict:
 
 
 def _matches(key: str, name: str, namespace: str) -> int | None:
-    """How specifically ``key`` names the node (higher wins), or None."""
+    """Whether ``key`` names the node: how specifically (0 for ``/**``), or None."""
     full = f"{namespace.rstrip('/')}/{name}" if namespace not in ("", "/") else f"/{name}"
     if key in ("/**", "**"):
         return 0
@@ -66,10 +66,8 @@ def _matches(key: str, name: str, namespace: str) -> int | None:
 def node_values(data: dict, name: str, namespace: str = "") -> dict[str, Any]:
     """The parameters a node ``name`` in ``namespace`` takes from the file (nested keys
     flattened with dots, as ROS does: ``sim: {seed: 1}`` -> ``sim.seed``)."""
-    ranked = sorted((rank, key) for key in data
-                    if (rank := _matches(str(key), name, namespace)) is not None)
     out: dict[str, Any] = {}
-    for _, key in ranked:
+    for key in [k for k in data if _matches(str(k), name, namespace) is not None]:  # in order
         section = data[key]
         params = section.get("ros__parameters") if isinstance(section, dict) else None
         if isinstance(params, dict):
