@@ -13,7 +13,7 @@ import platform
 import statistics
 import sys
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 BENCH_DIR = Path(__file__).resolve().parent
@@ -51,7 +51,7 @@ def rmw_name() -> str:
     try:
         from rclpy.utilities import get_rmw_implementation_identifier
         return get_rmw_implementation_identifier()
-    except Exception as exc:  # noqa: BLE001 - only a description
+    except Exception as exc:
         return f"unknown ({exc})"
 
 
@@ -59,7 +59,7 @@ def rclpy_version() -> str:
     try:
         from importlib.metadata import version
         return version("rclpy")
-    except Exception:  # noqa: BLE001
+    except Exception:
         return "unknown"
 
 
@@ -68,7 +68,7 @@ def machine() -> dict:
     return {"cpu": cpu_model(), "cores": os.cpu_count(),
             "python": platform.python_version(), "rclpy": rclpy_version(), "rmw": rmw_name(),
             "kernel": platform.release(), "load_average": load_average(),
-            "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")}
+            "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")}
 
 
 def machine_line(m: dict | None = None) -> str:
@@ -114,7 +114,7 @@ def spread(values) -> str:
 class CpuWindow:
     """Process CPU time (all threads: the DDS threads too) and wall time over a window."""
 
-    def __enter__(self) -> "CpuWindow":
+    def __enter__(self) -> CpuWindow:
         self._cpu0, self._wall0 = time.process_time(), time.perf_counter()
         return self
 

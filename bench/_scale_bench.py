@@ -27,8 +27,8 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _common as C  # noqa: E402
-from _sleep_baseline import overlaps  # noqa: E402
+import _common as C
+from _sleep_baseline import overlaps
 
 TS = 0.1
 WARMUP_ANSWERS = 5
@@ -45,10 +45,11 @@ def quiet(namespaces) -> None:
 
 def build_bench(graph, namespace: str):
     """Add one bench's four nodes to ``graph`` under ``namespace``; return its driver."""
+    from pt326_control.controller_node import ControllerNode
     from pt326_control.setpoint_profile import SetpointProfile
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_control.controller_node import ControllerNode
     from pt326_driver.calibration_node import CalibrationNode
+
     from _timed_driver import TimedDriverNode
 
     graph.namespace = namespace

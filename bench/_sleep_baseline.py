@@ -71,7 +71,7 @@ class SleepBaseline:
         self.procs = procs
 
     @classmethod
-    def start(cls, ts: float = TS) -> "SleepBaseline":
+    def start(cls, ts: float = TS) -> SleepBaseline:
         procs = {}
         for cpu in sorted(os.sched_getaffinity(0)):
             procs[cpu] = subprocess.Popen(

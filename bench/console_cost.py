@@ -27,7 +27,7 @@ import urllib.request
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _common as C  # noqa: E402
+import _common as C
 
 sys.path.insert(0, str(C.REPO / "test"))
 TICK = os.sysconf("SC_CLK_TCK")
@@ -75,12 +75,12 @@ def free_port() -> int:
 
 def bench_worker(seconds: float) -> int:
     """The bench: real time, discoverable on this machine, for ``seconds``."""
-    from pt326_driver.in_process_graph import InProcessGraph
+    from pt326_control.controller_node import ControllerNode
     from pt326_control.setpoint_profile import SetpointProfile
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_control.controller_node import ControllerNode
     from pt326_driver.calibration_node import CalibrationNode
     from pt326_driver.driver_node import DriverNode
+    from pt326_driver.in_process_graph import InProcessGraph
 
     with InProcessGraph(domain_id=int(os.environ["ROS_DOMAIN_ID"]), isolated=False) as g:
         g.add(DriverNode, use_sim_time=False, parameters={"lockstep": False})

@@ -43,8 +43,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _common as C  # noqa: E402
-from _sleep_baseline import SleepBaseline, overlaps  # noqa: E402
+import _common as C
+from _sleep_baseline import SleepBaseline, overlaps
 
 PERIOD = 0.1
 

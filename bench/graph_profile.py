@@ -1,4 +1,4 @@
-"""Where the lock-step graph's time goes: profiles, entity counts and what-ifs (docs/performance.md).
+"""Where the lock-step graph's time goes: profiles, entity counts, what-ifs (docs/performance.md).
 
 Subcommands (each builds the graph as ``bench/graph_speed.graph_run`` does; nothing in the
 project changes):
@@ -27,8 +27,9 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _common as C  # noqa: E402
-import graph_speed as G  # noqa: E402
+import graph_speed as G
+
+import _common as C
 
 
 def _profile():
@@ -63,8 +64,8 @@ def profiled(tool: str, executor: str) -> None:
 
 
 def entities() -> None:
-    from pt326_control.setpoint_profile_node import SetpointProfileNode
     from pt326_control.controller_node import ControllerNode
+    from pt326_control.setpoint_profile_node import SetpointProfileNode
     from pt326_driver.calibration_node import CalibrationNode
     from pt326_driver.driver_node import DriverNode
     from pt326_driver.recorder_node import BagRecorderNode
@@ -91,11 +92,11 @@ def entities() -> None:
 
 
 def _without_recorder(profile, executor: str) -> dict:
-    from pt326_driver.in_process_graph import wait_for_subscribers
-    from pt326_control.setpoint_profile_node import SetpointProfileNode
     from pt326_control.controller_node import ControllerNode
+    from pt326_control.setpoint_profile_node import SetpointProfileNode
     from pt326_driver.calibration_node import CalibrationNode
     from pt326_driver.driver_node import DriverNode
+    from pt326_driver.in_process_graph import wait_for_subscribers
 
     with C.make_graph(executor=executor) as graph:
         driver = graph.add(DriverNode, use_sim_time=False,

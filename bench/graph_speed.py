@@ -56,7 +56,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _common as C  # noqa: E402
+import _common as C
 
 TS = 0.1
 
@@ -75,11 +75,11 @@ def graph_run(profile, workdir: Path, executor: str = "single", lean: bool = Fal
     with every node built without parameter services, /rosout and QoS event handlers)."""
     import contextlib
 
-    from pt326_driver.in_process_graph import wait_for_subscribers
-    from pt326_control.setpoint_profile_node import SetpointProfileNode
     from pt326_control.controller_node import ControllerNode
+    from pt326_control.setpoint_profile_node import SetpointProfileNode
     from pt326_driver.calibration_node import CalibrationNode
     from pt326_driver.driver_node import DriverNode
+    from pt326_driver.in_process_graph import wait_for_subscribers
     from pt326_driver.recorder_node import BagRecorderNode
 
     bag = workdir / "bag"

@@ -51,7 +51,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _common as C  # noqa: E402
+import _common as C
 
 SHARED = Path("/work/shared/data/pt326_dryer/dryer_pt326.csv")
 LOCAL = C.REPO / "test" / "data" / "dryer_pt326.csv"
@@ -191,12 +191,16 @@ def real_steps(repeats: int) -> tuple[str, list[dict]]:
             continue
         record = load_recording(path)
         for structure in ("fo", *CANDIDATES):
-            times, models = _timed(lambda: identify_steps(record, (), (structure,)), repeats)
+            times, models = _timed(
+                lambda record=record, structure=structure: identify_steps(record, (), (structure,)),
+                repeats)
             fit = models.regions[0].fits[structure]
             got = {k: float(v) for k, v in fit.model.as_dict().items()}
             ref = refs.get(structure, {})
-            ours = ", ".join(f"{k} {v:.4g}" for k, v in got.items()) + f"; fit {fit.fit_percent:.1f} %"
-            theirs = (", ".join(f"{k} {v:g}" for k, v in ref.items() if k != "fit" and v is not None)
+            ours = (", ".join(f"{k} {v:.4g}" for k, v in got.items())
+                    + f"; fit {fit.fit_percent:.1f} %")
+            theirs = (", ".join(f"{k} {v:g}" for k, v in ref.items()
+                                if k != "fit" and v is not None)
                       + f"; fit {ref['fit']:g} %") if ref else "-"
             print(f"  {name} {structure:8s} {ours}  | reference {theirs}  | "
                   f"{C.median(times):.2f} s ({len(record)} samples)")

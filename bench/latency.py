@@ -55,8 +55,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _common as C  # noqa: E402
-from _sleep_baseline import SleepBaseline, overlaps  # noqa: E402
+import _common as C
+from _sleep_baseline import SleepBaseline, overlaps
 
 TS = 0.1
 FULL_SAMPLES = 3000
@@ -119,10 +119,11 @@ def _record(graph, driver, samples: int) -> tuple[float, dict]:
 
 
 def in_process(samples: int) -> dict:
-    from pt326_driver.in_process_graph import wait_for_subscribers
-    from pt326_control.setpoint_profile_node import SetpointProfileNode
     from pt326_control.controller_node import ControllerNode
+    from pt326_control.setpoint_profile_node import SetpointProfileNode
     from pt326_driver.calibration_node import CalibrationNode
+    from pt326_driver.in_process_graph import wait_for_subscribers
+
     from _timed_driver import TimedDriverNode
 
     with C.make_graph() as graph:
@@ -143,6 +144,7 @@ def in_process(samples: int) -> dict:
 def separate_process(samples: int) -> dict:
     from pt326_control.setpoint_profile_node import SetpointProfileNode
     from pt326_driver.calibration_node import CalibrationNode
+
     from _timed_driver import TimedDriverNode
 
     domain = 220 + os.getpid() % 12
@@ -207,7 +209,7 @@ def run(quick: bool = False, samples: int | None = None, only: str | None = None
         print(f"-- {label}: {samples} samples at Ts {TS} s ({samples * TS:.0f} s)...", flush=True)
         try:
             r = fn(samples)
-        except Exception as exc:  # noqa: BLE001 - report it and go on with the other one
+        except Exception as exc:
             print(f"   FAILED: {type(exc).__name__}: {exc}")
             results[key] = {"error": f"{type(exc).__name__}: {exc}"}
             continue
@@ -255,7 +257,8 @@ def run(quick: bool = False, samples: int | None = None, only: str | None = None
           "Jitter = intervals between the driver's timer callbacks. Late = an answer received "
           "after the next sample was published. *Bare sleep loops*: a 10 Hz `time.sleep` loop "
           "with no ROS pinned to each CPU, run in the same window: the machine's own wake-up "
-          "jitter (worst CPU); a *machine stall* is a wake-up of one of them > 20 ms late, and a late answer or "
+          "jitter (worst CPU); a *machine stall* is a wake-up of one of them > 20 ms late, and a "
+          "late answer or "
           "skipped sample whose interval overlaps one is counted *in a machine stall*. "
           "*Skipped*: the driver's timer fell more than a period behind and rcl dropped a "
           "tick.", ""]

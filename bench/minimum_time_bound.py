@@ -64,10 +64,10 @@ for _pkg in ("pt326_sim", "pt326_driver", "pt326_control"):
     if str(REPO / _pkg) not in sys.path:
         sys.path.insert(0, str(REPO / _pkg))
 
-from pt326_control.setpoint_profile import SetpointProfile, paper_experiment  # noqa: E402
-from pt326_control.step_metrics import step_metrics  # noqa: E402
-from pt326_driver.calibration import Calibration  # noqa: E402
-from pt326_sim.plant import PT326Plant, plant_with  # noqa: E402
+from pt326_control.setpoint_profile import SetpointProfile, paper_experiment
+from pt326_control.step_metrics import step_metrics
+from pt326_driver.calibration import Calibration
+from pt326_sim.plant import PT326Plant, plant_with
 
 TS = 0.1
 OVERSHOOT_PCT = 1.0

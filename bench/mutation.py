@@ -27,7 +27,7 @@ import shutil
 import subprocess
 import sys
 from collections import Counter
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -95,7 +95,8 @@ def lay_out(modules: list[str]) -> None:
         "# written by bench/mutation.py\n[mutmut]\nsource_paths = src\n"
         f"only_mutate ={lines(f'src/{MODULES[m][0]}' for m in modules)}\n"
         f"pytest_add_cli_args_test_selection ={lines(f'test/{t}' for t in tests)}\n"
-        f"pytest_add_cli_args ={lines(['-p', 'no:cacheprovider', '-p', 'no:randomly', *deselect])}\n"
+        f"pytest_add_cli_args ="
+        f"{lines(['-p', 'no:cacheprovider', '-p', 'no:randomly', *deselect])}\n"
         "also_copy =\n    params\n")
 
 
@@ -130,7 +131,7 @@ def module_of(mutant: str) -> str:
 def summary(modules: list[str]) -> str:
     status = results()
     mutmut = Path(sys.executable).with_name("mutmut")
-    lines = [f"# Mutation testing: {datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC", "",
+    lines = [f"# Mutation testing: {datetime.now(UTC):%Y-%m-%d %H:%M} UTC", "",
              "| module | mutants | killed | survived | timeout | no tests | not checked | "
              "score (killed / checked) |", "|---|---|---|---|---|---|---|---|"]
     total = Counter()

@@ -26,7 +26,7 @@ import traceback
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _common as C  # noqa: E402
+import _common as C
 
 BENCHMARKS = [
     ("control_quality", "Control quality against the minimum-time bound, three plants"),
@@ -54,7 +54,7 @@ def run_one(name: str, quick: bool) -> dict:
         result = module.run(quick)
         if not isinstance(result, dict) or "markdown" not in result:
             raise TypeError(f"{name}.run() must return a dict with a 'markdown' key")
-    except Exception as exc:  # noqa: BLE001 - one failure must not lose the others
+    except Exception as exc:
         traceback.print_exc()
         result = {"error": f"{type(exc).__name__}: {exc}"}
     result["elapsed_s"] = time.perf_counter() - t0

@@ -27,7 +27,8 @@ connected and answering. Definitions, per bench, over the window:
   k >= 2 sample times counts k - 1 skipped samples). Each miss has an interval: late =
   [sample out, next sample out], skipped = [tick, next tick].
 * **machine stall**: one of the bare sleep loops below (one pinned to each CPU) woke more
-  than 20 ms late; its interval [scheduled, woke]. A miss whose interval overlaps a stall happened while the whole machine
+  than 20 ms late; its interval [scheduled, woke]. A miss whose interval overlaps a stall
+  happened while the whole machine
   was not running its processes on time (``time.perf_counter`` is CLOCK_MONOTONIC, one clock
   for all processes, so the intervals compare across processes).
 * An N **passes** when no bench misses a deadline *outside* a machine stall. On this shared
@@ -70,9 +71,9 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _common as C  # noqa: E402
-import _scale_bench as S  # noqa: E402
-from _sleep_baseline import SleepBaseline  # noqa: E402
+import _common as C
+import _scale_bench as S
+from _sleep_baseline import SleepBaseline
 
 TS = 0.1
 FULL_NS = (1, 10, 25, 50, 100, 150, 200, 300, 400)
@@ -257,7 +258,7 @@ def sweep(layout: str, duration: float, ns, bisect_steps: int, max_n: int) -> di
         print(f"   N = {n:4d} ...", end="", flush=True)
         try:
             r = fn(n, duration)
-        except Exception as exc:  # noqa: BLE001 - a failed N is a result too
+        except Exception as exc:
             r = {"error": f"{type(exc).__name__}: {exc}"}
             print(f" failed: {r['error'][:300]}")
             return r
@@ -331,7 +332,8 @@ def run(quick: bool = False, duration: float | None = None, max_n: int | None = 
           "**Missed deadline** = a sample whose command had not reached the driver when it "
           "published the next sample (late), or a sample the driver's timer skipped (fell more "
           "than one period behind). *Machine stall*: one of the bare sleep loops (below) woke "
-          "> 20 ms late; a miss whose interval overlaps one is counted as *in a machine stall*. An N "
+          "> 20 ms late; a miss whose interval overlaps one is counted as *in a machine stall*. "
+          "An N "
           "**passes** when no miss falls outside a machine stall (the strict count is shown "
           "too). *Bare sleep loops*: a 10 Hz `time.sleep` loop with no ROS pinned to each CPU, "
           "same window: the machine's own wake-up noise. CPU: % of one core "
@@ -360,7 +362,7 @@ def run(quick: bool = False, duration: float | None = None, max_n: int | None = 
                                                  else " (per process)")])
     md.append(C.md_table(header, rows))
     md.append("")
-    for key, s in results.items():
+    for s in results.values():
         md.append(f"- **{s['label']}**: largest N with no missed deadline: **{_limit(s)}**; "
                   f"CPU_total ~ N^{s['growth_exponent']:.2f} over the runs below saturation.")
     return {"name": "scale", "machine": m, "quick": quick, "duration_s": duration,

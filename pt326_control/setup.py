@@ -22,7 +22,8 @@ setup(
     zip_safe=True,
     maintainer='PT326 maintainers',
     maintainer_email='pt326@example.org',
-    description='Switching PI controller node (paper eq. 3), setpoint profiles and the closed-loop experiment.',
+    description='Closing the loop: the controllers and their node, setpoint profiles, the '
+                'closed-loop simulation and experiment, report, console, launch file.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -16,7 +16,8 @@ setup(
     zip_safe=True,
     maintainer='PT326 maintainers',
     maintainer_email='pt326@example.org',
-    description='PT326 driver node (simulated plant or USB-1208FS DAQ), calibration node, bag recording.',
+    description='The PT326 bench on ROS: driver (simulated plant or USB-1208FS), calibration, '
+                'interlocks, parameter schemas, bags and node plumbing.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

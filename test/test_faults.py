@@ -12,12 +12,11 @@ import signal
 import subprocess
 import sys
 import time
+from collections import deque
 from dataclasses import replace
 
 import numpy as np
 import pytest
-from collections import deque
-
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -26,11 +25,11 @@ from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
 from pt326_control.controller_node import ControllerNode
 from pt326_driver.backends.simulated import SimulatedBackend
 from pt326_driver.calibration_node import CalibrationNode
 from pt326_driver.driver_node import DriverNode
+from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
 from pt326_driver.recording import read_messages
 from pt326_sim.plant import PT326Plant, plant_with
 
@@ -167,9 +166,11 @@ def test_bad_voltages_give_no_nan_downstream_and_are_reported(rig_factory):
         volts = probe.create_publisher(Float64, "voltage", 10)
         sp = probe.create_publisher(Float64, "setpoint", 10)
         temps, cmds, diags = [], [], []
-        probe.create_subscription(Temperature, "temperature", lambda m: temps.append(m.temperature), 100)
+        probe.create_subscription(Temperature, "temperature",
+                                  lambda m: temps.append(m.temperature), 100)
         probe.create_subscription(Float64, "actuator_command", lambda m: cmds.append(m.data), 100)
-        probe.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diags.extend(m.status), 100)
+        probe.create_subscription(DiagnosticArray, "/diagnostics",
+                                  lambda m: diags.extend(m.status), 100)
         wait_for_subscribers(graph, probe, {"voltage": 1, "setpoint": 1})
         sp.publish(Float64(data=40.0))
         graph.spin_for(0.2)
@@ -200,7 +201,8 @@ def test_bad_setpoints_are_refused_and_the_loop_keeps_the_previous_one(rig_facto
     rig.run(40.0)
     for k, bad in enumerate((math.nan, -50.0, 500.0, math.inf), start=1):
         rig.setpoint(bad)
-        assert rig.graph.spin_until(lambda: rig.controller.loop.refused_total >= k, timeout=5)
+        assert rig.graph.spin_until(lambda k=k: rig.controller.loop.refused_total >= k,
+                                    timeout=5)
         assert rig.controller.loop.setpoint == 40.0
     rig.run(20.0)
     assert np.mean(rig.temps[-100:]) == pytest.approx(40.0, abs=0.3)

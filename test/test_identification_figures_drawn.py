@@ -5,10 +5,9 @@ from the PNG's size."""
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
+from test_boundaries_identification import AMBIENT, K, staircase_csv
 
 from pt326_identification.identify import main as identify_main
-
-from test_boundaries_identification import AMBIENT, K, staircase_csv
 
 
 @pytest.fixture

@@ -15,10 +15,10 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: F401 - ROS messages importable
 from rclpy.node import Node
 
-from pt326_driver.in_process_graph import InProcessGraph
 from pt326_driver.backends.base import BackendError
 from pt326_driver.backends.simulated import SimulatedBackend
 from pt326_driver.driver_node import DriverNode
+from pt326_driver.in_process_graph import InProcessGraph
 from pt326_driver.orderly_stop import FORCE_AFTER, StopSignals
 from pt326_sim.plant import PT326Plant
 

@@ -6,8 +6,14 @@ import numpy as np
 import pytest
 
 from pt326_sim.paper_check import first_order_fit, staircase
-from pt326_sim.plant import (ADC_FULL_SCALE_V, ADC_MAX_COUNT, PT326Plant, calibration_inverse,
-                             invert_by_newton, plant_with)
+from pt326_sim.plant import (
+    ADC_FULL_SCALE_V,
+    ADC_MAX_COUNT,
+    PT326Plant,
+    calibration_inverse,
+    invert_by_newton,
+    plant_with,
+)
 
 TS = 0.1
 EQ1 = np.poly1d((0.072, -0.3033, 2.2459, 38.1792))

@@ -9,8 +9,12 @@ import control
 import numpy as np
 import pytest
 
-from pt326_identification.process_models import (FirstOrderModel, SecondOrderModel,
-                                                 fit_percent, simulate)
+from pt326_identification.process_models import (
+    FirstOrderModel,
+    SecondOrderModel,
+    fit_percent,
+    simulate,
+)
 
 
 @pytest.mark.parametrize("make,reason", [

@@ -22,7 +22,8 @@ def test_csv_and_yaml_files(tmp_path):
     p = SetpointProfile.from_file(csv)
     assert p.values == (40.0, 50.0) and p.end == 100.0
     yml = tmp_path / "p.yaml"
-    yml.write_text("steps:\n  - {time_s: 0, setpoint_degC: 38}\n  - {time_s: 30, setpoint_degC: 48}\n"
+    yml.write_text("steps:\n  - {time_s: 0, setpoint_degC: 38}\n"
+                   "  - {time_s: 30, setpoint_degC: 48}\n"
                    "end_s: 90\n")
     p = SetpointProfile.from_file(yml)
     assert p.value_at(45) == 48.0 and p.end == 90.0

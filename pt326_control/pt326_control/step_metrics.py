@@ -48,7 +48,7 @@ def step_metrics(t, y, r, smooth_s: float = 1.0, min_step: float = 0.5) -> list[
     starts = [0, *np.flatnonzero(np.diff(r) != 0) + 1]
     ends = [*starts[1:], len(t)]
     out = []
-    for i, (a, b) in enumerate(zip(starts, ends)):
+    for a, b in zip(starts, ends):
         if b - a < 3:
             continue
         r1 = r[a]
@@ -77,7 +77,8 @@ def format_table(rows: list[StepMetrics]) -> str:
     def f(v, fmt):
         return "-" if v is None else format(v, fmt)
 
-    lines = ["  step (degC)     start s  rise s  overshoot %  settling s  ss error degC  IAE degC.s",
+    lines = ["  step (degC)     start s  rise s  overshoot %  settling s  ss error degC  "
+             "IAE degC.s",
              "  " + "-" * 84]
     for m in rows:
         lines.append(f"  {m.from_degC:5.1f} -> {m.to_degC:5.1f}  {m.start_s:7.1f}  "

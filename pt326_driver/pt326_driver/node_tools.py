@@ -5,7 +5,6 @@ The four packages' nodes all use these, so the conventions live in one place.
 
 from __future__ import annotations
 
-import signal
 import sys
 from collections.abc import Callable
 
@@ -91,7 +90,7 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
             problems = stop_node(node, executor) if node is not None else []
             try:
                 shut_down_ros(context, executor)
-            except Exception as exc:  # noqa: BLE001 - said below, as every other step
+            except Exception as exc:
                 problems.append(f"ROS shutdown: {type(exc).__name__}: {exc}")
             report(problems, stop)
             status = 1 if problems else 0

@@ -16,7 +16,8 @@ failed::
     ROS shutdown    -> the context is shut down (by this code only: nothing races it)
 
 Signals that arrive during the stop are counted and ignored (no KeyboardInterrupt, no
-traceback), and once it has run they are ignored until the process exits. Only when a callback never returns (the flag cannot be seen) does a third signal
+traceback), and once it has run they are ignored until the process exits. Only when a
+callback never returns (the flag cannot be seen) does a third signal
 raise KeyboardInterrupt inside it, so a stuck process can still be stopped, and the same
 stop then runs.
 """
@@ -47,7 +48,7 @@ class StopSignals:
         """The name of the first signal received, or None."""
         return self.received[0] if self.received else None
 
-    def install(self) -> "StopSignals":
+    def install(self) -> StopSignals:
         if threading.current_thread() is threading.main_thread():
             for sig in STOP_SIGNALS:
                 self._previous[sig] = signal.signal(sig, self._on_signal)
@@ -94,7 +95,7 @@ def stop_node(node, executor=None) -> list[str]:
         try:
             action()
             done.add(name)
-        except Exception as exc:  # noqa: BLE001 - every later step must still run
+        except Exception as exc:
             problems.append(f"{name}: {type(exc).__name__}: {exc}")
 
     def cancel_timers():

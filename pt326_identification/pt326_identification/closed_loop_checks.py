@@ -20,8 +20,8 @@ polynomials with ``scipy.signal.lfilter`` (a thousand times faster than building
 input-scheduled dynamics, transport delay, measurement noise, the DAQ's 0-4.095 V output)
 under the switching controller (``pt326_control.controllers``: all regions' gains,
 region switching on the previous actuator value, anti-windup), sampled at Ts, through the
-one closed-loop simulation (``pt326_control.closed_loop``: with the driver's interlock). The loop starts
-at rest at ``T_from`` (the input that holds it there, the integrator at that input) and
+one closed-loop simulation (``pt326_control.closed_loop``: with the driver's interlock). The
+loop starts at rest at ``T_from`` (the input that holds it there, the integrator at that input) and
 steps the setpoint to ``T_to``; the metrics are
 ``pt326_control.step_metrics`` of the step (as the closed-loop experiment reports them).
 """

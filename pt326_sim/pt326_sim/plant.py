@@ -43,8 +43,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Callable
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -202,7 +202,8 @@ class PT326Plant:
 
     def steady_state_temperature(self, command: float) -> float:
         """Temperature the sensor settles at for a held DAQ command (degC)."""
-        return self.params.ambient_temperature + self.steady_state_rise(self.effective_input(command))
+        rise = self.steady_state_rise(self.effective_input(command))
+        return self.params.ambient_temperature + rise
 
     def _advance_const(self, u: float, dt: float) -> None:
         """Exact solution of the two cascaded lags over ``dt`` with the input held at ``u``."""
@@ -260,7 +261,8 @@ class PT326Plant:
 
     def noise_std(self) -> float:
         p = self.params
-        return p.noise_base + p.noise_per_degree * max(0.0, self.temperature - p.ambient_temperature)
+        above = max(0.0, self.temperature - p.ambient_temperature)
+        return p.noise_base + p.noise_per_degree * above
 
     def measure(self) -> float:
         """One reading of the measured signal (V), as the DAQ's analog input returns it."""

@@ -37,7 +37,7 @@ class Backend(ABC):
     def read_input(self) -> float:
         """One reading of the measured signal, volts."""
 
-    def advance(self, dt: float) -> None:
+    def advance(self, dt: float) -> None:  # noqa: B027 - a real bench has nothing to do
         """Let ``dt`` seconds pass on a simulated bench; real time passes by itself."""
 
     @abstractmethod
