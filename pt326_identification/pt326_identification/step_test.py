@@ -77,25 +77,23 @@ def run_step_test(bag: str | Path, staircase: Staircase, bench: dict | None = No
     bench = dict(bench or {})
     simulated = backend == "simulated"
     started = time.monotonic()
+    driver_params = {"backend": backend, "sample_time": float(sample_time),
+                     "lockstep": simulated, "autostart": False,
+                     **({f"sim.{k}": v for k, v in bench.items()} if simulated else {})}
     with InProcessGraph() as graph:
-        driver_params = {"backend": backend, "sample_time": float(sample_time),
-                         "lockstep": simulated, "autostart": False}
-        if simulated:
-            driver_params.update({f"sim.{k}": v for k, v in bench.items()})
         try:
             driver = graph.add(DriverNode, use_sim_time=False, parameters=driver_params)
         except Exception as exc:  # a backend that cannot start: say so in one line
             raise InputError(f"the driver could not start: {exc}") from None
         graph.add(CalibrationNode, params_file=calibration_params, use_sim_time=simulated)
-        stairs = graph.add(StaircaseInputNode, staircase, use_sim_time=simulated)
+        graph.add(StaircaseInputNode, staircase, use_sim_time=simulated)
         recorder = graph.add(BagRecorderNode, bag, RECORDED_TOPICS, storage,
                              use_sim_time=simulated)
         wait_for_subscribers(graph, driver, {"voltage": 2, "temperature": 2,
                                              "actuator_command": 2, "applied_command": 1})
         if simulated:
             driver.start()
-        end = staircase.end
-        next_report = [0.0]
+        end, next_report = staircase.end, [0.0]
 
         def elapsed() -> float:
             return driver.sim_time if simulated else time.monotonic() - started
@@ -104,7 +102,6 @@ def run_step_test(bag: str | Path, staircase: Staircase, bench: dict | None = No
             if progress and elapsed() >= next_report[0]:
                 progress(elapsed(), end)
                 next_report[0] += end / 10
-
         done = graph.spin_until(lambda: elapsed() >= end - 1e-9,
                                 timeout=max(120.0, 2 * end), on_spin=report)
         if not done:
@@ -117,7 +114,6 @@ def run_step_test(bag: str | Path, staircase: Staircase, bench: dict | None = No
                                             ("voltage", "temperature", "actuator_command")),
                                 timeout=10.0):
             raise TimeoutError("the recorder did not receive every sample")
-        del stairs
     wall = time.monotonic() - started
     if progress:
         progress(end, end)
