@@ -23,3 +23,11 @@ def table1():
     data = np.loadtxt(PARAMS / "calibration_table1.csv", delimiter=",", comments="#",
                       skiprows=2)
     return data[:, 1], data[:, 0]  # V, T
+
+# Hypothesis: the same examples on every run (CI must not find a new case by chance and fail
+# a submission for it); HYPOTHESIS_PROFILE=explore draws new ones, for a fuzzing session.
+from hypothesis import settings as _hypothesis_settings  # noqa: E402
+
+_hypothesis_settings.register_profile("repeatable", derandomize=True)
+_hypothesis_settings.register_profile("explore", derandomize=False)
+_hypothesis_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))

@@ -81,19 +81,20 @@ def test_the_bag_holds_every_sample(three_regions):
 def test_every_node_reports_its_health_by_name_and_nothing_is_wrong(three_regions):
     _, msgs = three_regions
     statuses = [s for _, m in msgs["/diagnostics"] for s in m.status]
-    names = {"pt326 driver": "/driver", "pt326 calibration": "/calibration",
-             "pt326 switching_pi": "/switching_pi", "pt326 setpoint_profile": "/setpoint_profile"}
+    # the status name carries the node's full name, so benches in namespaces stay apart
+    names = {f"pt326 {n}": n for n in ("/driver", "/calibration", "/switching_pi",
+                                       "/setpoint_profile")}
     assert {s.name for s in statuses} == set(names)
     for s in statuses:
         assert s.hardware_id == names[s.name]
     waiting = "waiting for a controller to connect"  # the driver, before lock-step starts
     for s in statuses:
-        expected_warn = s.name == "pt326 driver" and s.message == waiting
+        expected_warn = s.name == "pt326 /driver" and s.message == waiting
         assert s.level == (s.WARN if expected_warn else s.OK), (s.name, s.message)
-    driver = [s.message for s in statuses if s.name == "pt326 driver"]
+    driver = [s.message for s in statuses if s.name == "pt326 /driver"]
     assert driver[-1] == "sampling"
     assert waiting not in driver[driver.index("sampling"):]  # only before the first sample
-    controller = [s for s in statuses if s.name == "pt326 switching_pi"]
+    controller = [s for s in statuses if s.name == "pt326 /switching_pi"]
     assert controller[-1].message == "controlling, region 3"  # 55 degC at the end
     values = {kv.key: kv.value for kv in controller[-1].values}
     assert values["refused_inputs"] == "0" and values["region"] == "3"
@@ -126,11 +127,15 @@ def test_the_figure_draws_temperature_reference_actuator_and_regions(three_regio
     ax_t, ax_u = fig.axes
     lines = {line.get_label(): line for line in ax_t.get_lines()}
     assert set(lines) == {"reference", "temperature"}
-    for label, topic in (("temperature", "/temperature"), ("reference", "/setpoint")):
-        series = scalar_series(msgs, topic)
-        x, y = (np.asarray(a, dtype=float) for a in lines[label].get_data())
-        assert np.array_equal(x, series.t) and np.array_equal(y, series.y), label
-    x, y = lines["reference"].get_data()
+    temperature = scalar_series(msgs, "/temperature")
+    x, y = (np.asarray(a, dtype=float) for a in lines["temperature"].get_data())
+    assert np.array_equal(x, temperature.t) and np.array_equal(y, temperature.y)
+    # the reference: at each temperature sample, the setpoint in force (the last published)
+    setpoint = scalar_series(msgs, "/setpoint")
+    x, y = (np.asarray(a, dtype=float) for a in lines["reference"].get_data())
+    assert set(x) <= set(temperature.t) and len(x) >= len(temperature.t) - 2
+    in_force = setpoint.y[np.searchsorted(setpoint.t, x, side="right") - 1]
+    assert np.array_equal(y, in_force)
     assert set(np.asarray(y)) == {35.0, 45.0, 55.0}
     assert x[0] == pytest.approx(0.1, abs=0.11) and x[-1] == pytest.approx(360.0, abs=0.2)
     t = lines["temperature"].get_ydata()

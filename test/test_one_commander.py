@@ -27,8 +27,8 @@ def add_rogue(rig, name="rogue", volts=4.0):
 
 def last_driver_status(rig):
     rig.diagnostics.clear()
-    assert rig.graph.spin_until(lambda: rig.status("pt326 driver"), timeout=5)
-    return rig.status("pt326 driver")[-1]
+    assert rig.graph.spin_until(lambda: rig.status("pt326 /driver"), timeout=5)
+    return rig.status("pt326 /driver")[-1]
 
 
 def test_a_rogue_beside_the_controller_does_not_heat_the_bench_and_is_named(rig_factory):  # noqa: F811
@@ -42,8 +42,10 @@ def test_a_rogue_beside_the_controller_does_not_heat_the_bench_and_is_named(rig_
     arbiter = rig.driver.loop.arbiter
     assert rig.graph.spin_until(lambda: arbiter.blocked, timeout=10)
     n, hot = len(rig.backend.writes), rig.temps[-1]
-    # the count is checked every sample: the rogue's 4 V reaches the heater one sample at most
-    assert rig.backend.writes[before:n].count(4.0) <= 1
+    # the count is checked every sample, but the graph shows a new publisher a few ms after
+    # its first message can arrive (discovery), and a lock-step sample takes about 1 ms: the
+    # rogue's 4 V reaches the heater for those few samples at most (docs/safety.md)
+    assert rig.backend.writes[before:n].count(4.0) <= 5
     rig.run(20.0)
     after = rig.backend.writes[n - 1:]
     assert len(after) > 150 and set(after) == {0.0}  # nothing, not the rogue's 4 V

@@ -58,7 +58,7 @@ def graph_run(tmp_path, name):
     profile = SetpointProfile.from_steps([40.0, 50.0], [30.0])
     result = run_closed_loop(tmp_path / name, profile, params_file=PARAMS / "pt326.yaml")
     msgs = read_messages(result.bag)
-    diag = [s for _, m in msgs["/diagnostics"] for s in m.status if s.name == "pt326 driver"]
+    diag = [s for _, m in msgs["/diagnostics"] for s in m.status if s.name == "pt326 /driver"]
     missed = max(int(kv.value) for s in diag for kv in s.values
                  if kv.key == "missed_lockstep_samples")
     return msgs, missed

@@ -100,7 +100,8 @@ def test_switching_pi_runs_as_its_own_process_with_the_params_file(install):
     env["ROS_DOMAIN_ID"] = str(domain)
     exe = ros2_run_path(install, "pt326_control", "switching_pi")
     proc = subprocess.Popen([str(exe), "--ros-args", "--params-file", str(PARAMS / "pt326.yaml"),
-                             "-p", "kp:=[2.0, 2.0, 2.0]", "-r", f"__ns:={ns}"], env=env,
+                             "-p", "kp:=[2.0, 2.0, 2.0]", "-p", "form:=positional",
+                             "-r", f"__ns:={ns}"], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain)
@@ -133,7 +134,8 @@ def test_switching_pi_runs_as_its_own_process_with_the_params_file(install):
 
         assert spin_until(answered, 20)
         first = next(c for c in commands if c != 0.0)
-        # kp 2.0 from the command line over the params file; region I's ki and the
+        # kp 2.0 (and the positional law) from the command line over the params file (whose
+        # law is predictive); region I's ki and the
         # feedforward map from the file: the first answer from rest, with e = 1 degC, is
         # kp e + ki Ts/2 e + u_ff(45) - u_ff(44) (the integrator preset from the measurement)
         from pt326_control.controllers.switching_pi import SwitchingPIConfig

@@ -118,10 +118,17 @@ def refine(problem: Problem, starts: list[np.ndarray]) -> np.ndarray:
     for p0 in starts:
         x0 = np.clip(p0, lower, upper)
         x0 = np.where((x0 == lower) & np.isfinite(lower) & (lower > 0), lower * 1.001, x0)
-        sol = least_squares(residuals, x0, bounds=(lower, upper), x_scale="jac", xtol=1e-10,
-                            ftol=1e-10, max_nfev=400)
+        try:
+            sol = least_squares(residuals, x0, bounds=(lower, upper), x_scale="jac",
+                                xtol=1e-10, ftol=1e-10, max_nfev=400)
+        except ValueError:  # the model's response left the finite numbers from this start
+            continue
         if best is None or sol.cost < best.cost:
             best = sol
+    if best is None:
+        raise FitError("the fit diverged from every start (the model's response became "
+                       "non-finite): the data do not look like a step response of this "
+                       "structure")
     return best.x
 
 

@@ -35,11 +35,13 @@ from .zoh_discretisation import delayed_response, zoh_filter
 NEGLIGIBLE_DEAD_TIME = 0.01
 
 
-def _check(values, taus, theta) -> None:
+def _check(values, taus: dict, theta) -> None:
+    """Finite parameters, time constants > 0, a dead time >= 0; else ValueError naming them."""
     if not all(math.isfinite(v) for v in values):
         raise ValueError("model parameters must be finite")
-    if any(t <= 0 for t in taus) or theta < 0:
-        raise ValueError(f"need time constants > 0 and theta >= 0, got {taus}, {theta}")
+    if any(t <= 0 for t in taus.values()) or theta < 0:
+        got = ", ".join(f"{k}={v!r}" for k, v in {**taus, "theta": theta}.items())
+        raise ValueError(f"need {', '.join(taus)} > 0 and theta >= 0, got {got}")
 
 
 def _delay_text(theta: float) -> str:
@@ -105,7 +107,7 @@ class FirstOrderModel(_Model):
     theta: float = 0.0
 
     def __post_init__(self) -> None:
-        _check((self.K, self.tau, self.theta), (self.tau,), self.theta)
+        _check((self.K, self.tau, self.theta), {"tau": self.tau}, self.theta)
 
     def state_space(self):
         return np.array([[-1.0 / self.tau]]), np.array([self.K / self.tau]), np.array([1.0])
@@ -142,7 +144,8 @@ class SecondOrderModel(_Model):
     theta: float = 0.0
 
     def __post_init__(self) -> None:
-        _check((self.K, self.tau1, self.tau2, self.theta), (self.tau1, self.tau2), self.theta)
+        _check((self.K, self.tau1, self.tau2, self.theta), {"tau1": self.tau1, "tau2": self.tau2},
+               self.theta)
         if self.tau2 > self.tau1:  # one model, one name: the slower lag is tau1
             t1, t2 = self.tau2, self.tau1
             object.__setattr__(self, "tau1", t1)
@@ -198,7 +201,7 @@ class TwoLagModel(_Model):
 
     def __post_init__(self) -> None:
         _check((self.K_fast, self.tau_fast, self.K_slow, self.tau_slow, self.theta),
-               (self.tau_fast, self.tau_slow), self.theta)
+               {"tau_fast": self.tau_fast, "tau_slow": self.tau_slow}, self.theta)
         if self.tau_fast > self.tau_slow:  # the fast lag is the fast one
             kf, tf, ks, ts = self.K_slow, self.tau_slow, self.K_fast, self.tau_fast
             for name, v in (("K_fast", kf), ("tau_fast", tf), ("K_slow", ks), ("tau_slow", ts)):
