@@ -43,7 +43,7 @@ MODULES = {
                     ["test_calibration.py", "test_calibration_exact.py", "test_interlocks.py",
                      "test_interlocks_exact.py"]),
     "usb1208fs_protocol": ("pt326_driver/backends/usb1208fs_protocol.py",
-                           ["test_usb1208fs.py"]),
+                           ["test_usb1208fs.py", "test_usb1208fs_protocol_exact.py"]),
     "switching_pi": ("pt326_control/controllers/switching_pi.py",
                      ["test_switching_pi.py", "test_boundaries_integrator.py",
                       "test_switching_pi_exact.py"]),
