@@ -68,7 +68,7 @@ DESELECT = [
     "zero_volts_first",
     "test_usb1208fs.py::test_real_hidapi_driver_start_without_a_device_fails_with_the_message",
     "test_usb1208fs.py::test_real_hidapi_driver_main_prints_one_line_not_a_traceback",
-    "test_usb1208fs.py::test_udev_rule_covers_hidraw_and_libusb_in_lowercase",
+    "test_usb1208fs.py::test_udev_rules_cover_hidraw_and_libusb_in_lowercase",  # every case
     "test_usb1208fs.py::test_real_hidapi_without_a_device_lists_nothing_and_fails_clearly",
 ]
 HELPERS = ["conftest.py", "usb1208fs_emulator.py", "test_faults.py"]
