@@ -52,8 +52,10 @@ MODULES = {
                        "test_switching_pi_exact.py"]),
     "velocity_pi": ("pt326_control/controllers/velocity_pi.py",
                     ["test_switching_pi.py", "test_switching_pi_exact.py"]),
-    "bench_loop": ("pt326_driver/bench_loop.py", ["test_bench_loop.py"]),
-    "control_loop": ("pt326_control/control_loop.py", ["test_control_loop.py"]),
+    "bench_loop": ("pt326_driver/bench_loop.py",
+                   ["test_bench_loop.py", "test_bench_loop_exact.py"]),
+    "control_loop": ("pt326_control/control_loop.py",
+                     ["test_control_loop.py", "test_control_loop_exact.py"]),
     "process_models": ("pt326_identification/process_models.py",
                        ["test_identification_models.py", "test_process_models_exact.py"]),
 }
