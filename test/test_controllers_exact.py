@@ -82,3 +82,23 @@ def test_a_positional_reset_with_a_previous_error_presets_the_integrator():
     assert law._e_prev == 1.5 and law._ep_prev == 1.5 and law.output == 2.0
     law.reset(output=2.0)
     assert law._integral == 2.0 and law._e_prev is None and law._ep_prev is None
+
+
+def test_the_step_telemetry_word_for_word():
+    law = VelocitySwitchingPI(SwitchingPIConfig())
+    law.reset(output=4.0)
+    step = law.update(70.0, 30.0)  # far below: saturated at the top
+    assert step.telemetry() == {"error_degC": "40.000", "output_V": "4.0950",
+                                "proportional_V": "0.0000", "integral_V": "4.0950",
+                                "saturated": True}
+    calm = PositionalSwitchingPI(SwitchingPIConfig()).update(40.0, 40.0)
+    assert calm.telemetry()["saturated"] is False
+
+
+def test_the_law_reads_its_config_from_parameters_and_names_its_fields():
+    assert VelocitySwitchingPI.config_from_parameters(CUSTOM.to_parameters()) == CUSTOM
+    assert PositionalSwitchingPI.config_from_parameters(CUSTOM.to_parameters()) == CUSTOM
+    assert SwitchingPIConfig.field_names() == (
+        "kp", "ki", "region_bounds", "output_min", "output_max", "sample_time", "hysteresis",
+        "feedforward_temperatures", "feedforward_inputs", "derivative_time",
+        "derivative_filter")
