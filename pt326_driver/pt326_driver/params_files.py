@@ -106,14 +106,3 @@ def section(node: str, parameters: dict) -> dict:
     """``{"/**/node": {"ros__parameters": parameters}}``: one node's part of a params file,
     applying in any namespace."""
     return {f"/**/{node}": {"ros__parameters": parameters}}
-
-
-def write_params_file(path: str | Path, data: dict, header: str = "") -> Path:
-    """Write ``data`` as block-style YAML after ``header`` lines as comments."""
-    path = Path(path)
-    if path.is_dir():
-        raise ParamsFileError(f"{path} is a directory; give a file name")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    comments = "".join(f"# {line}\n" if line else "#\n" for line in header.splitlines())
-    path.write_text(comments + yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
-    return path
