@@ -609,6 +609,31 @@ def isolated_graph():
         yield graph, add
 
 
+def driver_answered_with(add, backend, volts: float):
+    """A real-time driver on ``backend`` (Ts 0.02 s) and a probe that answers every sample
+    with ``volts``, as a controller would; (driver, the voltages seen, the statuses seen)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+
+    from pt326_driver.driver_node import DriverNode
+    from pt326_driver.node_tools import SAMPLE_QOS
+
+    voltages, statuses = [], []
+    driver = add(DriverNode, backend=backend, use_sim_time=False,
+                 parameters={"sample_time": 0.02})
+    probe = add(Node, "controller")
+    command = probe.create_publisher(Float64, "actuator_command", SAMPLE_QOS)
+
+    def on_voltage(msg):
+        voltages.append(msg.data)
+        command.publish(Float64(data=volts))
+
+    probe.create_subscription(Float64, "voltage", on_voltage, SAMPLE_QOS)
+    probe.create_subscription(DiagnosticArray, "/diagnostics",
+                              lambda m: statuses.extend(m.status), SAMPLE_QOS)
+    return driver, voltages, statuses
+
 def run_closed_loop(backend):
     """The graph of the closed-loop experiment, lock-step; returns [(sim time, degC)]."""
     from rclpy.node import Node
@@ -710,29 +735,14 @@ def test_the_graph_closes_the_loop_through_the_emulated_daq_as_with_the_simulate
 def test_the_driver_on_this_backend_survives_an_unplug_and_resumes_with_zero_volts_first():
     """Real-time driver (its own timer), a stand-in controller answering each sample with
     1.5 V; the cable is pulled and plugged back."""
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from rclpy.node import Node
-    from std_msgs.msg import Float64
+    from diagnostic_msgs.msg import DiagnosticStatus
 
-    from pt326_driver.driver_node import DriverNode
-    from pt326_driver.node_tools import SAMPLE_QOS
 
     bus = EmulatedBus()
     box = bus.add_box("01AA0001", analog_input=lambda pin: 2.0 if pin == 0 else 0.0)
     backend = Usb1208fsBackend(hid_module=bus.module("hidraw"))
-    voltages, statuses = [], []
     with isolated_graph() as (graph, add):
-        add(DriverNode, backend=backend, use_sim_time=False, parameters={"sample_time": 0.02})
-        probe = add(Node, "controller")
-        command = probe.create_publisher(Float64, "actuator_command", SAMPLE_QOS)
-
-        def on_voltage(msg):
-            voltages.append(msg.data)
-            command.publish(Float64(data=1.5))
-
-        probe.create_subscription(Float64, "voltage", on_voltage, SAMPLE_QOS)
-        probe.create_subscription(DiagnosticArray, "/diagnostics",
-                                  lambda m: statuses.extend(m.status), SAMPLE_QOS)
+        _, voltages, statuses = driver_answered_with(add, backend, 1.5)
         assert graph.spin_until(lambda: box.aout_counts[0] == 1500 and len(voltages) > 10, 20)
         assert voltages[-1] == pytest.approx(2.0, abs=0.005)
 

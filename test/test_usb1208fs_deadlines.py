@@ -279,28 +279,13 @@ def run_driver_through_a_hang(backend, box, hang, slow_recovery=True):
     ``hang()`` hangs the box mid-run. Returns what the test needs to look at. With
     ``slow_recovery`` the box stays hung for seconds, long enough for the diagnostics (once a
     second) to report it."""
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from rclpy.node import Node
-    from std_msgs.msg import Float64
-    from test_usb1208fs import isolated_graph
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from test_usb1208fs import driver_answered_with, isolated_graph
 
-    from pt326_driver.driver_node import DriverNode
-    from pt326_driver.node_tools import SAMPLE_QOS
 
-    voltages, statuses, seen = [], [], {}
+    seen = {}
     with isolated_graph() as (graph, add):
-        driver = add(DriverNode, backend=backend, use_sim_time=False,
-                     parameters={"sample_time": 0.02})
-        probe = add(Node, "controller")
-        command = probe.create_publisher(Float64, "actuator_command", SAMPLE_QOS)
-
-        def on_voltage(msg):
-            voltages.append(msg.data)
-            command.publish(Float64(data=1.5))
-
-        probe.create_subscription(Float64, "voltage", on_voltage, SAMPLE_QOS)
-        probe.create_subscription(DiagnosticArray, "/diagnostics",
-                                  lambda m: statuses.extend(m.status), SAMPLE_QOS)
+        driver, voltages, statuses = driver_answered_with(add, backend, 1.5)
         assert graph.spin_until(lambda: box.aout_counts[0] == 1500 and len(voltages) > 10, 20)
         before = len(box.aout_log)
         hang()

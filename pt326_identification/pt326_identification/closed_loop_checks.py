@@ -174,15 +174,20 @@ def bench_step_check(config: SwitchingPIConfig, t_from: float, t_to: float,
                                              output_max=config.output_max),
                    calibration=Calibration(params.calibration), initial_setpoint=t_from)
     t, y, r, u = run.t, run.temperature, run.setpoint, run.command
-    n = len(t)
+    return BenchStep(step_check_metrics(t, y, r, u, config, n_hold, t_from, t_to), t, y, r, u)
+
+
+def step_check_metrics(t, y, r, u, config: SwitchingPIConfig, n_hold: int, y_from: float,
+                       y_to: float) -> LoopMetrics:
+    """The step's metrics and how long the actuator sat at a limit on the way to 90 % of the
+    step, for a check that held ``y_from`` for ``n_hold`` samples (the simulated bench's and
+    the identified model's)."""
     try:
         m = step_metrics(t, y, r)[-1]
-    except (IndexError, ValueError):  # control.step_info: the response never got going
-        return BenchStep(LoopMetrics(None, None, None), t, y, r, u)
+    except (IndexError, ValueError):  # the response never got going
+        return LoopMetrics(None, None, None)
     at_limit = (u <= config.output_min + 1e-9) | (u >= config.output_max - 1e-9)
-    progress = (y[n_hold:] - t_from) / (t_to - t_from)
-    reached = np.flatnonzero(progress >= 0.9)
-    rise_end = n_hold + (int(reached[0]) if len(reached) else n - n_hold)
-    saturated = float(np.sum(at_limit[n_hold:rise_end]) * ts)  # until 90 % of the step
-    metrics = LoopMetrics(m.rise_time_s, m.settling_time_s, m.overshoot_pct, saturated)
-    return BenchStep(metrics, t, y, r, u)
+    reached = np.flatnonzero((y[n_hold:] - y_from) / (y_to - y_from) >= 0.9)
+    rise_end = n_hold + (int(reached[0]) if len(reached) else len(t) - n_hold)
+    saturated = float(np.sum(at_limit[n_hold:rise_end]) * config.sample_time)
+    return LoopMetrics(m.rise_time_s, m.settling_time_s, m.overshoot_pct, saturated)

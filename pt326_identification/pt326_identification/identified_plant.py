@@ -27,9 +27,8 @@ from scipy.optimize import brentq
 
 from pt326_control.controllers import DEFAULT_FORM, controller_class
 from pt326_control.controllers.switching_pi import SwitchingPIConfig
-from pt326_control.step_metrics import step_metrics
 
-from .closed_loop_checks import BenchStep, LoopMetrics
+from .closed_loop_checks import BenchStep, step_check_metrics
 
 
 @dataclass(frozen=True)
@@ -128,19 +127,6 @@ class IdentifiedPlant:
         return self.temperature + noise
 
 
-def _metrics(t, y, r, u, config: SwitchingPIConfig, n_hold: int, y_from: float,
-             y_to: float) -> LoopMetrics:
-    try:
-        m = step_metrics(t, y, r)[-1]
-    except (IndexError, ValueError):  # the response never got going
-        return LoopMetrics(None, None, None)
-    at_limit = (u <= config.output_min + 1e-9) | (u >= config.output_max - 1e-9)
-    reached = np.flatnonzero((y[n_hold:] - y_from) / (y_to - y_from) >= 0.9)
-    rise_end = n_hold + (int(reached[0]) if len(reached) else len(t) - n_hold)
-    saturated = float(np.sum(at_limit[n_hold:rise_end]) * config.sample_time)
-    return LoopMetrics(m.rise_time_s, m.settling_time_s, m.overshoot_pct, saturated)
-
-
 def model_step_check(config: SwitchingPIConfig, y_from: float, y_to: float,
                      regional: RegionalModels, duration_s: float = 40.0,
                      form: str = DEFAULT_FORM) -> BenchStep:
@@ -162,4 +148,4 @@ def model_step_check(config: SwitchingPIConfig, y_from: float, y_to: float,
         u[k] = controller.update(r[k], y[k]).output
         plant.set_input(u[k])
         plant.step(ts)
-    return BenchStep(_metrics(t, y, r, u, config, n_hold, y_from, y_to), t, y, r, u)
+    return BenchStep(step_check_metrics(t, y, r, u, config, n_hold, y_from, y_to), t, y, r, u)

@@ -230,7 +230,7 @@ def region_of(u: float, bounds: tuple[float, ...], current: int, hysteresis: flo
 
 
 class SwitchingLaw(Controller):
-    """The region bookkeeping both switching forms share."""
+    """The region bookkeeping every switching form shares."""
 
     parameters = PARAMETERS
     config: SwitchingPIConfig
