@@ -6,7 +6,6 @@ itself: it describes the machine a figure was measured on and formats what a scr
 
 from __future__ import annotations
 
-import inspect
 import math
 import os
 import platform
@@ -146,29 +145,15 @@ def mem_available_mb() -> float:
 
 # ---- the graph under test -----------------------------------------------------------------
 def make_graph(namespace: str = "", domain_id: int | None = None, discoverable: bool = False,
-               executor: str = "single"):
-    """An :class:`InProcessGraph`. ``discoverable``: reachable from other processes (needed
-    when a node runs elsewhere). The class is being changed by another engineer (an
-    ``isolated`` argument, discovery off by default); this works with both versions.
-
-    ``executor="events"`` is a what-if, not the code as it is: the graph's
-    ``SingleThreadedExecutor`` is replaced (before any node is added) by rclpy's
-    ``rclpy.experimental.EventsExecutor``, to measure what the executor costs."""
+               executor: str | None = None):
+    """An :class:`InProcessGraph` as the project builds it. ``discoverable``: reachable from
+    other processes (needed when a node runs elsewhere). ``executor``: ``"events"`` (rclpy's
+    EventsExecutor) or ``"single"`` (the SingleThreadedExecutor); None = the project's choice
+    (``pt326_driver/executors.py``: $PT326_EXECUTOR, else the EventsExecutor)."""
     from pt326_driver.in_process_graph import InProcessGraph
 
-    kwargs = {"namespace": namespace, "domain_id": domain_id}
-    if "isolated" in inspect.signature(InProcessGraph.__init__).parameters:
-        kwargs["isolated"] = not discoverable
-    elif discoverable:
-        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    graph = InProcessGraph(**kwargs)
-    if executor == "events":
-        from rclpy.experimental import EventsExecutor
-        graph.executor.shutdown()
-        graph.executor = EventsExecutor(context=graph.context)
-    elif executor != "single":
-        raise ValueError(f"unknown executor {executor!r}")
-    return graph
+    return InProcessGraph(namespace=namespace, domain_id=domain_id,
+                          isolated=not discoverable, executor=executor)
 
 
 # ---- markdown -----------------------------------------------------------------------------

@@ -3,18 +3,21 @@
 What it measures
 ----------------
 * **Graph**: the closed loop exactly as ``pt326_control.experiment.run_closed_loop`` builds it
-  — one :class:`InProcessGraph` (one rclpy context, one ``SingleThreadedExecutor``), the
-  ``driver`` (simulated backend, ``lockstep: true``, publishing /clock), ``calibration``,
-  ``switching_pi`` (its defaults: the paper's eq. 3 gains, positional form), ``setpoint_profile``
-  (the main job's 35 -> 45 -> 55 -> 45 -> 35 degC profile, ``absolute_time``) and the bag
-  recorder (MCAP, every graph topic) — and times only the loop: from ``driver.start()`` until
-  the driver's sim time reaches the profile's end (graph construction, discovery, the drain
-  and the bag's read-back are outside the window). One loop iteration = one sample: /clock and
-  ``voltage`` published, ``temperature`` converted, ``actuator_command`` answered, the plant
-  advanced by Ts. Reported as iterations per second and as a multiple of real time at
-  Ts = 0.1 s (iterations/s x Ts), with the process CPU time over the window (all threads, the
-  DDS ones too) and the number of lock-step timeouts (samples the driver moved on without an
-  answer; must be 0 for the figure to mean anything).
+  — one :class:`InProcessGraph` (one rclpy context, the project's executor: rclpy's
+  ``EventsExecutor``, ``pt326_driver/executors.py``), the ``driver`` (simulated backend,
+  ``lockstep: true``, publishing /clock), ``calibration``, ``switching_pi`` (its defaults: the
+  paper's eq. 3 gains, positional form), ``setpoint_profile`` (the main job's 35 -> 45 -> 55 ->
+  45 -> 35 degC profile, ``absolute_time``) and the bag recorder (MCAP, every graph topic) —
+  and times only the loop: from ``driver.start()`` until the driver's sim time reaches the
+  profile's end (graph construction, discovery, the drain and the bag's read-back are outside
+  the window). One loop iteration = one sample: /clock and ``voltage`` published,
+  ``temperature`` converted, ``actuator_command`` answered, the plant advanced by Ts. Reported
+  as iterations per second and as a multiple of real time at Ts = 0.1 s (iterations/s x Ts),
+  with the process CPU time over the window (all threads, the DDS ones too) and the number of
+  lock-step timeouts (samples the driver moved on without an answer; must be 0 for the figure
+  to mean anything). The same graph is also run on the ``SingleThreadedExecutor``
+  (``executor="single"``, what ``PT326_EXECUTOR=single`` or an rclpy without the
+  EventsExecutor gives).
 * **Pure cores**: the same loop with no middleware, in one Python loop —
   ``PT326Plant.measure`` -> ``Calibration.temperature`` -> ``SetpointProfile.value_at`` ->
   the controller's ``update`` -> ``PT326Plant.set_input`` -> ``PT326Plant.step(Ts)``, the same plant
@@ -30,13 +33,9 @@ What it measures
   handlers: what every rclpy node carries) and, as a second reference, ``minimal`` nodes
   (``start_parameter_services=False``, ``enable_rosout=False``, no default QoS event handlers).
   The graph's rate is given as a fraction of the bare graph's, measured in the same run.
-* **What-if**: the same graph with the InProcessGraph's ``SingleThreadedExecutor`` replaced by
-  ``rclpy.experimental.EventsExecutor`` (swapped in by this script before any node is added;
-  no project code changes), to show what the executor costs. Labelled as such everywhere.
-  ``--what-if`` adds two more, each patching rclpy's ``Node`` for the run only (no project code
-  changes): *lean nodes* (no parameter services, no /rosout, no default QoS event handlers: the
-  wait set shrinks from about 124 entities to about 24) on the SingleThreadedExecutor, and lean
-  nodes on the EventsExecutor.
+* **What-if** (``--what-if``): the same graph with *lean nodes* (rclpy's ``Node`` patched for
+  the run only: no parameter services, no /rosout, no default QoS event handlers; the wait set
+  shrinks from about 120 entities to about 24), on both executors.
 * For reference, one call of ``run_closed_loop`` itself (full mode only): the wall time it
   reports (graph build, discovery, loop, drain, shutdown), and the whole call timed here
   (also the bag read-back, the figure and the metrics).
@@ -69,10 +68,11 @@ def _profile(quick: bool):
     return paper_experiment()
 
 
-def graph_run(profile, workdir: Path, executor: str = "single", lean: bool = False) -> dict:
-    """One lock-step run through the graph, built as run_closed_loop builds it
-    (``executor="events"``: the what-if with rclpy's EventsExecutor; ``lean``: the what-if
-    with every node built without parameter services, /rosout and QoS event handlers)."""
+def graph_run(profile, workdir: Path, executor: str | None = None,
+              lean: bool = False) -> dict:
+    """One lock-step run through the graph, built as run_closed_loop builds it (``executor``:
+    None = the project's, "events" or "single"; ``lean``: the what-if with every node built
+    without parameter services, /rosout and QoS event handlers)."""
     import contextlib
 
     from pt326_control.controller_node import ControllerNode
@@ -172,7 +172,7 @@ class _LeanNodes:
         rn.Node.__init__, rn.PublisherEventCallbacks, rn.SubscriptionEventCallbacks = self._saved
 
 
-def bare_run(iterations: int, executor: str = "single", minimal: bool = False) -> dict:
+def bare_run(iterations: int, executor: str | None = None, minimal: bool = False) -> dict:
     """The bare ring source -> relay -> sink -> source, ``iterations`` round trips."""
     import contextlib
 
@@ -257,20 +257,20 @@ def reference_run_closed_loop(profile, workdir: Path) -> dict:
 #: The loops each repetition runs, in this order (graph and references back to back).
 #: (key, label, executor, what)
 LOOPS = [
-    ("graph", "graph: lock-step through DDS (driver, calibration, switching_pi, setpoint, bag)",
-     "single", "graph"),
-    ("bare", "bare graph: source -> relay -> sink -> source, default rclpy nodes", "single",
-     "bare"),
+    ("graph", "graph: lock-step through DDS (driver, calibration, switching_pi, setpoint, bag), "
+     "EventsExecutor (the project's)", "events", "graph"),
+    ("bare", "bare graph: source -> relay -> sink -> source, default rclpy nodes, "
+     "EventsExecutor", "events", "bare"),
+    ("graph_single", "the same graph on the SingleThreadedExecutor", "single", "graph"),
+    ("bare_single", "bare graph on the SingleThreadedExecutor", "single", "bare"),
     ("bare_minimal", "bare graph, minimal nodes (no parameter services, /rosout, QoS event "
-     "handlers)", "single", "bare_minimal"),
-    ("events", "what-if: the same graph, rclpy `EventsExecutor` swapped in (no code changed)",
-     "events", "graph"),
-    ("bare_events", "bare graph on the `EventsExecutor`", "events", "bare"),
+     "handlers), SingleThreadedExecutor", "single", "bare_minimal"),
 ]
 WHAT_IF_LOOPS = [
-    ("graph_lean", "what-if: the same graph, lean nodes (no parameter services, /rosout, QoS "
-     "event handlers; rclpy patched for the run)", "single", "graph_lean"),
-    ("events_lean", "what-if: lean nodes on the `EventsExecutor`", "events", "graph_lean"),
+    ("events_lean", "what-if: the graph with lean nodes (no parameter services, /rosout, QoS "
+     "event handlers; rclpy patched for the run), EventsExecutor", "events", "graph_lean"),
+    ("single_lean", "what-if: lean nodes on the SingleThreadedExecutor", "single",
+     "graph_lean"),
 ]
 
 
@@ -322,20 +322,20 @@ def run(quick: bool = False, repeats: int | None = None, what_if: bool = False) 
 
     ratios = [p["it_per_s"] / g["it_per_s"] for g, p in zip(runs["graph"], pure)]
     of_bare = per_rep("graph", "bare")
-    events_of_bare = per_rep("events", "bare_events")
-    e_speedup = per_rep("events", "graph")
+    single_of_bare = per_rep("graph_single", "bare_single")
+    e_speedup = per_rep("graph", "graph_single")
     for key, label, *_ in loops:
         print(f"{label}: median {med[key]:.1f} it/s = {med[key] * TS:.1f}x real time "
               f"(runs {C.spread(r['it_per_s'] for r in runs[key])}); {cpu[key]:.0f} us process "
               f"CPU per iteration" + (f"; lock-step timeouts {timeouts[key]}"
-                                      if key in ("graph", "events") else ""))
+                                      if key in ("graph", "graph_single") else ""))
     print(f"pure cores, one loop: median {p_med:.1f} it/s = {p_med * TS:.0f}x real time "
           f"(runs {C.spread(r['it_per_s'] for r in pure)} it/s)")
-    print(f"graph / bare graph, SingleThreadedExecutor: {C.median(of_bare):.2f} (per repetition "
-          f"{C.spread(of_bare)}); on the EventsExecutor: {C.median(events_of_bare):.2f} "
-          f"(per repetition {C.spread(events_of_bare)}); goal >= 0.70")
+    print(f"graph / bare graph, EventsExecutor: {C.median(of_bare):.2f} (per repetition "
+          f"{C.spread(of_bare)}); on the SingleThreadedExecutor: {C.median(single_of_bare):.2f} "
+          f"(per repetition {C.spread(single_of_bare)}); goal >= 0.70")
     print(f"ratio pure/graph: {p_med / g_med:.1f} (per repetition {C.spread(ratios)}); "
-          f"EventsExecutor / SingleThreadedExecutor on the graph: {C.median(e_speedup):.2f}x")
+          f"the graph, EventsExecutor / SingleThreadedExecutor: {C.median(e_speedup):.2f}x")
     print("pure loop, median cost per call (us): "
           + ", ".join(f"{k} {v:.1f}" for k, v in breakdown.items()))
     print(f"sanity: final plant temperature graph {runs['graph'][0]['final_temperature']:.2f} "
@@ -362,15 +362,14 @@ def run(quick: bool = False, repeats: int | None = None, what_if: bool = False) 
           C.md_table(["loop", "iterations/s (median)", "runs min..max", "x real time",
                       "CPU us/iteration"], rows), "",
           f"- Graph / bare graph (same executor, same repetition): **{C.median(of_bare):.2f}** "
-          f"on the SingleThreadedExecutor (per repetition {C.spread(of_bare)}), "
-          f"**{C.median(events_of_bare):.2f}** on the EventsExecutor (per repetition "
-          f"{C.spread(events_of_bare)}); goal >= 0.70 and >= 150x real time.",
+          f"on the EventsExecutor (per repetition {C.spread(of_bare)}), "
+          f"**{C.median(single_of_bare):.2f}** on the SingleThreadedExecutor (per repetition "
+          f"{C.spread(single_of_bare)}); goals >= 0.70 and >= 150x real time.",
           f"- Ratio pure/graph: **{p_med / g_med:.1f}** (per repetition {C.spread(ratios)}); "
-          f"lock-step timeouts in the graph runs: {timeouts['graph']}.",
-          f"- What-if EventsExecutor / SingleThreadedExecutor on the graph: "
-          f"**{C.median(e_speedup):.2f}x** (per repetition {C.spread(e_speedup)}; lock-step "
-          f"timeouts {timeouts['events']}); experimental in rclpy, measured here to show what "
-          "the executor costs (docs/performance.md).",
+          f"lock-step timeouts in the graph runs: {timeouts['graph']} (EventsExecutor), "
+          f"{timeouts['graph_single']} (SingleThreadedExecutor).",
+          f"- The graph, EventsExecutor / SingleThreadedExecutor: **{C.median(e_speedup):.2f}x** "
+          f"(per repetition {C.spread(e_speedup)}).",
           "- Pure loop, median cost per call: "
           + ", ".join(f"`{k}` {v:.1f} us" for k, v in breakdown.items()) + "."]
     if rcl:
@@ -383,10 +382,10 @@ def run(quick: bool = False, repeats: int | None = None, what_if: bool = False) 
             "graph_it_per_s": g_med, "graph_x_real_time": g_med * TS,
             "graph_cpu_us_per_it": cpu["graph"], "pure_it_per_s": p_med,
             "pure_x_real_time": p_med * TS, "ratio": p_med / g_med, "ratios": ratios,
-            "graph_of_bare": C.median(of_bare), "events_graph_of_bare": C.median(events_of_bare),
+            "graph_of_bare": C.median(of_bare), "single_graph_of_bare": C.median(single_of_bare),
             "lockstep_timeouts": timeouts["graph"], "breakdown_us": breakdown,
             "medians_it_per_s": med, "cpu_us_per_it": cpu,
-            "events_executor_it_per_s": med["events"],
+            "single_executor_it_per_s": med["graph_single"],
             "events_executor_speedup": C.median(e_speedup),
             "runs": runs, "run_closed_loop": rcl, "pure_runs": pure,
             "markdown": "\n".join(md)}

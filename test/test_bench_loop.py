@@ -134,3 +134,23 @@ def test_lockstep_needs_a_simulated_bench():
     b.simulated = False
     with pytest.raises(ValueError, match="simulated backend"):
         BenchLoop(b, HeaterInterlock(), 0.1, lockstep=True)
+
+
+def test_real_time_counts_the_periods_a_stalled_machine_skipped_and_keeps_the_plant_in_time():
+    bench = loop(lockstep=False, command_timeout_samples=3)
+    bench.start(now=100.0)
+    bench.command(2.0, now=100.01)
+    assert bench.step(now=100.1).logs == [] and bench.missed_deadlines == 0
+    tick = bench.step(now=100.2 + 0.004)  # jitter well inside a period is no miss
+    assert bench.missed_deadlines == 0 and tick.voltage is not None
+    plant_time = bench.backend.plant.time
+    tick = bench.step(now=100.6)  # four periods since the last tick: three went by unticked
+    assert bench.missed_deadlines == 3
+    assert [level for level, _ in tick.logs] == ["warn", "warn"]  # the miss; the watchdog
+    assert "3 sample period(s)" in tick.logs[0][1]
+    # the simulated plant lived through all four periods, as a real bench would
+    assert bench.backend.plant.time == pytest.approx(plant_time + 0.4)
+    assert bench.sim_time == pytest.approx(0.6)
+    # ...and the command watchdog counted them: 6 periods without a command > 3
+    assert tick.applied == 0.0 and bench.interlock.watchdog_expired
+    assert bench.health().values["missed_deadlines"] == 3

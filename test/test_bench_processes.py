@@ -43,7 +43,7 @@ def test_a_namespaced_bench_in_processes_is_recorded_and_reported(tmp_path):
         procs.append(profile)
         profile.wait_for(lambda line: "profile finished" in line, timeout=60)
         mark = len(record.lines)
-        record.wait_for(recorded(["setpoint"], 100), after=mark, timeout=30)
+        record.wait_for(recorded(["setpoint"], 2), after=mark, timeout=30)  # both steps in
         for proc in reversed(procs[1:]):  # the recorder last: it keeps the others' last words
             assert proc.stop() == 0, proc.output
         assert "heater at 0 V" in procs[1].output

@@ -50,3 +50,10 @@ def test_range_check():
 def test_bad_calibrations_are_refused(coefficients, signal_range, reason):
     with pytest.raises(CalibrationError, match=reason):
         Calibration(coefficients, signal_range)
+
+
+def test_the_calibration_equals_numpys_polyval_bit_for_bit():
+    cal = Calibration()
+    grid = np.linspace(-3.5, 9.0, 5001)
+    assert [cal.temperature(float(v)) for v in grid] == [
+        float(np.polyval(cal.coefficients, v)) for v in grid]

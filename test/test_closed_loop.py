@@ -18,6 +18,8 @@ from pt326_driver.backends.simulated import PARAMETERS as SIM_PARAMETERS
 from pt326_driver.backends.simulated import backend_from_parameters
 from pt326_driver.calibration_node import CalibrationNode
 from pt326_driver.driver_node import DriverNode
+from pt326_driver.executors import ENV as EXECUTOR_ENV
+from pt326_driver.executors import events_available
 from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
 from pt326_driver.parameter_schema import Param, Schema
 from pt326_driver.params_files import node_values, read_params_file
@@ -37,7 +39,12 @@ def main_job_loop():
     return controllers.make_controller(values["form"], values), backend_from_parameters(sim)
 
 
-def test_the_simulation_equals_the_lockstep_graph_sample_for_sample(tmp_path):
+@pytest.mark.parametrize("executor", ["events", "single"])
+def test_the_simulation_equals_the_lockstep_graph_sample_for_sample(tmp_path, monkeypatch,
+                                                                     executor):
+    if executor == "events" and not events_available():
+        pytest.skip("this rclpy has no EventsExecutor")
+    monkeypatch.setenv(EXECUTOR_ENV, executor)  # on both executors the graph keeps time
     profile = paper_experiment()
     # the main job's file, with a lock-step timeout no stall of this machine reaches: a
     # timeout moves the plant on without the answer, which the simulation never does

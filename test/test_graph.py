@@ -75,7 +75,9 @@ def test_the_bag_holds_every_sample(three_regions):
         assert np.allclose(np.diff(t), 0.1, rtol=0, atol=1e-6), topic
     applied = scalar_series(msgs, "/applied_command").t
     assert np.allclose(np.diff(applied[:-1]), 0.1, rtol=0, atol=1e-6)
-    assert applied[-1] == pytest.approx(applied[-2], abs=1e-6)  # the final 0 V, at the stop
+    # each hold is stamped as it arrived, before the next sample's /clock (the start of the
+    # interval it was held over); the final 0 V at the last sample, when the driver stopped
+    assert applied[-1] == pytest.approx(applied[-2] + 0.1, abs=1e-6)
 
 
 def test_every_node_reports_its_health_by_name_and_nothing_is_wrong(three_regions):
@@ -92,7 +94,8 @@ def test_every_node_reports_its_health_by_name_and_nothing_is_wrong(three_region
         expected_warn = s.name == "pt326 /driver" and s.message == waiting
         assert s.level == (s.WARN if expected_warn else s.OK), (s.name, s.message)
     driver = [s.message for s in statuses if s.name == "pt326 /driver"]
-    assert driver[-1] == "sampling"
+    stop = driver.index("stopped: heater at 0 V")  # its last status, from the stop on
+    assert set(driver[stop:]) == {"stopped: heater at 0 V"} and driver[stop - 1] == "sampling"
     assert waiting not in driver[driver.index("sampling"):]  # only before the first sample
     controller = [s for s in statuses if s.name == "pt326 /switching_pi"]
     assert controller[-1].message == "controlling, region 3"  # 55 degC at the end

@@ -181,3 +181,17 @@ def test_step_length_does_not_change_the_trajectory():
         for _ in range(10):
             b.step(0.01)
     assert a.temperature == pytest.approx(b.temperature, abs=1e-9)
+
+
+def test_the_plain_python_pchip_equals_scipys_bit_for_bit_inside_and_outside_the_points():
+    from scipy.interpolate import PchipInterpolator
+
+    from pt326_sim.plant import PlantParams, ScalarPiecewiseCubic
+
+    for points in (PlantParams().rise_points, PlantParams().time_constant_points):
+        u, y = zip(*points)
+        reference = PchipInterpolator(u, y, extrapolate=True)
+        fast = ScalarPiecewiseCubic(reference)
+        grid = np.concatenate([np.linspace(-1.0, 5.0, 6001), np.asarray(u, dtype=float)])
+        assert [fast(float(x)) for x in grid] == [float(reference(x)) for x in grid]
+

@@ -32,6 +32,11 @@ from pt326_driver.node_tools import (
 from .control_loop import ControlLoop, LoopConfig, loop_parameters
 from .controllers import all_parameters, controller_class
 
+#: wall seconds between two looks for a temperature that stopped coming
+WATCH_PERIOD = 0.1
+#: diagnostics once a second: every this many looks
+DIAGNOSTICS_EVERY = 10
+
 
 def build(values: dict) -> tuple[LoopConfig, str, object]:
     """The whole parameter set -> (loop config, form, the law's config); raises with the
@@ -56,9 +61,10 @@ class ControllerNode(Node):
                                               DIAGNOSTICS_QOS)
         self.create_subscription(Temperature, "temperature", self._on_temperature, SAMPLE_QOS)
         self.create_subscription(Float64, "setpoint", self._on_setpoint, SAMPLE_QOS)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
-        self.create_timer(0.1, self._watch_temperature, clock=steady)
+        # one timer: the staleness watch, and the diagnostics on every tenth of its ticks
+        self._watch_ticks = 0
+        self.create_timer(WATCH_PERIOD, self._watch_temperature,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"controller up: form {form}, waiting for a setpoint")
 
     @property
@@ -105,6 +111,14 @@ class ControllerNode(Node):
         warning = self.loop.watch(self._now())
         if warning:
             self.get_logger().warn(warning)
+        if self._watch_ticks % DIAGNOSTICS_EVERY == 0:
+            self._publish_diagnostics()
+        self._watch_ticks += 1
+
+    def shutdown(self) -> None:
+        """The last status, so a run shorter than a diagnostics period still has one."""
+        if self.context.ok():
+            self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:
         self._diag_pub.publish(health_array(self, status_name(self),

@@ -4,9 +4,11 @@ The schedule comes from the parameters ``setpoints`` and ``durations`` (one dura
 per setpoint), or from ``file`` (CSV or YAML, see setpoint_profile.py) when that is set. Time
 is the node's clock from its first tick, so under ``use_sim_time`` the schedule follows the
 simulated clock (``absolute_time``: against the clock itself, for a simulated clock that
-starts at 0). The current setpoint is published every ``publish_period`` seconds, so a
-controller that joins late still gets it. With ``repeat`` the schedule starts again at its end;
-otherwise the last setpoint is held.
+starts at 0). The schedule is looked at every ``check_period`` seconds: a new setpoint is
+published at the first look after its step begins, and an unchanged one again every
+``republish_period`` seconds, so a controller that joins late still gets it (a lock-step run
+does not pay for a setpoint message and its deliveries at every sample). With ``repeat`` the
+schedule starts again at its end; otherwise the last setpoint is held.
 """
 
 from __future__ import annotations
@@ -40,8 +42,12 @@ PARAMETERS = Schema((
     Param("repeat", False, "Start again at the end", read_only=True),
     Param("absolute_time", False, "Read the schedule against the clock itself (a simulated "
           "clock that starts at 0) instead of from the first tick", read_only=True),
-    Param("publish_period", 0.1, "Seconds between publications", read_only=True,
+    Param("check_period", 0.1, "Seconds between looks at the schedule: a new setpoint is "
+          "published at the first look after its step begins", read_only=True,
           bounds=(1e-3, 60.0)),
+    Param("republish_period", 1.0, "Seconds after which an unchanged setpoint is published "
+          "again (a controller that joins late gets it); 0 = at every look", read_only=True,
+          bounds=(0.0, 3600.0)),
 ), "setpoint profile")
 
 
@@ -64,7 +70,9 @@ class SetpointProfileNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                               DIAGNOSTICS_QOS)
         self._current: float | None = None
-        self.create_timer(self.params["publish_period"], self._tick)
+        self._published_at: float | None = None  # schedule time of the last publication
+        self.republish_period = self.params["republish_period"]
+        self.create_timer(self.params["check_period"], self._tick)
         self.create_timer(1.0, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"setpoint profile up: {list(self.profile.values)} degC, "
@@ -85,8 +93,18 @@ class SetpointProfileNode(Node):
             elif not self.finished:
                 self.finished = True
                 self.get_logger().info("profile finished; holding the last setpoint")
-        self._current = self.profile.value_at(t)
-        self._pub.publish(Float64(data=self._current))
+        value = self.profile.value_at(t)
+        due = (value != self._current or self._published_at is None
+               or not 0.0 <= t - self._published_at < self.republish_period - 1e-9)
+        self._current = value
+        if due:
+            self._published_at = t
+            self._pub.publish(Float64(data=value))
+
+    def shutdown(self) -> None:
+        """The last status, so a run shorter than a diagnostics period still has one."""
+        if self.context.ok():
+            self._publish_diagnostics()
 
     def _publish_diagnostics(self) -> None:
         message = ("waiting for the clock" if self._current is None else

@@ -11,7 +11,12 @@ written as soon as it arrives and held over [t_k, t_k + Ts]; then V[k+1].
 * lock-step (simulated backends only): the loop advances the plant one sample when the command
   answering the newest sample arrives (:meth:`command`), or after ``lockstep_timeout`` wall
   seconds without it (:meth:`watch`), and reports the simulated time to publish on /clock;
-* real time: the node's timer calls :meth:`step` every ``sample_time``.
+* real time: the node's timer calls :meth:`step` every ``sample_time``. The loop does not trust
+  the tick count: each tick reads the steady clock, and when more than one period has gone by
+  since the last (a stalled machine, or rcl skipping a tick that ran a period late) the periods
+  in between are counted as missed deadlines (on diagnostics, a warning), held at the output
+  the bench had (the simulated plant is advanced over them, as a real one would be), and
+  counted by the command watchdog.
 
 Faults. A backend error (I/O, unplugged DAQ) -> 0 V attempted, the device closed, no samples
 (nothing made up) until :meth:`reopen_if_faulted` (called once a second) opens it again, 0 V
@@ -71,6 +76,8 @@ class BenchLoop:
         self.applied = HEATER_OFF  # the volts the bench holds now, as far as we know
         self._waiting_since: float | None = None
         self._watchdog_reported = False
+        self._last_tick: float | None = None  # real time: the steady clock at the last tick
+        self.missed_deadlines = 0  # real time: sample periods that went by without a tick
 
     # ---- life cycle ---------------------------------------------------------------------
     def open(self) -> None:
@@ -84,6 +91,8 @@ class BenchLoop:
             self.started = True
             if self.lockstep:
                 self._sample(tick, now)
+            else:
+                self._last_tick = now
         return tick
 
     def pause(self) -> None:
@@ -177,8 +186,21 @@ class BenchLoop:
         """Real time: one sample period has passed (the node's timer)."""
         tick = Tick()
         if not self.stopped:
-            self._advance(tick, now)
+            periods = self._periods_since_last_tick(now)
+            if periods > 1:
+                self.missed_deadlines += periods - 1
+                tick.log("warn", f"{periods - 1} sample period(s) went by without a tick "
+                                 f"({now - self._last_tick:.3f} s "
+                                 "since the last): missed deadlines")
+            self._last_tick = now
+            self._advance(tick, now, periods)
         return tick
+
+    def _periods_since_last_tick(self, now: float) -> int:
+        """Whole sample periods since the last tick, by the steady clock (>= 1)."""
+        if self._last_tick is None:
+            return 1
+        return max(1, round((now - self._last_tick) / self.sample_time))
 
     def watch(self, now: float) -> Tick:
         """Lock-step: move on when the answer to the newest sample is overdue."""
@@ -189,10 +211,12 @@ class BenchLoop:
             self._advance(tick, now)
         return tick
 
-    def _advance(self, tick: Tick, now: float) -> None:
-        """Hold the output over one sample, let it pass, take the next sample."""
+    def _advance(self, tick: Tick, now: float, periods: int = 1) -> None:
+        """Hold the output over one sample (``periods`` when ticks were missed), let it pass,
+        take the next sample."""
         il = self.interlock
-        il.sample_passed()
+        for _ in range(periods):
+            il.sample_passed()
         if il.watchdog_expired and not self._watchdog_reported and not il.tripped:
             self._watchdog_reported = True
             tick.log("warn", f"no actuator_command for {il.samples_since_command} samples: "
@@ -201,8 +225,8 @@ class BenchLoop:
         self._write(u, tick)
         if self.fault is None:
             tick.applied = u
-        self.backend.advance(self.sample_time)
-        self.sim_time += self.sample_time
+        self.backend.advance(self.sample_time * periods)
+        self.sim_time += self.sample_time * periods
         self._sample(tick, now)
 
     def _sample(self, tick: Tick, now: float) -> None:
@@ -272,7 +296,12 @@ class BenchLoop:
         il = self.interlock
         level, message = OK, "sampling"
         conflict = self.arbiter.problem()
-        if self.fault is not None:
+        if self.stopped and self.heater_off_confirmed:
+            level, message = OK, "stopped: heater at 0 V"
+        elif self.stopped:
+            level, message = ERROR, ("stopped, but 0 V could not be confirmed: switch the heater "
+                                     "off at the bench")
+        elif self.fault is not None:
             level, message = ERROR, f"bench unreachable: {self.fault}"
         elif conflict:
             level, message = ERROR, f"{conflict}; heater held at 0 V"
@@ -296,6 +325,7 @@ class BenchLoop:
                   "command_publishers": ", ".join(self.arbiter.publishers) or "-",
                   "ignored_commands": self.arbiter.ignored,
                   "missed_lockstep_samples": self.handshake.missed,
+                  "missed_deadlines": self.missed_deadlines,
                   "sim_time_s": f"{self.sim_time:.1f}", **self.backend.describe()}
         il.refused = self.arbiter.ignored = 0
         return Health(level, message, values)

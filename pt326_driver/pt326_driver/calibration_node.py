@@ -96,6 +96,11 @@ class CalibrationNode(Node):
         self._pub.publish(out)
         self._published += 1
 
+    def shutdown(self) -> None:
+        """The last status, so a run shorter than a diagnostics period still has one."""
+        if self.context.ok():
+            self._publish_diagnostics()
+
     def _publish_diagnostics(self) -> None:
         bad = self._refused or self._out_of_range
         self._input.timeout = self.params["voltage_timeout"]

@@ -82,6 +82,7 @@ class DriverNode(Node):
         self._command_topic, self._voltage_topic = (sub.topic_name,
                                                     self._voltage_pub.topic_name)
         self._commanders_seen = -1  # publishers of actuator_command at the last poll
+        self._polled_at = -float("inf")  # time.monotonic() of that poll
         self.create_service(Trigger, "~/reset_trip", self._on_reset_trip)
         self.loop.open()  # writes 0 V; no device: BackendError with what to do
         self._start_timers()
@@ -90,17 +91,17 @@ class DriverNode(Node):
                                f"{mode}")
 
     def _start_timers(self) -> None:
+        """Two timers, on one steady clock of the node's own: the loop's (the sampling tick in
+        real time, the lock-step watch) and a 1 Hz housekeeping one (diagnostics, reopen).
+        The publishers of actuator_command are polled from the loop's timer."""
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.loop.lockstep:
             self.create_timer(min(0.05, self.loop.lockstep_timeout), self._lockstep_watch,
                               clock=steady)
         else:
-            self.create_timer(self.loop.sample_time, self._on_timer)
+            self.create_timer(self.loop.sample_time, self._on_timer, clock=steady)
             self.loop.start(time.monotonic())
-        self.create_timer(1.0, lambda: self._publish(self.loop.reopen_if_faulted()),
-                          clock=steady)
-        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
-        self.create_timer(COMMANDERS_POLL_PERIOD, self._poll_commanders, clock=steady)
+        self.create_timer(1.0, self._housekeeping, clock=steady)
 
     # ---- what the loop uses, for in-process graphs and tests ------------------------------
     @property
@@ -147,8 +148,14 @@ class DriverNode(Node):
         return [node_fqn(i.node_namespace, i.node_name)
                 for i in self.get_publishers_info_by_topic(topic)]
 
+    def _poll_commanders_if_due(self, now: float) -> None:
+        if now - self._polled_at >= COMMANDERS_POLL_PERIOD - 1e-3:
+            self._poll_commanders()
+
     def _poll_commanders(self) -> None:
-        """Every COMMANDERS_POLL_PERIOD and whenever the count of publishers changes."""
+        """Every COMMANDERS_POLL_PERIOD (from the loop's timer) and whenever the count of
+        publishers changes."""
+        self._polled_at = time.monotonic()
         commanders = self._publisher_names(self._command_topic)
         self._commanders_seen = len(commanders)
         self._publish(self.loop.commanders(commanders, self._publisher_names(self._voltage_topic),
@@ -183,15 +190,23 @@ class DriverNode(Node):
         self._publish(self.loop.command(msg.data, time.monotonic()))
 
     def _on_timer(self) -> None:
-        self._publish(self.loop.step(time.monotonic()))
+        now = time.monotonic()
+        self._poll_commanders_if_due(now)
+        self._publish(self.loop.step(now))
 
     def _lockstep_watch(self) -> None:
+        now = time.monotonic()
+        self._poll_commanders_if_due(now)
         if not self.loop.started:
             if (self._autostart and self.count_subscribers("voltage") > 0
                     and self.count_publishers("actuator_command") > 0):
                 self.start()
             return
-        self._publish(self.loop.watch(time.monotonic()))
+        self._publish(self.loop.watch(now))
+
+    def _housekeeping(self) -> None:
+        self._publish(self.loop.reopen_if_faulted())
+        self._publish_diagnostics()
 
     def _on_reset_trip(self, request, response):
         response.success, response.message = self.loop.reset_trip()
@@ -204,9 +219,10 @@ class DriverNode(Node):
     def shutdown(self) -> None:
         """Heater to 0 V, confirmed, and the bench released (Ctrl-C / SIGTERM / exit): the
         loop's :meth:`~.bench_loop.BenchLoop.shutdown`, said in one line. Under ``run_node`` this
-        runs while ROS is still up, so the line goes to the node's logger and 0 V to
-        ``applied_command``; when ROS is already down it is printed to stderr. Safe to call
-        twice (the loop does nothing once 0 V is confirmed; the line is said once)."""
+        runs while ROS is still up, so the line goes to the node's logger, 0 V to
+        ``applied_command`` and a last status (stopped) to ``/diagnostics``; when ROS is
+        already down it is printed to stderr. Safe to call twice (the loop does nothing once
+        0 V is confirmed; the line is said once)."""
         already = self.loop.heater_off_confirmed
         ok, line = self.loop.shutdown()
         if already:
@@ -217,6 +233,7 @@ class DriverNode(Node):
                 self.get_logger().info(line)
             else:  # (rclpy keys a log call by its line: one severity per line)
                 self.get_logger().error(line)
+            self._publish_diagnostics()  # the last status: stopped, 0 V confirmed or not
         else:  # ROS is already down: its logger cannot publish any more
             print(f"[driver] {line}", file=sys.stderr, flush=True)
 

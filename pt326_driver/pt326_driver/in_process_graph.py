@@ -1,13 +1,20 @@
 """Run PT326 nodes together in one process, on one executor, in their own ROS context.
 
 Used by the closed-loop experiment, the identification step test and the integration tests:
-the same node classes that ``ros2 run`` starts, wired by topic names, spun by one
-``SingleThreadedExecutor``. Each graph has its own rclpy context, which is one DDS
+the same node classes that ``ros2 run`` starts, wired by topic names, spun by one executor
+(``executors.py``: rclpy's EventsExecutor where it has one, else the SingleThreadedExecutor;
+``executor="single"`` chooses the latter). Each graph has its own rclpy context, which is one DDS
 participant; by default (``isolated``) its automatic discovery is OFF, so its nodes match
 each other inside the participant and nothing else on the machine can hear them or be heard:
 two runs at the same time never mix. ``isolated=False`` keeps discovery on this machine
 (LOCALHOST, unless the environment says otherwise) for a graph that must meet other processes;
 ``discovery`` names the range outright (``OFF``, ``LOCALHOST``, ``SUBNET``).
+
+Simulated time reaches the graph's nodes through **one** /clock subscription per graph: every
+node added with ``use_sim_time`` has its clock attached to the graph's own
+:class:`~rclpy.time_source.TimeSource` (on a hidden node, ``_pt326_clock``) instead of
+subscribing /clock itself, so a lock-step sample costs one /clock delivery, not one per node.
+The nodes still say ``use_sim_time: true`` and follow any /clock publisher, as under ``ros2 run``.
 
 Ctrl-C / SIGTERM (with :meth:`InProcessGraph.stop_on_signals`) do not tear the graph down
 mid-callback: they ask the spin loop to stop, and :meth:`close` then shuts down in order —
@@ -25,15 +32,23 @@ from pathlib import Path
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from rclpy.time_source import TimeSource
+
+from .executors import executor_kind, make_executor
+
+#: The hidden node that carries a graph's one /clock subscription.
+CLOCK_NODE = "_pt326_clock"
 
 
 class InProcessGraph:
     def __init__(self, namespace: str = "", domain_id: int | None = None,
-                 isolated: bool = True, discovery: str | None = None) -> None:
+                 isolated: bool = True, discovery: str | None = None,
+                 executor: str | None = None) -> None:
         self.namespace = namespace
+        self.executor_kind = executor_kind(executor)  # before init: a bad name raises here
         self.context = Context()
         key = "ROS_AUTOMATIC_DISCOVERY_RANGE"
         saved = os.environ.get(key)
@@ -47,8 +62,10 @@ class InProcessGraph:
                 os.environ.pop(key)
             else:
                 os.environ[key] = saved
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_executor(self.context, self.executor_kind)
         self.nodes: list = []
+        self._clock_node: Node | None = None
+        self._time_source: TimeSource | None = None
         self._closed = False
         self.stop_requested: str | None = None
 
@@ -77,8 +94,25 @@ class InProcessGraph:
                           cli_args=cli if len(cli) > 1 else None,
                           parameter_overrides=overrides, **kwargs)
         self.nodes.append(node)
+        if use_sim_time:
+            self._share_sim_time(node)
         self.executor.add_node(node)
         return node
+
+    def _share_sim_time(self, node) -> None:
+        """Move the node's clock from its own /clock subscription to the graph's one."""
+        own = getattr(node, "_time_source", None)  # rclpy's Node keeps it there (Jazzy)
+        if not isinstance(own, TimeSource) or not own.ros_time_is_active:
+            return  # an rclpy without it, or a node that chose wall time: leave it as it is
+        if self._time_source is None:
+            self._clock_node = Node(CLOCK_NODE, context=self.context, namespace=self.namespace,
+                                    start_parameter_services=False, enable_rosout=False,
+                                    parameter_overrides=[Parameter("use_sim_time",
+                                                                   value=True)])
+            self._time_source = self._clock_node._time_source
+            self.executor.add_node(self._clock_node)
+        own.detach_node()  # destroys the node's own /clock subscription; its clock stays
+        self._time_source.attach_clock(node.get_clock())  # ...and follows the graph's
 
     def remove(self, node) -> None:
         """Destroy one node mid-run (as if its process died)."""
@@ -137,6 +171,9 @@ class InProcessGraph:
         for node in reversed(self.nodes):
             self.executor.remove_node(node)
             node.destroy_node()
+        if self._clock_node is not None:
+            self.executor.remove_node(self._clock_node)
+            self._clock_node.destroy_node()
         self.executor.shutdown()
         rclpy.try_shutdown(context=self.context)
         if errors:

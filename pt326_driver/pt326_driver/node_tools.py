@@ -10,12 +10,13 @@ from collections.abc import Callable
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from .backends.base import BackendError
+from .executors import make_executor
 from .orderly_stop import StopSignals, report, shut_down_ros, spin_until_stopped, stop_node
 
 #: Samples, commands and setpoints: reliable, so lock-step never loses the sample it waits for,
@@ -34,8 +35,6 @@ DIAGNOSTICS_TOPIC = "/diagnostics"
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
-
-
 
 
 def diagnostic_array(node: Node, name: str, level: int, message: str,
@@ -74,9 +73,10 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
         rclpy.init(args=args if args is not None else sys.argv,
                    signal_handler_options=SignalHandlerOptions.NO)
         context = rclpy.get_default_context()
-        executor = SingleThreadedExecutor(context=context)
+        executor = None
         try:
             try:
+                executor = make_executor(context)  # $PT326_EXECUTOR, else the EventsExecutor
                 node = make_node()
             except (ValueError, BackendError) as exc:  # bad configuration or no bench: say it
                 print(f"error: {exc}", file=sys.stderr)

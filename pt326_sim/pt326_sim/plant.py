@@ -42,6 +42,7 @@ disagree (region II: 8 degC/V in eq. 2, 9.2 degC/V in the data), eq. (2) is the 
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -140,6 +141,31 @@ class PlantParams:
         return min(DAQ_OUTPUT_MAX_V, self.trainer_input_max / self.amplifier_gain)
 
 
+class ScalarPiecewiseCubic:
+    """A scipy piecewise polynomial (here a PCHIP) evaluated at one float in plain Python.
+
+    scipy's ``PPoly.__call__`` costs about 10 us for a scalar (array handling around a
+    one-element evaluation); the plant calls its two PCHIPs at every step. This evaluates the
+    same polynomial pieces with the same interval rule (extrapolating with the end pieces) and
+    the same order of operations as scipy's ``evaluate_poly1``, so the values are identical
+    (``test_plant.py`` checks them bit for bit)."""
+
+    def __init__(self, ppoly) -> None:
+        self.breaks = [float(b) for b in ppoly.x]
+        self.pieces = [tuple(float(ppoly.c[k, i]) for k in reversed(range(ppoly.c.shape[0])))
+                       for i in range(ppoly.c.shape[1])]  # lowest power first
+
+    def __call__(self, u: float) -> float:
+        b = self.breaks
+        i = min(max(bisect_right(b, u) - 1, 0), len(self.pieces) - 1)
+        s = u - b[i]
+        res, z = 0.0, 1.0
+        for c in self.pieces[i]:
+            res = res + c * z
+            z *= s
+        return res
+
+
 @dataclass
 class _State:
     heater: float  # x: heater/air temperature that drives the sensor (degC)
@@ -157,8 +183,8 @@ class PT326Plant:
         p = self.params
         u_rise, rise = zip(*p.rise_points)
         u_tau, tau = zip(*p.time_constant_points)
-        self._rise = PchipInterpolator(u_rise, rise, extrapolate=True)
-        self._tau = PchipInterpolator(u_tau, tau, extrapolate=True)
+        self._rise = ScalarPiecewiseCubic(PchipInterpolator(u_rise, rise, extrapolate=True))
+        self._tau = ScalarPiecewiseCubic(PchipInterpolator(u_tau, tau, extrapolate=True))
         flow = p.flow_ratio ** -p.flow_exponent
         self._gain = p.position_gain[p.sensor_position - 1] * flow
         self._tau_scale = flow
