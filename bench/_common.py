@@ -147,28 +147,58 @@ def mem_available_mb() -> float:
 # ---- the graph under test -----------------------------------------------------------------
 def make_graph(namespace: str = "", domain_id: int | None = None, discoverable: bool = False,
                executor: str = "single"):
-    """An :class:`InProcessGraph`. ``discoverable``: reachable from other processes (needed
-    when a node runs elsewhere). The class is being changed by another engineer (an
-    ``isolated`` argument, discovery off by default); this works with both versions.
+    """An :class:`InProcessGraph` spun by the executor named: ``"single"`` (rclpy's
+    ``SingleThreadedExecutor``) or ``"events"`` (``rclpy.experimental.EventsExecutor``).
+    ``discoverable``: reachable from other processes (needed when a node runs elsewhere).
+    The class is being changed by other engineers (an ``isolated`` argument, discovery off
+    by default; an ``executor`` argument); this works with every version.
 
-    ``executor="events"`` is a what-if, not the code as it is: the graph's
-    ``SingleThreadedExecutor`` is replaced (before any node is added) by rclpy's
-    ``rclpy.experimental.EventsExecutor``, to measure what the executor costs."""
+    If the graph takes an ``executor`` argument, it is passed through; otherwise the graph's
+    ``SingleThreadedExecutor`` is replaced (before any node is added) by the EventsExecutor
+    (see :func:`executor_source`). Either way the executor is checked to be the one asked
+    for, so a benchmark's label says what actually ran."""
     from pt326_driver.in_process_graph import InProcessGraph
 
+    if executor not in EXECUTOR_CLASSES:
+        raise ValueError(f"unknown executor {executor!r}")
     kwargs = {"namespace": namespace, "domain_id": domain_id}
-    if "isolated" in inspect.signature(InProcessGraph.__init__).parameters:
+    params = inspect.signature(InProcessGraph.__init__).parameters
+    if "isolated" in params:
         kwargs["isolated"] = not discoverable
     elif discoverable:
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if "executor" in params:
+        kwargs["executor"] = executor
     graph = InProcessGraph(**kwargs)
-    if executor == "events":
+    if executor == "events" and executor_name(graph) != EXECUTOR_CLASSES["events"]:
         from rclpy.experimental import EventsExecutor
         graph.executor.shutdown()
         graph.executor = EventsExecutor(context=graph.context)
-    elif executor != "single":
-        raise ValueError(f"unknown executor {executor!r}")
+    if executor_name(graph) != EXECUTOR_CLASSES[executor]:
+        graph.close()
+        raise RuntimeError(f"asked for the {EXECUTOR_CLASSES[executor]}, the graph has a "
+                           f"{executor_name(graph)}")
     return graph
+
+
+#: make_graph's executor names -> the class names they stand for
+EXECUTOR_CLASSES = {"single": "SingleThreadedExecutor", "events": "EventsExecutor"}
+
+
+def executor_name(graph) -> str:
+    """The class name of the graph's executor (``EventsExecutor`` for rclpy's, which is a
+    pybind11 class built by a factory function)."""
+    return type(graph.executor).__name__
+
+
+def executor_source() -> str:
+    """How :func:`make_graph` gets an EventsExecutor with the project's code as it is."""
+    from pt326_driver.in_process_graph import InProcessGraph
+
+    if "executor" in inspect.signature(InProcessGraph.__init__).parameters:
+        return "InProcessGraph's `executor` argument"
+    return ("swapped in by bench/_common.py make_graph (InProcessGraph has no `executor` "
+            "argument in this code; its executor is the SingleThreadedExecutor)")
 
 
 # ---- markdown -----------------------------------------------------------------------------

@@ -51,6 +51,7 @@ class TimedDriverNode(DriverNode):
         super().__init__(**node_kwargs)
         self.timer_stamps: list[float] = []
         self.latencies: list[float] = []  # sample published -> its answer received (s)
+        self.answered: list[tuple[float, float]] = []  # (sample published, answer received)
         self.publish_delays: list[float] = []  # timer tick -> sample published (s)
         self.late = 0
         self.late_intervals: list[tuple[float, float]] = []  # (sample out, next sample out)
@@ -99,7 +100,9 @@ class TimedDriverNode(DriverNode):
         self.commands_received += 1
         self._answered = True
         if self._pending:
-            self.latencies.append(t - self._pending.popleft()[0])
+            published = self._pending.popleft()[0]
+            self.latencies.append(t - published)
+            self.answered.append((published, t))
         elif self.recording:
             self.unmatched += 1
         super()._on_command(msg)
@@ -112,7 +115,8 @@ class TimedDriverNode(DriverNode):
     def skip_intervals(self) -> list[tuple[float, float, int]]:
         """(tick, next tick, samples skipped) for each period that spans two or more sample
         times: rcl drops a tick that falls more than a period behind."""
-        s, ts = self.timer_stamps, self.sample_time
+        s = self.timer_stamps
+        ts = getattr(self, "sample_time", None) or self.loop.sample_time  # older: own attribute
         return [(a, b, round((b - a) / ts) - 1) for a, b in zip(s, s[1:])
                 if round((b - a) / ts) >= 2]
 
