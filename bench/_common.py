@@ -152,8 +152,23 @@ def make_graph(namespace: str = "", domain_id: int | None = None, discoverable: 
     (``pt326_driver/executors.py``: $PT326_EXECUTOR, else the EventsExecutor)."""
     from pt326_driver.in_process_graph import InProcessGraph
 
-    return InProcessGraph(namespace=namespace, domain_id=domain_id,
-                          isolated=not discoverable, executor=executor)
+    graph = InProcessGraph(namespace=namespace, domain_id=domain_id, isolated=not discoverable,
+                           executor=executor)
+    if executor is not None and executor_name(graph) != EXECUTOR_CLASSES[executor]:
+        graph.close()  # a benchmark's label must say what actually ran
+        raise RuntimeError(f"asked for the {EXECUTOR_CLASSES[executor]}, the graph has a "
+                           f"{executor_name(graph)}")
+    return graph
+
+
+#: make_graph's executor names -> the class names they stand for
+EXECUTOR_CLASSES = {"single": "SingleThreadedExecutor", "events": "EventsExecutor"}
+
+
+def executor_name(graph) -> str:
+    """The class name of the graph's executor (``EventsExecutor`` for rclpy's, which is a
+    pybind11 class built by a factory function)."""
+    return type(graph.executor).__name__
 
 
 # ---- markdown -----------------------------------------------------------------------------
