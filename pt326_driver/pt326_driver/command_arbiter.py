@@ -13,8 +13,9 @@ hands to :meth:`CommandArbiter.observe` as fully qualified node names:
 * when one (allowed) publisher is left, the heater stays at 0 V until that publisher's next
   command, as after a trip reset.
 
-Limits, by construction (``docs/safety.md``): a publisher that appears between two polls is
-obeyed until the next poll (the driver polls every sample and at least every 0.1 s); while
+Limits, by construction (``docs/safety.md``): a publisher that appears is obeyed until the
+graph names it (the driver asks the graph when DDS matches a publisher with its subscription,
+at every sample while the graph lags the matching, and once a second); while
 several publishers are on the topic their messages cannot be told apart, so none is used; a
 command still in flight from a publisher that has just left may be taken for the first fresh
 one. Node names are not credentials: a node can take any name. This guards against mistakes

@@ -18,6 +18,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64
@@ -48,9 +49,10 @@ from .node_tools import (
 )
 from .parameter_schema import Schema, params_in
 
-#: wall seconds between two looks at the graph for the publishers of actuator_command (and
-#: once per sample the count): how long a new publisher can be obeyed before it is seen
-COMMANDERS_POLL_PERIOD = 0.1
+#: wall seconds between two looks at the graph for the publishers of actuator_command and
+#: voltage when nothing changed (a backstop: a new publisher on actuator_command is seen when
+#: DDS matches it with the driver's subscription, the matched event, before its first message)
+COMMANDERS_POLL_PERIOD = 1.0
 
 
 class DriverNode(Node):
@@ -77,12 +79,13 @@ class DriverNode(Node):
                                               DIAGNOSTICS_QOS)
         self._clock_pub = (self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
                            if self.loop.lockstep else None)
-        sub = self.create_subscription(Float64, "actuator_command", self._on_command,
-                                       SAMPLE_QOS)
+        sub = self.create_subscription(
+            Float64, "actuator_command", self._on_command, SAMPLE_QOS,
+            event_callbacks=SubscriptionEventCallbacks(matched=self._on_commanders_matched))
         self._command_topic, self._voltage_topic = (sub.topic_name,
                                                     self._voltage_pub.topic_name)
         self._commanders_seen = -1  # publishers of actuator_command at the last poll
-        self._polled_at = -float("inf")  # time.monotonic() of that poll
+        self._commanders_matched = 0  # ... matched with our subscription, as DDS says
         self.create_service(Trigger, "~/reset_trip", self._on_reset_trip)
         self.loop.open()  # writes 0 V; no device: BackendError with what to do
         self._start_timers()
@@ -92,8 +95,8 @@ class DriverNode(Node):
 
     def _start_timers(self) -> None:
         """Two timers, on one steady clock of the node's own: the loop's (the sampling tick in
-        real time, the lock-step watch) and a 1 Hz housekeeping one (diagnostics, reopen).
-        The publishers of actuator_command are polled from the loop's timer."""
+        real time, the lock-step watch) and a 1 Hz housekeeping one (diagnostics, reopen, the
+        backstop poll of the publishers)."""
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.loop.lockstep:
             self.create_timer(min(0.05, self.loop.lockstep_timeout), self._lockstep_watch,
@@ -148,22 +151,23 @@ class DriverNode(Node):
         return [node_fqn(i.node_namespace, i.node_name)
                 for i in self.get_publishers_info_by_topic(topic)]
 
-    def _poll_commanders_if_due(self, now: float) -> None:
-        if now - self._polled_at >= COMMANDERS_POLL_PERIOD - 1e-3:
-            self._poll_commanders()
+    def _on_commanders_matched(self, info) -> None:
+        """DDS matched a publisher of actuator_command with us, or one went away."""
+        self._commanders_matched = info.current_count
+        self._poll_commanders()
 
     def _poll_commanders(self) -> None:
-        """Every COMMANDERS_POLL_PERIOD (from the loop's timer) and whenever the count of
-        publishers changes."""
-        self._polled_at = time.monotonic()
+        """Who publishes actuator_command (and voltage), from the ROS graph: on every matched
+        event, every COMMANDERS_POLL_PERIOD, and at each sample while the graph still shows
+        another number of publishers than DDS has matched (it can lag the matching)."""
         commanders = self._publisher_names(self._command_topic)
         self._commanders_seen = len(commanders)
         self._publish(self.loop.commanders(commanders, self._publisher_names(self._voltage_topic),
                                            self.get_fully_qualified_name()))
 
     def _check_commanders(self) -> None:
-        """Once per sample: the count is cheap (the names cost ten times more)."""
-        if self.count_publishers(self._command_topic) != self._commanders_seen:
+        """Once per sample, without a graph query unless DDS and the graph disagree."""
+        if self._commanders_matched != self._commanders_seen:
             self._poll_commanders()
 
     def _publish(self, tick: Tick) -> None:
@@ -190,13 +194,10 @@ class DriverNode(Node):
         self._publish(self.loop.command(msg.data, time.monotonic()))
 
     def _on_timer(self) -> None:
-        now = time.monotonic()
-        self._poll_commanders_if_due(now)
-        self._publish(self.loop.step(now))
+        self._publish(self.loop.step(time.monotonic()))
 
     def _lockstep_watch(self) -> None:
         now = time.monotonic()
-        self._poll_commanders_if_due(now)
         if not self.loop.started:
             if (self._autostart and self.count_subscribers("voltage") > 0
                     and self.count_publishers("actuator_command") > 0):
@@ -206,6 +207,7 @@ class DriverNode(Node):
 
     def _housekeeping(self) -> None:
         self._publish(self.loop.reopen_if_faulted())
+        self._poll_commanders()
         self._publish_diagnostics()
 
     def _on_reset_trip(self, request, response):
