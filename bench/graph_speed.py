@@ -33,6 +33,11 @@ What it measures
   handlers: what every rclpy node carries) and, as a second reference, ``minimal`` nodes
   (``start_parameter_services=False``, ``enable_rosout=False``, no default QoS event handlers).
   The graph's rate is given as a fraction of the bare graph's, measured in the same run.
+* **Message pattern**: the graph's own message pattern with none of its work — nodes named
+  as the graph's, the same topics, types, QoS, publishers and subscribers (the recorder's
+  five per-sample subscriptions, raw, writing nothing; one /clock subscription), each callback
+  only passing a message on — so that graph / pattern says what the nodes' work costs beyond
+  the deliveries the interface needs per sample (10, against the bare ring's 3).
 * **What-if** (``--what-if``): the same graph with *lean nodes* (rclpy's ``Node`` patched for
   the run only: no parameter services, no /rosout, no default QoS event handlers; the wait set
   shrinks from about 120 entities to about 24), on both executors.
@@ -142,6 +147,98 @@ def _bare_node_classes():
             self.create_subscription(Float64, sub, lambda m: self._pub.publish(m), SAMPLE_QOS)
 
     return Source, Relay
+
+
+def _pattern_node_classes():
+    """The graph's message pattern with none of its work: the same topics, types, QoS,
+    publishers and subscribers per sample, every callback doing nothing but pass it on."""
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock as ClockMsg
+    from sensor_msgs.msg import Temperature
+    from std_msgs.msg import Float64, UInt8
+
+    from pt326_driver.node_tools import CLOCK_QOS, SAMPLE_QOS
+
+    class Driver(Node):  # /clock + voltage per sample, applied_command per answer
+        def __init__(self, iterations: int, **kw) -> None:
+            super().__init__("driver", **kw)
+            self.iterations, self.answers = iterations, 0
+            self._clock = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
+            self._voltage = self.create_publisher(Float64, "voltage", SAMPLE_QOS)
+            self._applied = self.create_publisher(Float64, "applied_command", SAMPLE_QOS)
+            self.create_subscription(Float64, "actuator_command", self._on_command, SAMPLE_QOS)
+
+        def start(self) -> None:
+            self._sample()
+
+        def _sample(self) -> None:
+            clock = ClockMsg()
+            clock.clock.sec, clock.clock.nanosec = divmod(self.answers * 100_000_000,
+                                                          1_000_000_000)
+            self._clock.publish(clock)
+            self._voltage.publish(Float64(data=1.0))
+
+        def _on_command(self, msg) -> None:
+            self.answers += 1
+            if self.answers < self.iterations:
+                self._applied.publish(Float64(data=msg.data))
+                self._sample()
+
+    class Calibration(Node):
+        def __init__(self, **kw) -> None:
+            super().__init__("calibration", **kw)
+            self._pub = self.create_publisher(Temperature, "temperature", SAMPLE_QOS)
+            self.create_subscription(Float64, "voltage", self._on_voltage, SAMPLE_QOS)
+
+        def _on_voltage(self, msg) -> None:
+            out = Temperature(temperature=msg.data)
+            out.header.stamp = self.get_clock().now().to_msg()
+            self._pub.publish(out)
+
+    class Controller(Node):
+        def __init__(self, **kw) -> None:
+            super().__init__("switching_pi", **kw)
+            self._cmd = self.create_publisher(Float64, "actuator_command", SAMPLE_QOS)
+            self._region = self.create_publisher(UInt8, "active_region", SAMPLE_QOS)
+            self.create_subscription(Float64, "applied_command", lambda m: None, SAMPLE_QOS)
+            self.create_subscription(Temperature, "temperature", self._on_temperature,
+                                     SAMPLE_QOS)
+
+        def _on_temperature(self, msg) -> None:
+            self._cmd.publish(Float64(data=1.0))
+            self._region.publish(UInt8(data=1))
+
+    class Recorder(Node):  # the bag recorder's subscriptions, raw, writing nothing
+        def __init__(self, **kw) -> None:
+            super().__init__("bag_recorder", **kw)
+            for topic, kind in (("voltage", Float64), ("temperature", Temperature),
+                                ("actuator_command", Float64), ("applied_command", Float64),
+                                ("active_region", UInt8)):
+                self.create_subscription(kind, topic, lambda data: None, SAMPLE_QOS, raw=True)
+
+    return Driver, Calibration, Controller, Recorder
+
+
+def pattern_run(iterations: int, executor: str | None = None) -> dict:
+    """The graph's message pattern (``_pattern_node_classes``), ``iterations`` samples."""
+    from pt326_driver.in_process_graph import wait_for_subscribers
+
+    Driver, Calibration, Controller, Recorder = _pattern_node_classes()
+    with C.make_graph(executor=executor) as graph:
+        driver = graph.add(Driver, iterations, use_sim_time=False)
+        graph.add(Calibration)
+        graph.add(Controller)
+        graph.add(Recorder)
+        wait_for_subscribers(graph, driver, {"voltage": 2, "temperature": 2,
+                                             "actuator_command": 2, "applied_command": 2,
+                                             "active_region": 1, "/clock": 1})
+        with C.CpuWindow() as w:
+            driver.start()
+            ok = graph.spin_until(lambda: driver.answers >= iterations, timeout=120.0)
+        if not ok:
+            raise TimeoutError(f"the pattern graph stalled after {driver.answers} samples")
+    return {"iterations": iterations, "wall_s": w.wall_s, "cpu_s": w.cpu_s,
+            "it_per_s": iterations / w.wall_s, "cpu_per_it_us": 1e6 * w.cpu_s / iterations}
 
 
 class _LeanNodes:
@@ -261,6 +358,8 @@ LOOPS = [
      "EventsExecutor (the project's)", "events", "graph"),
     ("bare", "bare graph: source -> relay -> sink -> source, default rclpy nodes, "
      "EventsExecutor", "events", "bare"),
+    ("pattern", "the graph's message pattern with none of its work (same topics, types, "
+     "QoS, subscribers; callbacks only pass it on), EventsExecutor", "events", "pattern"),
     ("graph_single", "the same graph on the SingleThreadedExecutor", "single", "graph"),
     ("bare_single", "bare graph on the SingleThreadedExecutor", "single", "bare"),
     ("bare_minimal", "bare graph, minimal nodes (no parameter services, /rosout, QoS event "
@@ -280,6 +379,8 @@ def _one(what: str, executor: str, profile, workdir: Path) -> dict:
         return graph_run(profile, workdir, executor=executor)
     if what == "graph_lean":
         return graph_run(profile, workdir, executor=executor, lean=True)
+    if what == "pattern":
+        return pattern_run(iterations, executor=executor)
     return bare_run(iterations, executor=executor, minimal=what == "bare_minimal")
 
 
@@ -322,6 +423,7 @@ def run(quick: bool = False, repeats: int | None = None, what_if: bool = False) 
 
     ratios = [p["it_per_s"] / g["it_per_s"] for g, p in zip(runs["graph"], pure)]
     of_bare = per_rep("graph", "bare")
+    of_pattern = per_rep("graph", "pattern")
     single_of_bare = per_rep("graph_single", "bare_single")
     e_speedup = per_rep("graph", "graph_single")
     for key, label, *_ in loops:
@@ -334,6 +436,8 @@ def run(quick: bool = False, repeats: int | None = None, what_if: bool = False) 
     print(f"graph / bare graph, EventsExecutor: {C.median(of_bare):.2f} (per repetition "
           f"{C.spread(of_bare)}); on the SingleThreadedExecutor: {C.median(single_of_bare):.2f} "
           f"(per repetition {C.spread(single_of_bare)}); goal >= 0.70")
+    print(f"graph / its own message pattern without the work, EventsExecutor: "
+          f"{C.median(of_pattern):.2f} (per repetition {C.spread(of_pattern)})")
     print(f"ratio pure/graph: {p_med / g_med:.1f} (per repetition {C.spread(ratios)}); "
           f"the graph, EventsExecutor / SingleThreadedExecutor: {C.median(e_speedup):.2f}x")
     print("pure loop, median cost per call (us): "
@@ -365,6 +469,12 @@ def run(quick: bool = False, repeats: int | None = None, what_if: bool = False) 
           f"on the EventsExecutor (per repetition {C.spread(of_bare)}), "
           f"**{C.median(single_of_bare):.2f}** on the SingleThreadedExecutor (per repetition "
           f"{C.spread(single_of_bare)}); goals >= 0.70 and >= 150x real time.",
+          f"- Graph / its own message pattern without the work (same executor, same "
+          f"repetition): **{C.median(of_pattern):.2f}** (per repetition "
+          f"{C.spread(of_pattern)}): what the nodes' own work costs beyond the messages the "
+          "graph's interface needs per sample (10 deliveries: /clock once, voltage, "
+          "temperature, actuator_command and applied_command twice, active_region once; the "
+          "bare ring has 3).",
           f"- Ratio pure/graph: **{p_med / g_med:.1f}** (per repetition {C.spread(ratios)}); "
           f"lock-step timeouts in the graph runs: {timeouts['graph']} (EventsExecutor), "
           f"{timeouts['graph_single']} (SingleThreadedExecutor).",
@@ -382,7 +492,8 @@ def run(quick: bool = False, repeats: int | None = None, what_if: bool = False) 
             "graph_it_per_s": g_med, "graph_x_real_time": g_med * TS,
             "graph_cpu_us_per_it": cpu["graph"], "pure_it_per_s": p_med,
             "pure_x_real_time": p_med * TS, "ratio": p_med / g_med, "ratios": ratios,
-            "graph_of_bare": C.median(of_bare), "single_graph_of_bare": C.median(single_of_bare),
+            "graph_of_bare": C.median(of_bare), "graph_of_pattern": C.median(of_pattern),
+            "single_graph_of_bare": C.median(single_of_bare),
             "lockstep_timeouts": timeouts["graph"], "breakdown_us": breakdown,
             "medians_it_per_s": med, "cpu_us_per_it": cpu,
             "single_executor_it_per_s": med["graph_single"],
