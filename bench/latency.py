@@ -4,7 +4,7 @@ What it measures
 ----------------
 The driver in real time (``lockstep: false``, its timer at ``sample_time`` 0.1 s on wall
 time, ``use_sim_time: false`` everywhere), the simulated backend, ``calibration``,
-``switching_pi`` (defaults: eq. 3 gains, anti-windup form) and a ``setpoint_profile``
+``switching_pi`` (defaults: eq. 3 gains, positional form) and a ``setpoint_profile``
 (35 -> 45 -> 55 -> 45 -> 35 degC, 20 s steps, repeating, so the controller works in all three
 regions). No bag recorder (it is not in the real-time path).
 
@@ -30,9 +30,11 @@ The driver is a subclass of ``DriverNode`` (bench/_timed_driver.py) that stamps
 
 Two configurations:
 
-1. **in-process**: all nodes in one :class:`InProcessGraph`, one ``SingleThreadedExecutor``;
+1. **in-process**: all nodes in one :class:`InProcessGraph`, on its one executor (the project's:
+   rclpy's EventsExecutor; ``PT326_EXECUTOR=single`` for the SingleThreadedExecutor);
 2. **separate process**: driver, calibration and setpoint in this process; ``switching_pi``
-   started from ``.venv/bin/switching_pi`` as its own process, on a ROS_DOMAIN_ID chosen for
+   started from ``.venv/bin/switching_pi`` as its own process (``run_node``: the same
+   executor choice), on a ROS_DOMAIN_ID chosen for
    this run (220 + pid % 12) with discovery on this machine; the run waits for discovery by
    publisher/subscriber counts (no fixed sleep) and then for 20 answered samples.
 
