@@ -307,9 +307,13 @@ def sweep(layout: str, duration: float, ns, bisect_steps: int, max_n: int) -> di
     runs: dict[int, dict] = {}
 
     def one(n: int) -> dict:
-        if layout in ("processes", "spread") and runs:
-            per = max((r["rss_total_mb"] / r["benches"] for r in runs.values()
-                       if r.get("error") is None), default=100)
+        ok = {k: r for k, r in runs.items() if r.get("error") is None}
+        if layout in ("processes", "spread") and ok:
+            # one process per bench: the worst RSS per bench so far; spread over a few
+            # processes: the largest run's (a process's fixed RSS is shared by its benches)
+            largest = ok[max(ok)]
+            per = (max(r["rss_total_mb"] / r["benches"] for r in ok.values())
+                   if layout == "processes" else largest["rss_total_mb"] / largest["benches"])
             if per * n > 0.5 * C.mem_available_mb():
                 return {"error": f"skipped: {n} benches x {per:.0f} MB RSS would need more "
                                  "than half the available memory"}
