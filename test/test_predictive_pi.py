@@ -31,7 +31,7 @@ def test_the_predictor_adds_exactly_the_lead_the_sensor_lag_hides():
         yp = p.predict(y)
         assert yp == pytest.approx(p.heater)
         for pr in (p, plant):
-            pr.advance(70.0, 16.0)
+            pr.advance(16.0, 70.0)
     assert p.lead > 0.5  # at ~2.3 degC/s the heater runs ~0.9 degC ahead of the sensor
 
 
@@ -40,7 +40,7 @@ def test_in_steady_state_the_prediction_is_the_filtered_measurement():
     p = SmithPredictor(TS, 0.3, 2, filter_time=0.2)
     p.start(40.0)
     for _ in range(2000):
-        p.advance(55.0, 6.0)  # the model believes the input holds 55 degC
+        p.advance(6.0, 55.0)  # the model believes the input holds 55 degC
         yp = p.predict(45.0)  # the plant sits at 45
     assert yp == pytest.approx(45.0, abs=1e-6)
 
@@ -54,7 +54,7 @@ def test_the_filter_divides_the_noise_the_p_path_sees():
         p.start(45.0)
         out = []
         for n in noise:
-            p.advance(45.0, 15.0)
+            p.advance(15.0, 45.0)
             out.append(p.predict(45.0 + n))
         spread[tf] = float(np.std(out[100:]))
     assert spread[0.0] == pytest.approx(0.05, rel=0.05)
@@ -101,40 +101,79 @@ def settle(ctrl, setpoint, temperature, hold, samples=300):
     return step
 
 
-def test_the_gain_is_learnt_from_the_input_that_held_the_old_setpoint():
-    """A plant with 0.7x the map's gain: at 45 degC it needed 2.25 V where the map says 1.5.
-    The next setpoint is preset from the map scaled by the learnt gain."""
-    cfg = PredictiveConfig(brake_threshold=0.0)
-    ctrl = PredictiveSwitchingPI(cfg)
-    ctrl.update(45.0, 29.6)  # at rest: ambient 29.6 degC
-    ctrl._integral = 2.25  # what the integrator had found (the plant's truth)
-    settle(ctrl, 45.0, 45.0, 2.25, samples=5)
-    held = ctrl._integral
-    step = ctrl.update(35.0, 45.0, applied=2.25)
-    g = (45.0 - 29.6) / (cfg.map_temperature(held) - 29.6)
-    assert step.gain == pytest.approx(g) and 0.6 < g < 0.8
-    assert ctrl.holding_input(45.0) == pytest.approx(held, abs=1e-9)  # reproduces the truth
-    assert step.integral == pytest.approx(cfg.feedforward(29.6 + (35.0 - 29.6) / g), abs=0.01)
+def plant_of_gain(gain, cfg):
+    """A noise-free plant with the model's structure and ``gain`` x the map's rise."""
+    plant = SmithPredictor(TS, cfg.sensor_lag, cfg.delay_samples)
+    plant.start(29.6)
+
+    def advance(u):
+        rise = cfg.map_temperature(min(u, cfg.heater_input_max)) - cfg.map_temperature(0.0)
+        plant.advance(cfg.time_constant(u), 29.6, gain * rise)
+    return plant, advance
 
 
-def test_no_learning_from_a_loop_that_had_not_settled():
-    cfg = PredictiveConfig(brake_threshold=0.0)
+def test_the_predictor_learns_the_gain_that_explains_the_measurement():
+    """The model is linear in g: fed a plant with 0.7x the map's rise, the least squares
+    find 0.7 once the input has moved the rise chain (the unit prior weighs almost nothing)."""
+    cfg = PredictiveConfig()
+    plant, advance = plant_of_gain(0.7, cfg)
+    p = SmithPredictor(TS, cfg.sensor_lag, cfg.delay_samples, learn_time=3.0)
+    p.predict(plant.sensor)
+    for k in range(200):
+        u = 2.0 if k < 100 else 1.0
+        advance(u)
+        p.advance(cfg.time_constant(u), 29.6,
+                  cfg.map_temperature(u) - cfg.map_temperature(0.0))
+        yp = p.predict(plant.sensor)
+    assert p.gain == pytest.approx(0.7, abs=1e-3)
+    assert yp == pytest.approx(plant.heater, abs=1e-2)  # the model is the plant again
+
+
+def test_the_loop_learns_the_gain_and_the_integrator_follows_it():
+    """A plant with 0.7x the map's gain: a few seconds after arriving at 45 degC the learnt
+    gain is 0.7 and the integrator holds the plant's true holding input, not the map's."""
+    cfg = PredictiveConfig()
+    plant, advance = plant_of_gain(0.7, cfg)
     ctrl = PredictiveSwitchingPI(cfg)
-    ctrl.update(45.0, 29.6)
-    ctrl._integral = 1.8
-    settle(ctrl, 45.0, 43.0, 1.5, samples=5)  # still 2 degC short (learn_band 0.5)
-    step = ctrl.update(35.0, 43.0, applied=1.5)
-    assert step.gain == 1.0  # the integrator only moves by the map's difference
-    assert step.integral == pytest.approx(1.8 - (cfg.feedforward(45.0) - cfg.feedforward(35.0)))
+    u = None
+    for _ in range(300):
+        step = ctrl.update(45.0, plant.sensor, applied=u)
+        u = step.output
+        advance(u)
+    truth = cfg.feedforward(29.6 + (45.0 - 29.6) / 0.7)
+    assert step.gain == pytest.approx(0.7, abs=0.01)
+    assert step.integral == pytest.approx(truth, abs=0.03)
+    assert abs(truth - cfg.feedforward(45.0)) > 0.5  # (the map alone would be far off)
+    assert plant.sensor == pytest.approx(45.0, abs=0.05)
+
+
+def test_no_learning_while_at_the_limit():
+    """A bang's slope is the gain over the time constant's scale: the law does not read it as
+    the hold's gain. The gain stays at its prior until the brake ends."""
+    cfg = PredictiveConfig()
+    plant, advance = plant_of_gain(0.7, cfg)
+    ctrl = PredictiveSwitchingPI(cfg)
+    u, gains = None, []
+    for _ in range(200):
+        step = ctrl.update(45.0, plant.sensor, applied=u)
+        u = step.output
+        advance(u)
+        gains.append((step.braking, step.gain))
+    assert any(b for b, _ in gains) and not gains[-1][0]
+    assert all(g == 1.0 for b, g in gains if b)
+    assert gains[-1][1] < 0.95  # learning after it
 
 
 def test_learnt_gain_stays_within_its_limits():
-    ctrl = PredictiveSwitchingPI(PredictiveConfig(brake_threshold=0.0, gain_min=0.8,
-                                                  gain_max=1.25))
-    ctrl.update(45.0, 29.6)
-    ctrl._integral = 3.5  # the map says 3.5 V gives ~64 degC: a gain of 0.45
-    settle(ctrl, 45.0, 45.0, 3.5, samples=3)
-    assert ctrl.update(35.0, 45.0, applied=3.5).gain == 0.8
+    cfg = PredictiveConfig(gain_min=0.8, gain_max=1.25)
+    plant, advance = plant_of_gain(0.45, cfg)
+    ctrl = PredictiveSwitchingPI(cfg)
+    u = None
+    for _ in range(300):
+        step = ctrl.update(40.0, plant.sensor, applied=u)
+        u = step.output
+        advance(u)
+    assert step.gain == 0.8
 
 
 def test_a_large_step_runs_at_the_limit_until_the_predicted_arrival():
@@ -233,6 +272,8 @@ def test_output_always_within_limits_and_non_finite_refused():
     (dict(gain_min=1.2), "gain_limits"),
     (dict(gain_min=0.0), "gain_limits"),
     (dict(brake_lookahead=-1.0), "negative"),
+    (dict(learn_time=0.0), "learn_time"),
+    (dict(heater_input_max=0.0), "heater_input_max"),
 ])
 def test_bad_predictive_configurations_are_refused(changes, reason):
     with pytest.raises(ConfigError, match=reason):

@@ -9,7 +9,9 @@ The model is the paper's own identification, written in the map the feedforward 
   T_model(u) = T_amb + g (T_map(u) - T_map(0));
 * time constant: ``model_time_constants`` at the same inputs (eq. 2's 6.5, 15, 16 s at 1, 2,
   3 V; the value at 0 V is the fall back to ambient), interpolated in u;
-* sensor: ``sensor_lag`` tau_s and ``transport_delay`` theta (rounded to whole samples).
+* sensor: ``sensor_lag`` tau_s and ``transport_delay`` theta (rounded to whole samples);
+* the heater gets no more than ``heater_input_max`` (4.0 V: the trainer saturates at 13 V
+  behind the x3.25 interface), whatever the DAQ writes above it.
 """
 
 from __future__ import annotations
@@ -33,6 +35,9 @@ PREDICTIVE_PARAMETERS = Schema((
     Param("model_time_constants", list(MODEL_TIME_CONSTANTS), "Heater time constant (s) at "
           "each feedforward input, for the predictor and the brake (form predictive)",
           bounds=(0.01, None)),
+    Param("heater_input_max", 4.0, "The input (V) above which the heater gets no more: the "
+          "trainer's 13 V input limit through the x3.25 interface (form predictive's model)",
+          bounds=(0.01, None)),
     Param("sensor_lag", 0.3, "Sensor lag tau_s (s) the predictor compensates (form "
           "predictive)", bounds=(0.0, 10.0)),
     Param("transport_delay", 0.1, "Heater-to-sensor delay (s), rounded to samples (form "
@@ -41,12 +46,13 @@ PREDICTIVE_PARAMETERS = Schema((
           "compensated by the predictor (form predictive; 0 = none)", bounds=(0.0, 10.0)),
     Param("bumpless_decay", 0.5, "Time constant (s) of the transfer term that keeps the "
           "output continuous at a region switch (form predictive)", bounds=(0.0, 100.0)),
-    Param("learn_gain", True, "Learn the plant's gain from the input that held the last "
-          "setpoint, and scale the feedforward map by it (form predictive)"),
+    Param("learn_gain", True, "Learn the plant's gain relative to the map at every sample "
+          "(least squares of the model against the measurement), and scale the model and the "
+          "feedforward by it (form predictive)"),
     Param("gain_limits", [0.5, 2.0], "Learnt gain within [min, max] (form predictive)",
           size=2, bounds=(0.01, 100.0)),
-    Param("learn_band", 0.5, "Learn only if the predicted temperature is this close to the "
-          "old setpoint (degC, form predictive)", bounds=(0.0, None)),
+    Param("learn_time", 3.0, "The gain's least squares weight a sample by exp(-age / this) "
+          "(s, form predictive)", bounds=(0.01, 1000.0)),
     Param("brake_threshold", 1.0, "Steps of at least this (degC) run at the actuator limit "
           "until the predictive brake (form predictive; 0 = never)", bounds=(0.0, None)),
     Param("brake_lookahead", 0.1, "The brake ends when y_p + lookahead x dx^/dt reaches the "
@@ -63,6 +69,7 @@ class PredictiveConfig(SwitchingPIConfig):
     feedforward_temperatures: tuple[float, ...] = STAIRCASE_TEMPERATURES
     feedforward_inputs: tuple[float, ...] = STAIRCASE_INPUTS
     model_time_constants: tuple[float, ...] = MODEL_TIME_CONSTANTS
+    heater_input_max: float = 4.0
     sensor_lag: float = 0.3
     transport_delay: float = 0.1
     measurement_filter: float = 0.1
@@ -70,7 +77,7 @@ class PredictiveConfig(SwitchingPIConfig):
     learn_gain: bool = True
     gain_min: float = 0.5
     gain_max: float = 2.0
-    learn_band: float = 0.5
+    learn_time: float = 3.0
     brake_threshold: float = 1.0
     brake_lookahead: float = 0.1
 
@@ -85,23 +92,25 @@ class PredictiveConfig(SwitchingPIConfig):
         limits = [float(v) for v in values["gain_limits"]]
         return cls(**{name: getattr(base, name) for name in SwitchingPIConfig.field_names()},
                    model_time_constants=tuple(values["model_time_constants"]),
+                   heater_input_max=float(values["heater_input_max"]),
                    sensor_lag=float(values["sensor_lag"]),
                    transport_delay=float(values["transport_delay"]),
                    measurement_filter=float(values["measurement_filter"]),
                    bumpless_decay=float(values["bumpless_decay"]),
                    learn_gain=bool(values["learn_gain"]),
                    gain_min=limits[0], gain_max=limits[-1],
-                   learn_band=float(values["learn_band"]),
+                   learn_time=float(values["learn_time"]),
                    brake_threshold=float(values["brake_threshold"]),
                    brake_lookahead=float(values["brake_lookahead"]))
 
     def to_parameters(self) -> dict:
         return {**super().to_parameters(),
                 "model_time_constants": list(self.model_time_constants),
+                "heater_input_max": self.heater_input_max,
                 "sensor_lag": self.sensor_lag, "transport_delay": self.transport_delay,
                 "measurement_filter": self.measurement_filter,
                 "bumpless_decay": self.bumpless_decay, "learn_gain": self.learn_gain,
-                "gain_limits": [self.gain_min, self.gain_max], "learn_band": self.learn_band,
+                "gain_limits": [self.gain_min, self.gain_max], "learn_time": self.learn_time,
                 "brake_threshold": self.brake_threshold,
                 "brake_lookahead": self.brake_lookahead}
 
@@ -109,9 +118,10 @@ class PredictiveConfig(SwitchingPIConfig):
         reason = super().problem()
         if reason:
             return reason
-        numbers = [*self.model_time_constants, self.sensor_lag, self.transport_delay,
-                   self.measurement_filter, self.bumpless_decay, self.gain_min, self.gain_max,
-                   self.learn_band, self.brake_threshold, self.brake_lookahead]
+        numbers = [*self.model_time_constants, self.heater_input_max, self.sensor_lag,
+                   self.transport_delay, self.measurement_filter, self.bumpless_decay,
+                   self.gain_min, self.gain_max, self.learn_time, self.brake_threshold,
+                   self.brake_lookahead]
         if not all(math.isfinite(v) for v in numbers):
             return "the predictive law's times, gains and bands must be finite numbers"
         fu = self.feedforward_inputs
@@ -127,9 +137,12 @@ class PredictiveConfig(SwitchingPIConfig):
         if min(self.model_time_constants) <= 0:
             return "model_time_constants must be positive"
         if min(self.sensor_lag, self.transport_delay, self.measurement_filter,
-               self.bumpless_decay, self.learn_band, self.brake_threshold,
-               self.brake_lookahead) < 0:
+               self.bumpless_decay, self.brake_threshold, self.brake_lookahead) < 0:
             return "the predictive law's times and bands must not be negative"
+        if self.heater_input_max <= self.output_min:
+            return "heater_input_max must be above output_min (the model needs some input)"
+        if self.learn_time <= 0:
+            return "learn_time must be positive"
         if not 0 < self.gain_min <= 1.0 <= self.gain_max:
             return f"gain_limits must satisfy 0 < min <= 1 <= max, got " \
                    f"[{self.gain_min}, {self.gain_max}]"

@@ -14,12 +14,13 @@ Per sample k, with the law of the region of u[k-1] (``switching_pi.py``) and the
   delay have passed, computed from the input through the model, not by differentiating the
   noisy measurement: the brake comes on time and the actuator is as quiet as the paper's PI.
 * **Feedforward with a learnt gain.** The integrator holds the input the setpoint needs. At a
-  setpoint change it is preset to u_ff(r) = map^-1(T_map(0) + (r - T_amb)/g): the map as a
-  rise over ambient (T_amb: measured at the first setpoint, heater at rest), divided by the
-  plant's gain relative to the map, g. If the loop had settled at the old setpoint
-  (|r_old - y_p| < ``learn_band``), g is learnt first from the input that held it,
-  g = (r_old - T_amb) / (T_map(I) - T_map(0)), within ``gain_limits``; otherwise the preset
-  moves the integrator by u_ff(r_new) - u_ff(r_old), as ``positional`` does.
+  setpoint change it moves by u_ff(r_new) - u_ff(r_old) (the first: preset to u_ff(r)),
+  u_ff(r) = map^-1(T_map(0) + (r - T_amb)/g): the map as a rise over ambient (T_amb: measured
+  at the first setpoint, heater at rest), divided by the plant's gain relative to the map, g.
+  g is learnt at every sample by the predictor (least squares of the model against the
+  measurement, ``learn_time``, within ``gain_limits``), except while braking (a bang's slope
+  is the gain over the time scale, not the hold's gain); when it changes, the integrator
+  moves by u_ff(r; g_new) - u_ff(r; g_old). The model's rise stops at ``heater_input_max``.
 * **Predictive brake.** A setpoint step of at least ``brake_threshold`` runs at the actuator
   limit towards it (the integrator holding the preset) until the predicted temperature, one
   command ahead, reaches the setpoint: y_p + h dx^/dt >= r (h = ``brake_lookahead``, dx^/dt
@@ -87,20 +88,26 @@ class PredictiveSwitchingPI(SwitchingLaw):
         self._integral = c.clamp(self._u - (0.0 if error is None else kp * error))
         self._transfer = 0.0
         self._braking = 0
-        self._gain = 1.0
         self._ambient: float | None = None
         self._setpoint: float | None = None
-        self._new_predictor()
+        self._new_predictor(1.0)
 
-    def _new_predictor(self) -> None:
+    def _new_predictor(self, gain: float) -> None:
+        """A model at rest from the next sample, with ``gain`` as the learning's prior."""
         c = self.config
-        self._predictor = SmithPredictor(c.sample_time, c.sensor_lag, c.delay_samples,
-                                         c.measurement_filter)
+        self._predictor = SmithPredictor(
+            c.sample_time, c.sensor_lag, c.delay_samples, c.measurement_filter,
+            learn_time=c.learn_time if c.learn_gain else 0.0,
+            gain=min(max(gain, c.gain_min), c.gain_max), gain_limits=(c.gain_min, c.gain_max))
+
+    @property
+    def _gain(self) -> float:
+        return self._predictor.gain
 
     def forget_history(self) -> None:
         """After a gap: the predictor starts again at the next sample, no previous error."""
         super().forget_history()
-        self._new_predictor()
+        self._new_predictor(self._gain)
 
     def reconfigure(self, config: PredictiveConfig) -> None:
         """New gains or model at run time: the transfer term keeps the output continuous."""
@@ -109,10 +116,12 @@ class PredictiveSwitchingPI(SwitchingLaw):
             region = min(self._region, config.regions - 1)
             self._transfer += (old.kp[min(self._region, old.regions - 1)]
                                - config.kp[region]) * self._e_prev / self._decay(config)
+        gain = self._gain
         super().reconfigure(config)
-        if (config.sensor_lag, config.delay_samples, config.measurement_filter) != (
-                old.sensor_lag, old.delay_samples, old.measurement_filter):
-            self._new_predictor()
+        model = ("sensor_lag", "delay_samples", "measurement_filter", "learn_gain",
+                 "learn_time", "gain_min", "gain_max")
+        if any(getattr(config, n) != getattr(old, n) for n in model):
+            self._new_predictor(gain)
 
     @staticmethod
     def _decay(c: PredictiveConfig) -> float:
@@ -124,34 +133,38 @@ class PredictiveSwitchingPI(SwitchingLaw):
         """T_model(u) = T_amb + g (T_map(u) - T_map(0)): where input ``u`` settles."""
         c = self.config
         ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
-        return ambient + self._gain * (c.map_temperature(u) - c.map_temperature(0.0))
+        return ambient + self._gain * self._rise(u)
 
-    def holding_input(self, temperature: float) -> float:
-        """u_ff(r) with the learnt gain and the measured ambient."""
+    def holding_input(self, temperature: float, gain: float | None = None) -> float:
+        """u_ff(r) with the learnt gain (or ``gain``) and the measured ambient."""
         c = self.config
         ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
-        return c.feedforward(c.map_temperature(0.0) + (temperature - ambient) / self._gain)
+        g = self._gain if gain is None else gain
+        return c.feedforward(c.map_temperature(0.0) + (temperature - ambient) / g)
+
+    def _rise(self, u: float) -> float:
+        """R(u) = T_map(u) - T_map(0): the map's rise over ambient at input ``u``."""
+        c = self.config
+        return c.map_temperature(min(u, c.heater_input_max)) - c.map_temperature(0.0)
 
     def _predict(self, measurement: float) -> float:
-        """Advance the model by the sample that passed (input u[k-1]), then y_p[k]."""
+        """Advance the model by the sample that passed (input u[k-1]), then y_p[k]; the
+        integrator follows the learnt gain (it holds u_ff(r) as the gain sees it)."""
         p, c = self._predictor, self.config
+        ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
         if p.started:
-            p.advance(self.model_temperature(self._u), c.time_constant(self._u))
-        return p.predict(measurement)
+            p.advance(c.time_constant(self._u), ambient, self._rise(self._u))
+        before = self._gain
+        p.learning = not self._braking  # a bang's slope is not the hold's gain
+        predicted = p.predict(measurement)
+        if self._setpoint is not None and self._gain != before:
+            self._integral = c.clamp(self._integral + self.holding_input(self._setpoint)
+                                     - self.holding_input(self._setpoint, before))
+        return predicted
 
     # ---- setpoint changes ------------------------------------------------------------------
-    def _learn_gain(self, predicted: float) -> None:
-        """g from the input that held the old setpoint, if the loop had settled there."""
-        c = self.config
-        if not c.learn_gain or self._braking or abs(self._setpoint - predicted) >= c.learn_band:
-            return
-        rise = c.map_temperature(self._integral) - c.map_temperature(0.0)
-        if rise > max(c.learn_band, 1e-6):
-            ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
-            self._gain = min(max((self._setpoint - ambient) / rise, c.gain_min), c.gain_max)
-
     def _new_setpoint(self, setpoint: float, measurement: float, predicted: float) -> None:
-        """The integrator preset, the learnt gain, and whether to brake."""
+        """The integrator preset and whether to brake."""
         c = self.config
         if self._setpoint is None:
             if self._u <= c.output_min and self._ambient is None:
@@ -160,12 +173,7 @@ class PredictiveSwitchingPI(SwitchingLaw):
             else:
                 self._integral += self.holding_input(setpoint) - self.holding_input(predicted)
         else:
-            before, gain = self.holding_input(self._setpoint), self._gain
-            self._learn_gain(predicted)
-            if self._gain != gain:
-                self._integral = self.holding_input(setpoint)
-            else:
-                self._integral += self.holding_input(setpoint) - before
+            self._integral += self.holding_input(setpoint) - self.holding_input(self._setpoint)
         self._integral = c.clamp(self._integral)
         step = setpoint - predicted
         self._braking = 0
@@ -179,7 +187,8 @@ class PredictiveSwitchingPI(SwitchingLaw):
             return False
         c = self.config
         limit = c.output_max if self._braking > 0 else c.output_min
-        slope = self._predictor.slope(self.model_temperature(limit), c.time_constant(limit))
+        ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
+        slope = self._predictor.slope(c.time_constant(limit), ambient, self._rise(limit))
         ahead = predicted + c.brake_lookahead * slope
         return self._braking * (setpoint - ahead) > 0
 
