@@ -24,7 +24,7 @@ Actuator noise: the standard deviation of the command over the last 40 s of the 
 to 35, 45 and 55 degC (in steady state), on the default plant, for the paper's form and ours;
 and the trade-off of ours' noise parameter ``measurement_filter`` (Tf) against speed.
 
-    .venv/bin/python bench/control_quality.py [--markdown FILE] [--bound-cache FILE]
+    .venv/bin/python bench/control_quality.py [--markdown FILE] [--bound-cache FILE] [--seed N]
 """
 
 from __future__ import annotations
@@ -279,7 +279,10 @@ def main(argv=None) -> int:
     p.add_argument("--bound-cache", type=Path, help="read the bound from this JSON if it "
                    "exists, else compute it (~3 min) and write it there")
     p.add_argument("--no-sweep", action="store_true", help="skip the Tf sweep")
+    p.add_argument("--seed", type=int, default=SEED, help="the bench's noise seed (the report's "
+                   f"is {SEED}; others show how much a result owes to one noise sequence)")
     args = p.parse_args(argv)
+    globals()["SEED"] = args.seed
     res = run(args.no_sweep, args.bound_cache)
     print(res["markdown"])
     if args.markdown:

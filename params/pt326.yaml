@@ -52,12 +52,14 @@
     model_time_constants: [5.0, 6.5, 15.0, 16.0]  # s, heater, at the feedforward inputs (eq. 2)
     heater_input_max: 4.0      # V: the trainer's input saturates at 13 V (x3.25 interface)
     sensor_lag: 0.3            # s, the thermistor's air-path lag
-    transport_delay: 0.1       # s, heater to sensor (rounded to samples)
+    transport_delay: 0.15      # s, heater to sensor the predictor compensates: the middle of the holes' 0.09-0.22 s
     measurement_filter: 0.1    # s, first-order filter of the measurement (predicted: no lag)
     bumpless_decay: 0.5        # s, the region-switch transfer term decays with this
     learn_gain: true           # learn the plant's gain at every sample; model and feedforward use it
     gain_limits: [0.5, 2.0]
     learn_time: 3.0            # s: the gain's least squares forget older samples with this
+    learn_fall_time: true      # learn tau(0) during each 0 V fall (the fall ends at the known ambient)
+    fall_scale_limits: [0.5, 1.5]  # x model_time_constants[0]
     brake_threshold: 1.0       # degC: larger steps at the limit until the predictive brake
     brake_lookahead: 0.1       # s: the brake looks one command ahead
     setpoint_limits: [25.0, 70.0]  # degC; others are refused and the previous one kept

@@ -274,6 +274,8 @@ def test_output_always_within_limits_and_non_finite_refused():
     (dict(brake_lookahead=-1.0), "negative"),
     (dict(learn_time=0.0), "learn_time"),
     (dict(heater_input_max=0.0), "heater_input_max"),
+    (dict(fall_scale_min=1.1), "fall_scale_limits"),
+    (dict(fall_scale_min=0.0), "fall_scale_limits"),
 ])
 def test_bad_predictive_configurations_are_refused(changes, reason):
     with pytest.raises(ConfigError, match=reason):
@@ -284,3 +286,98 @@ def test_parameters_round_trip_through_the_schema():
     cfg = PredictiveConfig(sensor_lag=0.4, gain_min=0.6, measurement_filter=0.2)
     values = {**controllers.all_parameters().defaults(), **cfg.to_parameters()}
     assert PredictiveSwitchingPI.config_from_parameters(values) == cfg
+
+
+def test_the_model_delay_is_theta_not_a_held_sample():
+    """A fractional delay (0.15 s = 1.5 samples) and the sensor lag's exact response to the
+    delayed heater: the model's sensor after a step is the continuous-time response, within
+    the curvature of the heater over one sample (a held sample would be Ts/2 late or early)."""
+    tau, ts, theta = 5.0, 0.3, 0.15
+    p = SmithPredictor(TS, ts, theta / TS)
+    p.start(0.0)
+    worst = 0.0
+    for k in range(1, 100):
+        p.advance(tau, 0.0, 1.0)
+        t = k * TS - theta
+        exact = 0.0 if t <= 0 else 1.0 - (tau * math.exp(-t / tau)
+                                          - ts * math.exp(-t / ts)) / (tau - ts)
+        worst = max(worst, abs(p.sensor - exact))
+    assert worst < 2e-3  # the slope is up to 0.17 /s: half a sample would be 8e-3
+
+
+def plant_cooling(scale, cfg, gain=1.0):
+    """A noise-free plant with the model's structure whose time constant at 0 V is ``scale``
+    x the model's (a faster or slower fall back to the ambient)."""
+    plant = SmithPredictor(TS, cfg.sensor_lag, cfg.delay_samples)
+    plant.start(29.6)
+
+    def advance(u):
+        rise = cfg.map_temperature(min(u, cfg.heater_input_max)) - cfg.map_temperature(0.0)
+        tau = cfg.time_constant(u) * (scale if u <= cfg.output_min else 1.0)
+        plant.advance(tau, 29.6, gain * rise)
+    return plant, advance
+
+
+def run_profile(ctrl, advance, plant, profile, u=None):
+    steps = []
+    for r, n in profile:
+        for _ in range(n):
+            step = ctrl.update(r, plant.sensor, applied=u)
+            u = step.output
+            advance(u)
+            steps.append(step)
+    return steps, u
+
+
+@pytest.mark.parametrize("scale", [0.78, 1.0, 1.15])
+def test_a_fall_at_zero_volts_learns_its_time_constant(scale):
+    """The fall ends at the ambient, which is known: the decay tells tau(0) apart from the
+    gain. Two falls at 0 V on a plant cooling with `scale` x the model's tau(0): the bank's
+    least squares find the scale, and it is kept after the fall."""
+    cfg = PredictiveConfig()
+    plant, advance = plant_cooling(scale, cfg, gain=0.8)
+    ctrl = PredictiveSwitchingPI(cfg)
+    steps, u = run_profile(ctrl, advance, plant, [(45.0, 600)])
+    assert ctrl.fall_time_scale == 1.0  # no fall yet
+    steps, u = run_profile(ctrl, advance, plant, [(35.0, 400)], u)
+    assert steps[0].braking == -1 and not steps[-1].braking
+    assert ctrl.fall_time_scale == pytest.approx(scale, abs=0.02)
+
+
+def test_the_learnt_fall_brakes_on_time():
+    """On a plant whose tau(0) is 0.7x the model's, the brake with the learnt tau(0) ends the
+    fall close to the setpoint; without it, the fall runs past it."""
+    undershoot = {}
+    for learn in (True, False):
+        cfg = PredictiveConfig(learn_fall_time=learn)
+        plant, advance = plant_cooling(0.7, cfg, gain=0.8)
+        ctrl = PredictiveSwitchingPI(cfg)
+        _, u = run_profile(ctrl, advance, plant, [(55.0, 900)])
+        lows = []
+        for _ in range(300):
+            step = ctrl.update(45.0, plant.sensor, applied=u)
+            u = step.output
+            advance(u)
+            lows.append(plant.sensor)
+        undershoot[learn] = 45.0 - min(lows)
+    assert undershoot[True] < 0.03 and undershoot[False] > 0.1
+
+
+def test_no_fall_learning_when_switched_off():
+    cfg = PredictiveConfig(learn_fall_time=False)
+    plant, advance = plant_cooling(0.78, cfg)
+    ctrl = PredictiveSwitchingPI(cfg)
+    run_profile(ctrl, advance, plant, [(45.0, 600), (35.0, 300)])
+    assert ctrl.fall_time_scale == 1.0
+
+
+def test_switching_the_fall_learning_off_mid_fall_forgets_it():
+    cfg = PredictiveConfig()
+    plant, advance = plant_cooling(0.7, cfg)
+    ctrl = PredictiveSwitchingPI(cfg)
+    steps, u = run_profile(ctrl, advance, plant, [(45.0, 600), (35.0, 10)])
+    assert steps[-1].braking == -1 and ctrl.fall_time_scale != 1.0  # learning, mid-fall
+    ctrl.reconfigure(cfg.with_changes(learn_fall_time=False))
+    assert ctrl.fall_time_scale == 1.0
+    steps, u = run_profile(ctrl, advance, plant, [(35.0, 300)], u)
+    assert plant.sensor == pytest.approx(35.0, abs=0.05) and ctrl.fall_time_scale == 1.0

@@ -9,7 +9,7 @@ The model is the paper's own identification, written in the map the feedforward 
   T_model(u) = T_amb + g (T_map(u) - T_map(0));
 * time constant: ``model_time_constants`` at the same inputs (eq. 2's 6.5, 15, 16 s at 1, 2,
   3 V; the value at 0 V is the fall back to ambient), interpolated in u;
-* sensor: ``sensor_lag`` tau_s and ``transport_delay`` theta (rounded to whole samples);
+* sensor: ``sensor_lag`` tau_s and ``transport_delay`` theta (any fraction of a sample);
 * the heater gets no more than ``heater_input_max`` (4.0 V: the trainer saturates at 13 V
   behind the x3.25 interface), whatever the DAQ writes above it.
 """
@@ -40,8 +40,8 @@ PREDICTIVE_PARAMETERS = Schema((
           bounds=(0.01, None)),
     Param("sensor_lag", 0.3, "Sensor lag tau_s (s) the predictor compensates (form "
           "predictive)", bounds=(0.0, 10.0)),
-    Param("transport_delay", 0.1, "Heater-to-sensor delay (s), rounded to samples (form "
-          "predictive)", bounds=(0.0, 5.0)),
+    Param("transport_delay", 0.15, "Heater-to-sensor delay (s; any fraction of a sample) "
+          "the predictor compensates (form predictive)", bounds=(0.0, 5.0)),
     Param("measurement_filter", 0.1, "Tf (s): first-order filter of the measurement, "
           "compensated by the predictor (form predictive; 0 = none)", bounds=(0.0, 10.0)),
     Param("bumpless_decay", 0.5, "Time constant (s) of the transfer term that keeps the "
@@ -53,6 +53,11 @@ PREDICTIVE_PARAMETERS = Schema((
           size=2, bounds=(0.01, 100.0)),
     Param("learn_time", 3.0, "The gain's least squares weight a sample by exp(-age / this) "
           "(s, form predictive)", bounds=(0.01, 1000.0)),
+    Param("learn_fall_time", True, "Learn the time constant at 0 V during each fall at "
+          "0 V (least squares of a bank of scaled models against the measurement: the fall's "
+          "end, the ambient, is known) and brake and fall on it (form predictive)"),
+    Param("fall_scale_limits", [0.5, 1.5], "The learnt time constant at 0 V within [min, "
+          "max] x model_time_constants[0] (form predictive)", size=2, bounds=(0.05, 20.0)),
     Param("brake_threshold", 1.0, "Steps of at least this (degC) run at the actuator limit "
           "until the predictive brake (form predictive; 0 = never)", bounds=(0.0, None)),
     Param("brake_lookahead", 0.1, "The brake ends when y_p + lookahead x dx^/dt reaches the "
@@ -71,13 +76,16 @@ class PredictiveConfig(SwitchingPIConfig):
     model_time_constants: tuple[float, ...] = MODEL_TIME_CONSTANTS
     heater_input_max: float = 4.0
     sensor_lag: float = 0.3
-    transport_delay: float = 0.1
+    transport_delay: float = 0.15
     measurement_filter: float = 0.1
     bumpless_decay: float = 0.5
     learn_gain: bool = True
     gain_min: float = 0.5
     gain_max: float = 2.0
     learn_time: float = 3.0
+    learn_fall_time: bool = True
+    fall_scale_min: float = 0.5
+    fall_scale_max: float = 1.5
     brake_threshold: float = 1.0
     brake_lookahead: float = 0.1
 
@@ -90,6 +98,7 @@ class PredictiveConfig(SwitchingPIConfig):
     def from_parameters(cls, values: dict) -> PredictiveConfig:
         base = SwitchingPIConfig.from_parameters(values)
         limits = [float(v) for v in values["gain_limits"]]
+        fall = [float(v) for v in values["fall_scale_limits"]]
         return cls(**{name: getattr(base, name) for name in SwitchingPIConfig.field_names()},
                    model_time_constants=tuple(values["model_time_constants"]),
                    heater_input_max=float(values["heater_input_max"]),
@@ -100,6 +109,8 @@ class PredictiveConfig(SwitchingPIConfig):
                    learn_gain=bool(values["learn_gain"]),
                    gain_min=limits[0], gain_max=limits[-1],
                    learn_time=float(values["learn_time"]),
+                   learn_fall_time=bool(values["learn_fall_time"]),
+                   fall_scale_min=fall[0], fall_scale_max=fall[-1],
                    brake_threshold=float(values["brake_threshold"]),
                    brake_lookahead=float(values["brake_lookahead"]))
 
@@ -111,6 +122,8 @@ class PredictiveConfig(SwitchingPIConfig):
                 "measurement_filter": self.measurement_filter,
                 "bumpless_decay": self.bumpless_decay, "learn_gain": self.learn_gain,
                 "gain_limits": [self.gain_min, self.gain_max], "learn_time": self.learn_time,
+                "learn_fall_time": self.learn_fall_time,
+                "fall_scale_limits": [self.fall_scale_min, self.fall_scale_max],
                 "brake_threshold": self.brake_threshold,
                 "brake_lookahead": self.brake_lookahead}
 
@@ -120,7 +133,8 @@ class PredictiveConfig(SwitchingPIConfig):
             return reason
         numbers = [*self.model_time_constants, self.heater_input_max, self.sensor_lag,
                    self.transport_delay, self.measurement_filter, self.bumpless_decay,
-                   self.gain_min, self.gain_max, self.learn_time, self.brake_threshold,
+                   self.gain_min, self.gain_max, self.learn_time, self.fall_scale_min,
+                   self.fall_scale_max, self.brake_threshold,
                    self.brake_lookahead]
         if not all(math.isfinite(v) for v in numbers):
             return "the predictive law's times, gains and bands must be finite numbers"
@@ -146,12 +160,18 @@ class PredictiveConfig(SwitchingPIConfig):
         if not 0 < self.gain_min <= 1.0 <= self.gain_max:
             return f"gain_limits must satisfy 0 < min <= 1 <= max, got " \
                    f"[{self.gain_min}, {self.gain_max}]"
+        if not 0 < self.fall_scale_min <= 1.0 <= self.fall_scale_max:
+            return f"fall_scale_limits must satisfy 0 < min <= 1 <= max, got " \
+                   f"[{self.fall_scale_min}, {self.fall_scale_max}]"
+        if self.learn_fall_time and (self.fall_scale_max - self.fall_scale_min) / 0.025 > 400:
+            return "fall_scale_limits span too wide a bank (at most 400 models, 0.025 apart)"
         return None
 
     # ---- the model -------------------------------------------------------------------------
     @property
-    def delay_samples(self) -> int:
-        return int(round(self.transport_delay / self.sample_time))
+    def delay_samples(self) -> float:
+        """theta / Ts: the model's delay in samples (not rounded)."""
+        return self.transport_delay / self.sample_time
 
     def map_temperature(self, u: float) -> float:
         """T_map(u): the feedforward map read backwards (input -> temperature), extrapolated

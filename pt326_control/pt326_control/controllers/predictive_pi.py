@@ -27,6 +27,12 @@ Per sample k, with the law of the region of u[k-1] (``switching_pi.py``) and the
   the model's slope under that limit). Then the PI takes over from the preset: near the
   minimum-time response of the bound (bang, then the holding input), with the PI correcting
   whatever the model got wrong.
+* **The fall's time constant, learnt during each fall** (``learn_fall_time``): at 0 V the
+  heater falls towards the ambient, which is known, so the decay rate tells tau(0) apart from
+  the gain. A bank of copies of the predictor, one per scale of tau(0) within
+  ``fall_scale_limits`` (``predictor.FallBank``), runs from the fall's start; the least-squares
+  scale gives the prediction and the brake's slope, and is kept for later 0 V samples and as
+  the next fall's prior.
 * **Bumpless switching** without touching the integrator (so it keeps meaning "the input
   that holds r"): at a region change the transfer term b takes the difference the new Kp
   would make, b = u_old - Kp_new e - I (as far as the clamp allows), and decays with
@@ -40,7 +46,7 @@ from dataclasses import dataclass
 
 from .base import check_finite
 from .predictive_config import PARAMETERS, PredictiveConfig
-from .predictor import SmithPredictor
+from .predictor import FallBank, SmithPredictor
 from .switching_pi import SwitchingLaw, SwitchingPIStep, region_of
 
 
@@ -90,6 +96,8 @@ class PredictiveSwitchingPI(SwitchingLaw):
         self._braking = 0
         self._ambient: float | None = None
         self._setpoint: float | None = None
+        self._fall_scale = 1.0  # the learnt scale of tau(0)
+        self._bank: FallBank | None = None
         self._new_predictor(1.0)
 
     def _new_predictor(self, gain: float) -> None:
@@ -104,9 +112,15 @@ class PredictiveSwitchingPI(SwitchingLaw):
     def _gain(self) -> float:
         return self._predictor.gain
 
+    @property
+    def fall_time_scale(self) -> float:
+        """The learnt scale of the model's time constant at 0 V (1 before any fall)."""
+        return self._fall_scale
+
     def forget_history(self) -> None:
         """After a gap: the predictor starts again at the next sample, no previous error."""
         super().forget_history()
+        self._bank = None
         self._new_predictor(self._gain)
 
     def reconfigure(self, config: PredictiveConfig) -> None:
@@ -121,7 +135,13 @@ class PredictiveSwitchingPI(SwitchingLaw):
         model = ("sensor_lag", "delay_samples", "measurement_filter", "learn_gain",
                  "learn_time", "gain_min", "gain_max")
         if any(getattr(config, n) != getattr(old, n) for n in model):
+            self._bank = None
             self._new_predictor(gain)
+        if not (config.learn_fall_time and old.learn_fall_time) or \
+                (config.fall_scale_min, config.fall_scale_max) != (old.fall_scale_min,
+                                                                   old.fall_scale_max):
+            self._end_fall()
+            self._fall_scale = 1.0
 
     @staticmethod
     def _decay(c: PredictiveConfig) -> float:
@@ -142,6 +162,18 @@ class PredictiveSwitchingPI(SwitchingLaw):
         g = self._gain if gain is None else gain
         return c.feedforward(c.map_temperature(0.0) + (temperature - ambient) / g)
 
+    def _tau(self, u: float) -> float:
+        """tau(u) of the model: the law's, at 0 V scaled by the learnt fall scale."""
+        c = self.config
+        return c.time_constant(u) * (self._fall_scale if u <= c.output_min else 1.0)
+
+    def _end_fall(self) -> None:
+        """The fall's bank ends: its best member goes on as the model, its scale is kept."""
+        if self._bank is not None:
+            self._fall_scale = self._bank.scale
+            self._predictor = self._bank.nearest
+            self._bank = None
+
     def _rise(self, u: float) -> float:
         """R(u) = T_map(u) - T_map(0): the map's rise over ambient at input ``u``."""
         c = self.config
@@ -152,8 +184,13 @@ class PredictiveSwitchingPI(SwitchingLaw):
         integrator follows the learnt gain (it holds u_ff(r) as the gain sees it)."""
         p, c = self._predictor, self.config
         ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
+        if self._bank is not None:  # a fall at 0 V: its time constant is being learnt
+            self._bank.advance(c.time_constant(self._u), ambient, self._rise(self._u))
+            predicted = self._bank.predict(measurement)
+            self._fall_scale, self._predictor = self._bank.scale, self._bank.nearest
+            return predicted
         if p.started:
-            p.advance(c.time_constant(self._u), ambient, self._rise(self._u))
+            p.advance(self._tau(self._u), ambient, self._rise(self._u))
         before = self._gain
         p.learning = not self._braking  # a bang's slope is not the hold's gain
         predicted = p.predict(measurement)
@@ -166,6 +203,7 @@ class PredictiveSwitchingPI(SwitchingLaw):
     def _new_setpoint(self, setpoint: float, measurement: float, predicted: float) -> None:
         """The integrator preset and whether to brake."""
         c = self.config
+        self._end_fall()
         if self._setpoint is None:
             if self._u <= c.output_min and self._ambient is None:
                 self._ambient = measurement  # at rest with the heater off: the ambient
@@ -179,6 +217,9 @@ class PredictiveSwitchingPI(SwitchingLaw):
         self._braking = 0
         if c.brake_threshold > 0 and abs(step) >= c.brake_threshold:
             self._braking = 1 if step > 0 else -1
+        if self._braking < 0 and c.learn_fall_time and self._predictor.started:
+            self._bank = FallBank(self._predictor, self._fall_scale,
+                                  (c.fall_scale_min, c.fall_scale_max))
         self._setpoint = setpoint
 
     def _still_braking(self, setpoint: float, predicted: float, limited: bool) -> bool:
@@ -188,7 +229,7 @@ class PredictiveSwitchingPI(SwitchingLaw):
         c = self.config
         limit = c.output_max if self._braking > 0 else c.output_min
         ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
-        slope = self._predictor.slope(c.time_constant(limit), ambient, self._rise(limit))
+        slope = self._predictor.slope(self._tau(limit), ambient, self._rise(limit))
         ahead = predicted + c.brake_lookahead * slope
         return self._braking * (setpoint - ahead) > 0
 
@@ -202,6 +243,7 @@ class PredictiveSwitchingPI(SwitchingLaw):
             self._new_setpoint(setpoint, measurement, predicted)
         if not self._still_braking(setpoint, predicted, limited):
             self._braking = 0
+            self._end_fall()
             return self._pi_step(setpoint, measurement, predicted, limited)
         c = self.config
         u = c.output_max if self._braking > 0 else c.output_min

@@ -9,11 +9,13 @@ computes that lead from a model driven by the *input* instead, which has no nois
 to the measurement::
 
     x^[k+1]  = x^[k] + (1 - exp(-Ts/tau(u[k]))) (T_amb + g R(u[k]) - x^[k])   heater model
-    s^[k+1]  = s^[k] + (1 - exp(-Ts/tau_s)) (x^[k-d] - s^[k])                 its sensor
+    s^[k+1]  = s^[k] e + (1 - e) x^(t - theta), exactly over the sample (e = exp(-Ts/tau_s),
+               x^(t - theta) the straight line through the delayed sample values)     its sensor
     y_f, s_f = the measurement and s^ through the same first-order filter Tf (optional)
     y_p[k]   = y_f[k] + (x^[k] - s_f[k])                                       predicted temperature
 
-R(u) (the map's rise over ambient) and tau come from the law; d = theta/Ts. In steady state
+R(u) (the map's rise over ambient) and tau come from the law; theta need not be whole
+samples. In steady state
 x^ = s^ = s_f, so y_p = y_f whatever the model's errors: the prediction only adds the transient
 the lag hides, never an offset.
 
@@ -37,21 +39,40 @@ the gain alone.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import deque
 
 
 class _Chain:
-    """Heater, delay, sensor lag, filter: one linear chain of the model."""
+    """Heater, delay, sensor lag, filter: one linear chain of the model.
 
-    def __init__(self, value: float, delay: int) -> None:
+    The delay need not be whole samples and the sensor is not driven by a held value: the
+    heater is known at the sample instants, so the delayed heater x(t - theta) over a sample is
+    the straight line between its values interpolated at t_k - theta and t_k+1 - theta, and
+    the sensor lag's exact response to that ramp is used. (Holding the delayed sample over
+    the interval instead makes the model's delay half a sample shorter than theta.)"""
+
+    def __init__(self, value: float, delay: float) -> None:
         self.heater = self.sensor = self.filtered = float(value)
-        self.history: deque = deque([float(value)] * (delay + 1), maxlen=delay + 1)
+        self._delay = float(delay)
+        n = int(math.floor(self._delay)) + 3
+        self.history: deque = deque([float(value)] * n, maxlen=n)
 
-    def advance(self, target: float, a: float, b: float, f: float) -> None:
+    def delayed(self, lag: float) -> float:
+        """The heater ``lag`` samples before the newest one, linearly interpolated."""
+        n = int(math.floor(lag))
+        f = lag - n
+        h = self.history
+        return h[-1 - n] * (1.0 - f) + h[-2 - n] * f
+
+    def advance(self, target: float, a: float, e: float, ramp: float, f: float) -> None:
+        """``a``: the heater's step factor; ``e`` = exp(-Ts/tau_s) and ``ramp`` = tau_s/Ts
+        (1 - e): the sensor lag's response to a ramp over the sample; ``f``: the filter's."""
         self.heater += a * (target - self.heater)
         self.history.append(self.heater)
-        self.sensor += b * (self.history[0] - self.sensor)
+        v0, v1 = self.delayed(self._delay + 1.0), self.delayed(self._delay)
+        self.sensor = v1 + (self.sensor - v0) * e - (v1 - v0) * ramp
         self.filtered += f * (self.sensor - self.filtered)
 
 
@@ -62,14 +83,15 @@ class SmithPredictor:
     ``learn_time`` > 0: learn the gain g (within ``gain_limits``, ``gain`` the prior) at
     every :meth:`predict` while :attr:`learning`; 0: g stays ``gain``."""
 
-    def __init__(self, sample_time: float, sensor_lag: float, delay_samples: int,
+    def __init__(self, sample_time: float, sensor_lag: float, delay_samples: float,
                  filter_time: float = 0.0, learn_time: float = 0.0, gain: float = 1.0,
                  gain_limits: tuple[float, float] = (0.5, 2.0)) -> None:
         self.sample_time = sample_time
-        self._b = 1.0 - math.exp(-sample_time / sensor_lag) if sensor_lag > 0 else 1.0
+        self._e = math.exp(-sample_time / sensor_lag) if sensor_lag > 0 else 0.0
+        self._ramp = sensor_lag / sample_time * (1.0 - self._e)
         self._f = 1.0 - math.exp(-sample_time / filter_time) if filter_time > 0 else 1.0
         self._forget = math.exp(-sample_time / learn_time) if learn_time > 0 else None
-        self._delay = int(delay_samples)
+        self._delay = float(delay_samples)
         self._limits = gain_limits
         self.prior = self.gain = float(gain)
         self.learning = True
@@ -87,8 +109,8 @@ class SmithPredictor:
         """One sample with the input held: the heater model moves towards ``ambient`` + g
         ``rise`` (degC: the model's steady state of that input) with ``time_constant`` (s)."""
         a = 1.0 - math.exp(-self.sample_time / time_constant)
-        self._free.advance(ambient, a, self._b, self._f)
-        self._rise.advance(rise, a, self._b, self._f)
+        self._free.advance(ambient, a, self._e, self._ramp, self._f)
+        self._rise.advance(rise, a, self._e, self._ramp, self._f)
 
     def predict(self, y: float) -> float:
         """y_p for the new measurement ``y`` (starts the predictor at ``y`` if needed); learns
@@ -127,3 +149,70 @@ class SmithPredictor:
     def slope(self, time_constant: float, ambient: float, rise: float = 0.0) -> float:
         """d x^/dt (degC/s) if the input of steady state ``ambient`` + g ``rise`` were held."""
         return (ambient + self.gain * rise - self.heater) / time_constant
+
+
+class FallBank:
+    """The fall's time constant, learnt while the heater is off.
+
+    At 0 V the heater falls towards the ambient, which is known (measured at rest before the
+    first setpoint), so the measured decay tells its time constant apart from the gain (which
+    only scales the distance left to fall, already known from the hold before). The model is
+    not linear in the time constant: a bank of copies of the predictor, one per scale s of
+    tau(0) on a grid, each run with s tau(0) from the fall's start, and each scale's cost
+
+        J(s) = sum (y_f - s_f(s))^2 + (s - s_0)^2      (the prior s_0 worth one sample of 1 degC)
+
+    the least squares of the model against the measurement over the fall. The best scale (J's
+    minimum, refined by a parabola through its neighbours) and the prediction interpolated
+    between the two members that bracket it; :meth:`nearest` continues as the model."""
+
+    def __init__(self, predictor: SmithPredictor, prior: float,
+                 limits: tuple[float, float], step: float = 0.025) -> None:
+        n = int(round((limits[1] - limits[0]) / step)) + 1
+        self.scales = [limits[0] + i * step for i in range(n)]
+        self.step = step
+        self.members = [copy.deepcopy(predictor) for _ in self.scales]
+        for m in self.members:
+            m.learning = False  # a bang: the gain is not what it shows
+        self.cost = [(sc - prior) ** 2 for sc in self.scales]
+        self.predictions = [predictor.filtered + predictor.lead] * n
+
+    def advance(self, time_constant: float, ambient: float, rise: float) -> None:
+        """One sample at the bank's input: each member with its scale of ``time_constant``."""
+        for sc, m in zip(self.scales, self.members):
+            m.advance(sc * time_constant, ambient, rise)
+
+    def predict(self, y: float) -> float:
+        """Every member's y_p for ``y``, each one's cost updated; the best one's y_p."""
+        for i, m in enumerate(self.members):
+            self.predictions[i] = m.predict(y)
+            self.cost[i] += (m.filtered - m.filtered_sensor) ** 2
+        i, frac = self._best()
+        j = min(i + 1, len(self.members) - 1)
+        return self.predictions[i] * (1.0 - frac) + self.predictions[j] * frac
+
+    def _best(self) -> tuple[int, float]:
+        """(index, fraction towards the next member) of the cost's minimum."""
+        J, n = self.cost, len(self.cost)
+        k = min(range(n), key=J.__getitem__)
+        offset = 0.0
+        if 0 < k < n - 1:
+            curve = J[k - 1] - 2.0 * J[k] + J[k + 1]
+            if curve > 0:
+                offset = 0.5 * (J[k - 1] - J[k + 1]) / curve
+        if offset < 0:
+            return k - 1, 1.0 + offset
+        return k, offset
+
+    @property
+    def scale(self) -> float:
+        """The best scale of tau(0) so far."""
+        i, frac = self._best()
+        return self.scales[i] + frac * self.step
+
+    @property
+    def nearest(self) -> SmithPredictor:
+        """The member closest to the best scale (learning again)."""
+        i, frac = self._best()
+        m = self.members[min(i + (1 if frac > 0.5 else 0), len(self.members) - 1)]
+        return m
