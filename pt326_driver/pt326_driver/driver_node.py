@@ -18,6 +18,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64
@@ -48,9 +49,10 @@ from .node_tools import (
 )
 from .parameter_schema import Schema, params_in
 
-#: wall seconds between two looks at the graph for the publishers of actuator_command (and
-#: once per sample the count): how long a new publisher can be obeyed before it is seen
-COMMANDERS_POLL_PERIOD = 0.1
+#: wall seconds between two looks at the graph for the publishers of actuator_command and
+#: voltage when nothing changed (a backstop: a new publisher on actuator_command is seen when
+#: DDS matches it with the driver's subscription, the matched event, before its first message)
+COMMANDERS_POLL_PERIOD = 1.0
 
 
 class DriverNode(Node):
@@ -77,11 +79,13 @@ class DriverNode(Node):
                                               DIAGNOSTICS_QOS)
         self._clock_pub = (self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
                            if self.loop.lockstep else None)
-        sub = self.create_subscription(Float64, "actuator_command", self._on_command,
-                                       SAMPLE_QOS)
+        sub = self.create_subscription(
+            Float64, "actuator_command", self._on_command, SAMPLE_QOS,
+            event_callbacks=SubscriptionEventCallbacks(matched=self._on_commanders_matched))
         self._command_topic, self._voltage_topic = (sub.topic_name,
                                                     self._voltage_pub.topic_name)
         self._commanders_seen = -1  # publishers of actuator_command at the last poll
+        self._commanders_matched = 0  # ... matched with our subscription, as DDS says
         self.create_service(Trigger, "~/reset_trip", self._on_reset_trip)
         self.loop.open()  # writes 0 V; no device: BackendError with what to do
         self._start_timers()
@@ -90,17 +94,17 @@ class DriverNode(Node):
                                f"{mode}")
 
     def _start_timers(self) -> None:
+        """Two timers, on one steady clock of the node's own: the loop's (the sampling tick in
+        real time, the lock-step watch) and a 1 Hz housekeeping one (diagnostics, reopen, the
+        backstop poll of the publishers)."""
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.loop.lockstep:
             self.create_timer(min(0.05, self.loop.lockstep_timeout), self._lockstep_watch,
                               clock=steady)
         else:
-            self.create_timer(self.loop.sample_time, self._on_timer)
+            self.create_timer(self.loop.sample_time, self._on_timer, clock=steady)
             self.loop.start(time.monotonic())
-        self.create_timer(1.0, lambda: self._publish(self.loop.reopen_if_faulted()),
-                          clock=steady)
-        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
-        self.create_timer(COMMANDERS_POLL_PERIOD, self._poll_commanders, clock=steady)
+        self.create_timer(1.0, self._housekeeping, clock=steady)
 
     # ---- what the loop uses, for in-process graphs and tests ------------------------------
     @property
@@ -147,16 +151,23 @@ class DriverNode(Node):
         return [node_fqn(i.node_namespace, i.node_name)
                 for i in self.get_publishers_info_by_topic(topic)]
 
+    def _on_commanders_matched(self, info) -> None:
+        """DDS matched a publisher of actuator_command with us, or one went away."""
+        self._commanders_matched = info.current_count
+        self._poll_commanders()
+
     def _poll_commanders(self) -> None:
-        """Every COMMANDERS_POLL_PERIOD and whenever the count of publishers changes."""
+        """Who publishes actuator_command (and voltage), from the ROS graph: on every matched
+        event, every COMMANDERS_POLL_PERIOD, and at each sample while the graph still shows
+        another number of publishers than DDS has matched (it can lag the matching)."""
         commanders = self._publisher_names(self._command_topic)
         self._commanders_seen = len(commanders)
         self._publish(self.loop.commanders(commanders, self._publisher_names(self._voltage_topic),
                                            self.get_fully_qualified_name()))
 
     def _check_commanders(self) -> None:
-        """Once per sample: the count is cheap (the names cost ten times more)."""
-        if self.count_publishers(self._command_topic) != self._commanders_seen:
+        """Once per sample, without a graph query unless DDS and the graph disagree."""
+        if self._commanders_matched != self._commanders_seen:
             self._poll_commanders()
 
     def _publish(self, tick: Tick) -> None:
@@ -186,12 +197,18 @@ class DriverNode(Node):
         self._publish(self.loop.step(time.monotonic()))
 
     def _lockstep_watch(self) -> None:
+        now = time.monotonic()
         if not self.loop.started:
             if (self._autostart and self.count_subscribers("voltage") > 0
                     and self.count_publishers("actuator_command") > 0):
                 self.start()
             return
-        self._publish(self.loop.watch(time.monotonic()))
+        self._publish(self.loop.watch(now))
+
+    def _housekeeping(self) -> None:
+        self._publish(self.loop.reopen_if_faulted())
+        self._poll_commanders()
+        self._publish_diagnostics()
 
     def _on_reset_trip(self, request, response):
         response.success, response.message = self.loop.reset_trip()
@@ -204,9 +221,10 @@ class DriverNode(Node):
     def shutdown(self) -> None:
         """Heater to 0 V, confirmed, and the bench released (Ctrl-C / SIGTERM / exit): the
         loop's :meth:`~.bench_loop.BenchLoop.shutdown`, said in one line. Under ``run_node`` this
-        runs while ROS is still up, so the line goes to the node's logger and 0 V to
-        ``applied_command``; when ROS is already down it is printed to stderr. Safe to call
-        twice (the loop does nothing once 0 V is confirmed; the line is said once)."""
+        runs while ROS is still up, so the line goes to the node's logger, 0 V to
+        ``applied_command`` and a last status (stopped) to ``/diagnostics``; when ROS is
+        already down it is printed to stderr. Safe to call twice (the loop does nothing once
+        0 V is confirmed; the line is said once)."""
         already = self.loop.heater_off_confirmed
         ok, line = self.loop.shutdown()
         if already:
@@ -217,6 +235,7 @@ class DriverNode(Node):
                 self.get_logger().info(line)
             else:  # (rclpy keys a log call by its line: one severity per line)
                 self.get_logger().error(line)
+            self._publish_diagnostics()  # the last status: stopped, 0 V confirmed or not
         else:  # ROS is already down: its logger cannot publish any more
             print(f"[driver] {line}", file=sys.stderr, flush=True)
 
