@@ -154,3 +154,17 @@ def test_real_time_counts_the_periods_a_stalled_machine_skipped_and_keeps_the_pl
     # ...and the command watchdog counted them: 6 periods without a command > 3
     assert tick.applied == 0.0 and bench.interlock.watchdog_expired
     assert bench.health().values["missed_deadlines"] == 3
+
+
+def test_a_tick_dispatched_twice_takes_no_second_sample_and_is_counted():
+    bench = loop(lockstep=False)
+    bench.start(now=5.0)
+    bench.command(1.0, now=5.01)
+    assert bench.step(now=5.1).voltage is not None
+    samples, plant_time = bench.samples, bench.backend.plant.time
+    early = bench.step(now=5.102)  # the same tick again, 2 ms later
+    assert early.voltage is None and early.applied is None and early.logs == []
+    assert (bench.samples, bench.backend.plant.time, bench.early_ticks) == (
+        samples, plant_time, 1)
+    assert bench.step(now=5.2).voltage is not None  # the next one is on time, no miss
+    assert bench.missed_deadlines == 0 and bench.health().values["early_ticks"] == 1

@@ -61,7 +61,7 @@ def make(bench=None, lockstep=False, timeout=0.5, arbiter=None, **interlock):
 FRESH_VALUES = {"samples": 0, "command_V": "0.0000", "output_V": "0.0000", "tripped": False,
                 "temperature_degC": "-", "refused_commands": 0, "command_publishers": "-",
                 "ignored_commands": 0, "missed_lockstep_samples": 0, "missed_deadlines": 0,
-                "sim_time_s": "0.0",
+                "early_ticks": 0, "sim_time_s": "0.0",
                 "backend": "test"}
 
 

@@ -9,9 +9,9 @@ holds it equal to the graph sample for sample (same seed).
 The order of one sample, as the graph delivers it in lock-step: the driver publishes
 ``applied_command`` for the sample that passed, then the new sample; the calibration node
 converts it; the controller answers it with the setpoint it holds, which is the profile's
-value at the *previous* sample's time (the profile node publishes when the simulated clock
-ticks, after the controller has answered; its first tick is at Ts); the answer advances the
-bench.
+value at the sample's own time (the profile node looks at its schedule whenever the simulated
+clock moves, which is before the sample reaches the controller; the clock first moves at Ts,
+so sample 0 has no setpoint yet and is answered with 0 V); the answer advances the bench.
 """
 
 from __future__ import annotations
@@ -75,8 +75,8 @@ def simulate(backend: Backend, controller: Controller, profile: SetpointProfile,
     for k in range(n):
         if tick.applied is not None:
             control.offer_applied(tick.applied)
-        if k > 1:  # the profile node's first tick is at Ts, heard from the next sample on
-            control.offer_setpoint(profile.value_at((k - 1) * sample_time))
+        if k >= 1:  # the clock first moves at Ts: the profile node's first look
+            control.offer_setpoint(profile.value_at(k * sample_time))
         v = tick.voltage
         temperature = calibration.temperature(v)
         answer = control.on_temperature(temperature, float(k))

@@ -59,8 +59,12 @@ class ControllerNode(Node):
         self._region_pub = self.create_publisher(UInt8, "active_region", SAMPLE_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                               DIAGNOSTICS_QOS)
-        self.create_subscription(Temperature, "temperature", self._on_temperature, SAMPLE_QOS)
+        # setpoint before temperature: an executor that finds both waiting (rclpy's
+        # SingleThreadedExecutor takes a node's subscriptions in creation order) applies the
+        # new setpoint to the sample that came with it, as the EventsExecutor (in arrival
+        # order) does; so a lock-step run is the same on both
         self.create_subscription(Float64, "setpoint", self._on_setpoint, SAMPLE_QOS)
+        self.create_subscription(Temperature, "temperature", self._on_temperature, SAMPLE_QOS)
         # one timer: the staleness watch, and the diagnostics on every tenth of its ticks
         self._watch_ticks = 0
         self.create_timer(WATCH_PERIOD, self._watch_temperature,

@@ -4,8 +4,9 @@ The schedule comes from the parameters ``setpoints`` and ``durations`` (one dura
 per setpoint), or from ``file`` (CSV or YAML, see setpoint_profile.py) when that is set. Time
 is the node's clock from its first tick, so under ``use_sim_time`` the schedule follows the
 simulated clock (``absolute_time``: against the clock itself, for a simulated clock that
-starts at 0). The schedule is looked at every ``check_period`` seconds: a new setpoint is
-published at the first look after its step begins, and an unchanged one again every
+starts at 0). The schedule is looked at every ``check_period`` seconds (under ``use_sim_time``:
+whenever the clock moves): a new setpoint is published at the first look after its step
+begins, and an unchanged one again every
 ``republish_period`` seconds, so a controller that joins late still gets it (a lock-step run
 does not pay for a setpoint message and its deliveries at every sample). With ``repeat`` the
 schedule starts again at its end; otherwise the last setpoint is held.
@@ -14,7 +15,8 @@ schedule starts again at its end; otherwise the last setpoint is held.
 from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, JumpThreshold
+from rclpy.duration import Duration
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
@@ -43,7 +45,8 @@ PARAMETERS = Schema((
     Param("absolute_time", False, "Read the schedule against the clock itself (a simulated "
           "clock that starts at 0) instead of from the first tick", read_only=True),
     Param("check_period", 0.1, "Seconds between looks at the schedule: a new setpoint is "
-          "published at the first look after its step begins", read_only=True,
+          "published at the first look after its step begins (on sim time: every clock "
+          "update instead)", read_only=True,
           bounds=(1e-3, 60.0)),
     Param("republish_period", 1.0, "Seconds after which an unchanged setpoint is published "
           "again (a controller that joins late gets it); 0 = at every look", read_only=True,
@@ -72,7 +75,18 @@ class SetpointProfileNode(Node):
         self._current: float | None = None
         self._published_at: float | None = None  # schedule time of the last publication
         self.republish_period = self.params["republish_period"]
-        self.create_timer(self.params["check_period"], self._tick)
+        if self.get_parameter("use_sim_time").value:
+            # on sim time the schedule is looked at whenever the clock moves (a jump callback,
+            # called as /clock sets the clock), so a change goes out at the sample it belongs
+            # to, whatever an executor does with timers on a jumping clock (rclpy's
+            # EventsExecutor can dispatch one twice, the second early, then skip one); chosen
+            # at start: use_sim_time changed at run time does not switch it
+            self._jump = self.get_clock().create_jump_callback(
+                JumpThreshold(min_forward=Duration(nanoseconds=1),
+                              min_backward=Duration(nanoseconds=-1), on_clock_change=False),
+                post_callback=lambda _jump: self._tick())
+        else:
+            self.create_timer(self.params["check_period"], self._tick)
         self.create_timer(1.0, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"setpoint profile up: {list(self.profile.values)} degC, "

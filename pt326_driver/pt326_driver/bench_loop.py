@@ -16,7 +16,8 @@ written as soon as it arrives and held over [t_k, t_k + Ts]; then V[k+1].
   since the last (a stalled machine, or rcl skipping a tick that ran a period late) the periods
   in between are counted as missed deadlines (on diagnostics, a warning), held at the output
   the bench had (the simulated plant is advanced over them, as a real one would be), and
-  counted by the command watchdog.
+  counted by the command watchdog; a tick less than half a period after the last (dispatched
+  twice) takes no sample and is counted as early.
 
 Faults. A backend error (I/O, unplugged DAQ) -> 0 V attempted, the device closed, no samples
 (nothing made up) until :meth:`reopen_if_faulted` (called once a second) opens it again, 0 V
@@ -78,6 +79,7 @@ class BenchLoop:
         self._watchdog_reported = False
         self._last_tick: float | None = None  # real time: the steady clock at the last tick
         self.missed_deadlines = 0  # real time: sample periods that went by without a tick
+        self.early_ticks = 0  # real time: ticks under half a period after the last, ignored
 
     # ---- life cycle ---------------------------------------------------------------------
     def open(self) -> None:
@@ -91,8 +93,6 @@ class BenchLoop:
             self.started = True
             if self.lockstep:
                 self._sample(tick, now)
-            else:
-                self._last_tick = now
         return tick
 
     def pause(self) -> None:
@@ -187,6 +187,9 @@ class BenchLoop:
         tick = Tick()
         if not self.stopped:
             periods = self._periods_since_last_tick(now)
+            if periods == 0:  # a tick dispatched twice (the second early): not a sample
+                self.early_ticks += 1
+                return tick
             if periods > 1:
                 self.missed_deadlines += periods - 1
                 tick.log("warn", f"{periods - 1} sample period(s) went by without a tick "
@@ -197,10 +200,11 @@ class BenchLoop:
         return tick
 
     def _periods_since_last_tick(self, now: float) -> int:
-        """Whole sample periods since the last tick, by the steady clock (>= 1)."""
+        """Whole sample periods since the last tick, by the steady clock: 0 for a tick less
+        than half a period after the last (early: an executor that dispatched it twice)."""
         if self._last_tick is None:
             return 1
-        return max(1, round((now - self._last_tick) / self.sample_time))
+        return max(0, round((now - self._last_tick) / self.sample_time))
 
     def watch(self, now: float) -> Tick:
         """Lock-step: move on when the answer to the newest sample is overdue."""
@@ -325,7 +329,7 @@ class BenchLoop:
                   "command_publishers": ", ".join(self.arbiter.publishers) or "-",
                   "ignored_commands": self.arbiter.ignored,
                   "missed_lockstep_samples": self.handshake.missed,
-                  "missed_deadlines": self.missed_deadlines,
+                  "missed_deadlines": self.missed_deadlines, "early_ticks": self.early_ticks,
                   "sim_time_s": f"{self.sim_time:.1f}", **self.backend.describe()}
         il.refused = self.arbiter.ignored = 0
         return Health(level, message, values)
