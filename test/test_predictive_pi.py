@@ -31,7 +31,7 @@ def test_the_predictor_adds_exactly_the_lead_the_sensor_lag_hides():
         yp = p.predict(y)
         assert yp == pytest.approx(p.heater)
         for pr in (p, plant):
-            pr.advance(70.0, 16.0)
+            pr.advance(16.0, 70.0)
     assert p.lead > 0.5  # at ~2.3 degC/s the heater runs ~0.9 degC ahead of the sensor
 
 
@@ -40,7 +40,7 @@ def test_in_steady_state_the_prediction_is_the_filtered_measurement():
     p = SmithPredictor(TS, 0.3, 2, filter_time=0.2)
     p.start(40.0)
     for _ in range(2000):
-        p.advance(55.0, 6.0)  # the model believes the input holds 55 degC
+        p.advance(6.0, 55.0)  # the model believes the input holds 55 degC
         yp = p.predict(45.0)  # the plant sits at 45
     assert yp == pytest.approx(45.0, abs=1e-6)
 
@@ -54,7 +54,7 @@ def test_the_filter_divides_the_noise_the_p_path_sees():
         p.start(45.0)
         out = []
         for n in noise:
-            p.advance(45.0, 15.0)
+            p.advance(15.0, 45.0)
             out.append(p.predict(45.0 + n))
         spread[tf] = float(np.std(out[100:]))
     assert spread[0.0] == pytest.approx(0.05, rel=0.05)
@@ -101,40 +101,79 @@ def settle(ctrl, setpoint, temperature, hold, samples=300):
     return step
 
 
-def test_the_gain_is_learnt_from_the_input_that_held_the_old_setpoint():
-    """A plant with 0.7x the map's gain: at 45 degC it needed 2.25 V where the map says 1.5.
-    The next setpoint is preset from the map scaled by the learnt gain."""
-    cfg = PredictiveConfig(brake_threshold=0.0)
-    ctrl = PredictiveSwitchingPI(cfg)
-    ctrl.update(45.0, 29.6)  # at rest: ambient 29.6 degC
-    ctrl._integral = 2.25  # what the integrator had found (the plant's truth)
-    settle(ctrl, 45.0, 45.0, 2.25, samples=5)
-    held = ctrl._integral
-    step = ctrl.update(35.0, 45.0, applied=2.25)
-    g = (45.0 - 29.6) / (cfg.map_temperature(held) - 29.6)
-    assert step.gain == pytest.approx(g) and 0.6 < g < 0.8
-    assert ctrl.holding_input(45.0) == pytest.approx(held, abs=1e-9)  # reproduces the truth
-    assert step.integral == pytest.approx(cfg.feedforward(29.6 + (35.0 - 29.6) / g), abs=0.01)
+def plant_of_gain(gain, cfg):
+    """A noise-free plant with the model's structure and ``gain`` x the map's rise."""
+    plant = SmithPredictor(TS, cfg.sensor_lag, cfg.delay_samples)
+    plant.start(29.6)
+
+    def advance(u):
+        rise = cfg.map_temperature(min(u, cfg.heater_input_max)) - cfg.map_temperature(0.0)
+        plant.advance(cfg.time_constant(u), 29.6, gain * rise)
+    return plant, advance
 
 
-def test_no_learning_from_a_loop_that_had_not_settled():
-    cfg = PredictiveConfig(brake_threshold=0.0)
+def test_the_predictor_learns_the_gain_that_explains_the_measurement():
+    """The model is linear in g: fed a plant with 0.7x the map's rise, the least squares
+    find 0.7 once the input has moved the rise chain (the unit prior weighs almost nothing)."""
+    cfg = PredictiveConfig()
+    plant, advance = plant_of_gain(0.7, cfg)
+    p = SmithPredictor(TS, cfg.sensor_lag, cfg.delay_samples, learn_time=3.0)
+    p.predict(plant.sensor)
+    for k in range(200):
+        u = 2.0 if k < 100 else 1.0
+        advance(u)
+        p.advance(cfg.time_constant(u), 29.6,
+                  cfg.map_temperature(u) - cfg.map_temperature(0.0))
+        yp = p.predict(plant.sensor)
+    assert p.gain == pytest.approx(0.7, abs=1e-3)
+    assert yp == pytest.approx(plant.heater, abs=1e-2)  # the model is the plant again
+
+
+def test_the_loop_learns_the_gain_and_the_integrator_follows_it():
+    """A plant with 0.7x the map's gain: a few seconds after arriving at 45 degC the learnt
+    gain is 0.7 and the integrator holds the plant's true holding input, not the map's."""
+    cfg = PredictiveConfig()
+    plant, advance = plant_of_gain(0.7, cfg)
     ctrl = PredictiveSwitchingPI(cfg)
-    ctrl.update(45.0, 29.6)
-    ctrl._integral = 1.8
-    settle(ctrl, 45.0, 43.0, 1.5, samples=5)  # still 2 degC short (learn_band 0.5)
-    step = ctrl.update(35.0, 43.0, applied=1.5)
-    assert step.gain == 1.0  # the integrator only moves by the map's difference
-    assert step.integral == pytest.approx(1.8 - (cfg.feedforward(45.0) - cfg.feedforward(35.0)))
+    u = None
+    for _ in range(300):
+        step = ctrl.update(45.0, plant.sensor, applied=u)
+        u = step.output
+        advance(u)
+    truth = cfg.feedforward(29.6 + (45.0 - 29.6) / 0.7)
+    assert step.gain == pytest.approx(0.7, abs=0.01)
+    assert step.integral == pytest.approx(truth, abs=0.03)
+    assert abs(truth - cfg.feedforward(45.0)) > 0.5  # (the map alone would be far off)
+    assert plant.sensor == pytest.approx(45.0, abs=0.05)
+
+
+def test_no_learning_while_at_the_limit():
+    """A bang's slope is the gain over the time constant's scale: the law does not read it as
+    the hold's gain. The gain stays at its prior until the brake ends."""
+    cfg = PredictiveConfig()
+    plant, advance = plant_of_gain(0.7, cfg)
+    ctrl = PredictiveSwitchingPI(cfg)
+    u, gains = None, []
+    for _ in range(200):
+        step = ctrl.update(45.0, plant.sensor, applied=u)
+        u = step.output
+        advance(u)
+        gains.append((step.braking, step.gain))
+    assert any(b for b, _ in gains) and not gains[-1][0]
+    assert all(g == 1.0 for b, g in gains if b)
+    assert gains[-1][1] < 0.95  # learning after it
 
 
 def test_learnt_gain_stays_within_its_limits():
-    ctrl = PredictiveSwitchingPI(PredictiveConfig(brake_threshold=0.0, gain_min=0.8,
-                                                  gain_max=1.25))
-    ctrl.update(45.0, 29.6)
-    ctrl._integral = 3.5  # the map says 3.5 V gives ~64 degC: a gain of 0.45
-    settle(ctrl, 45.0, 45.0, 3.5, samples=3)
-    assert ctrl.update(35.0, 45.0, applied=3.5).gain == 0.8
+    cfg = PredictiveConfig(gain_min=0.8, gain_max=1.25)
+    plant, advance = plant_of_gain(0.45, cfg)
+    ctrl = PredictiveSwitchingPI(cfg)
+    u = None
+    for _ in range(300):
+        step = ctrl.update(40.0, plant.sensor, applied=u)
+        u = step.output
+        advance(u)
+    assert step.gain == 0.8
 
 
 def test_a_large_step_runs_at_the_limit_until_the_predicted_arrival():
@@ -233,6 +272,10 @@ def test_output_always_within_limits_and_non_finite_refused():
     (dict(gain_min=1.2), "gain_limits"),
     (dict(gain_min=0.0), "gain_limits"),
     (dict(brake_lookahead=-1.0), "negative"),
+    (dict(learn_time=0.0), "learn_time"),
+    (dict(heater_input_max=0.0), "heater_input_max"),
+    (dict(fall_scale_min=1.1), "fall_scale_limits"),
+    (dict(fall_scale_min=0.0), "fall_scale_limits"),
 ])
 def test_bad_predictive_configurations_are_refused(changes, reason):
     with pytest.raises(ConfigError, match=reason):
@@ -243,3 +286,98 @@ def test_parameters_round_trip_through_the_schema():
     cfg = PredictiveConfig(sensor_lag=0.4, gain_min=0.6, measurement_filter=0.2)
     values = {**controllers.all_parameters().defaults(), **cfg.to_parameters()}
     assert PredictiveSwitchingPI.config_from_parameters(values) == cfg
+
+
+def test_the_model_delay_is_theta_not_a_held_sample():
+    """A fractional delay (0.15 s = 1.5 samples) and the sensor lag's exact response to the
+    delayed heater: the model's sensor after a step is the continuous-time response, within
+    the curvature of the heater over one sample (a held sample would be Ts/2 late or early)."""
+    tau, ts, theta = 5.0, 0.3, 0.15
+    p = SmithPredictor(TS, ts, theta / TS)
+    p.start(0.0)
+    worst = 0.0
+    for k in range(1, 100):
+        p.advance(tau, 0.0, 1.0)
+        t = k * TS - theta
+        exact = 0.0 if t <= 0 else 1.0 - (tau * math.exp(-t / tau)
+                                          - ts * math.exp(-t / ts)) / (tau - ts)
+        worst = max(worst, abs(p.sensor - exact))
+    assert worst < 2e-3  # the slope is up to 0.17 /s: half a sample would be 8e-3
+
+
+def plant_cooling(scale, cfg, gain=1.0):
+    """A noise-free plant with the model's structure whose time constant at 0 V is ``scale``
+    x the model's (a faster or slower fall back to the ambient)."""
+    plant = SmithPredictor(TS, cfg.sensor_lag, cfg.delay_samples)
+    plant.start(29.6)
+
+    def advance(u):
+        rise = cfg.map_temperature(min(u, cfg.heater_input_max)) - cfg.map_temperature(0.0)
+        tau = cfg.time_constant(u) * (scale if u <= cfg.output_min else 1.0)
+        plant.advance(tau, 29.6, gain * rise)
+    return plant, advance
+
+
+def run_profile(ctrl, advance, plant, profile, u=None):
+    steps = []
+    for r, n in profile:
+        for _ in range(n):
+            step = ctrl.update(r, plant.sensor, applied=u)
+            u = step.output
+            advance(u)
+            steps.append(step)
+    return steps, u
+
+
+@pytest.mark.parametrize("scale", [0.78, 1.0, 1.15])
+def test_a_fall_at_zero_volts_learns_its_time_constant(scale):
+    """The fall ends at the ambient, which is known: the decay tells tau(0) apart from the
+    gain. Two falls at 0 V on a plant cooling with `scale` x the model's tau(0): the bank's
+    least squares find the scale, and it is kept after the fall."""
+    cfg = PredictiveConfig()
+    plant, advance = plant_cooling(scale, cfg, gain=0.8)
+    ctrl = PredictiveSwitchingPI(cfg)
+    steps, u = run_profile(ctrl, advance, plant, [(45.0, 600)])
+    assert ctrl.fall_time_scale == 1.0  # no fall yet
+    steps, u = run_profile(ctrl, advance, plant, [(35.0, 400)], u)
+    assert steps[0].braking == -1 and not steps[-1].braking
+    assert ctrl.fall_time_scale == pytest.approx(scale, abs=0.02)
+
+
+def test_the_learnt_fall_brakes_on_time():
+    """On a plant whose tau(0) is 0.7x the model's, the brake with the learnt tau(0) ends the
+    fall close to the setpoint; without it, the fall runs past it."""
+    undershoot = {}
+    for learn in (True, False):
+        cfg = PredictiveConfig(learn_fall_time=learn)
+        plant, advance = plant_cooling(0.7, cfg, gain=0.8)
+        ctrl = PredictiveSwitchingPI(cfg)
+        _, u = run_profile(ctrl, advance, plant, [(55.0, 900)])
+        lows = []
+        for _ in range(300):
+            step = ctrl.update(45.0, plant.sensor, applied=u)
+            u = step.output
+            advance(u)
+            lows.append(plant.sensor)
+        undershoot[learn] = 45.0 - min(lows)
+    assert undershoot[True] < 0.03 and undershoot[False] > 0.1
+
+
+def test_no_fall_learning_when_switched_off():
+    cfg = PredictiveConfig(learn_fall_time=False)
+    plant, advance = plant_cooling(0.78, cfg)
+    ctrl = PredictiveSwitchingPI(cfg)
+    run_profile(ctrl, advance, plant, [(45.0, 600), (35.0, 300)])
+    assert ctrl.fall_time_scale == 1.0
+
+
+def test_switching_the_fall_learning_off_mid_fall_forgets_it():
+    cfg = PredictiveConfig()
+    plant, advance = plant_cooling(0.7, cfg)
+    ctrl = PredictiveSwitchingPI(cfg)
+    steps, u = run_profile(ctrl, advance, plant, [(45.0, 600), (35.0, 10)])
+    assert steps[-1].braking == -1 and ctrl.fall_time_scale != 1.0  # learning, mid-fall
+    ctrl.reconfigure(cfg.with_changes(learn_fall_time=False))
+    assert ctrl.fall_time_scale == 1.0
+    steps, u = run_profile(ctrl, advance, plant, [(35.0, 300)], u)
+    assert plant.sensor == pytest.approx(35.0, abs=0.05) and ctrl.fall_time_scale == 1.0
