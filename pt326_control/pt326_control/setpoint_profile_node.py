@@ -6,10 +6,10 @@ is the node's clock from its first tick, so under ``use_sim_time`` the schedule 
 simulated clock (``absolute_time``: against the clock itself, for a simulated clock that
 starts at 0). The schedule is looked at every ``check_period`` seconds (under ``use_sim_time``:
 whenever the clock moves): a new setpoint is published at the first look after its step
-begins, and an unchanged one again every
-``republish_period`` seconds, so a controller that joins late still gets it (a lock-step run
-does not pay for a setpoint message and its deliveries at every sample). With ``repeat`` the
-schedule starts again at its end; otherwise the last setpoint is held.
+begins, and an unchanged one again every ``republish_period`` seconds, so a controller that
+joins late still gets it (a lock-step run does not pay for a setpoint message and its
+deliveries at every sample). With ``repeat`` the schedule starts again at its end; otherwise
+the last setpoint is held.
 """
 
 from __future__ import annotations
