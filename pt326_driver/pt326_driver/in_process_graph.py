@@ -115,9 +115,14 @@ class InProcessGraph:
         self._time_source.attach_clock(node.get_clock())  # ...and follows the graph's
 
     def remove(self, node) -> None:
-        """Destroy one node mid-run (as if its process died)."""
+        """Destroy one node mid-run (as if its process died).
+
+        Out of the executor first, then a short spin, then destroyed: rclpy's EventsExecutor
+        still runs the events it had queued for a node it no longer spins, and one that ran
+        after the node's destruction would use destroyed handles (InvalidHandle)."""
         self.executor.remove_node(node)
         self.nodes.remove(node)
+        self.spin_for(0.05)
         node.destroy_node()
 
     def spin_until(self, done: Callable[[], bool], timeout: float = 30.0,
