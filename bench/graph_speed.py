@@ -232,13 +232,7 @@ def pattern_run(iterations: int, executor: str | None = None) -> dict:
         wait_for_subscribers(graph, driver, {"voltage": 2, "temperature": 2,
                                              "actuator_command": 2, "applied_command": 2,
                                              "active_region": 1, "/clock": 1})
-        with C.CpuWindow() as w:
-            driver.start()
-            ok = graph.spin_until(lambda: driver.answers >= iterations, timeout=120.0)
-        if not ok:
-            raise TimeoutError(f"the pattern graph stalled after {driver.answers} samples")
-    return {"iterations": iterations, "wall_s": w.wall_s, "cpu_s": w.cpu_s,
-            "it_per_s": iterations / w.wall_s, "cpu_per_it_us": 1e6 * w.cpu_s / iterations}
+        return _timed_ring(graph, driver, iterations, "the pattern graph")
 
 
 class _LeanNodes:
@@ -285,11 +279,16 @@ def bare_run(iterations: int, executor: str | None = None, minimal: bool = False
         wait_for_subscribers(graph, source, {"a": 1})
         sink = graph.nodes[-1]
         wait_for_subscribers(graph, sink, {"c": 1})
-        with C.CpuWindow() as w:
-            source.start()
-            ok = graph.spin_until(lambda: source.answers >= iterations, timeout=120.0)
-        if not ok:
-            raise TimeoutError(f"the bare graph stalled after {source.answers} round trips")
+        return _timed_ring(graph, source, iterations, "the bare graph")
+
+
+def _timed_ring(graph, head, iterations: int, what: str) -> dict:
+    """Time a reference graph from ``head.start()`` until it has ``iterations`` answers."""
+    with C.CpuWindow() as w:
+        head.start()
+        ok = graph.spin_until(lambda: head.answers >= iterations, timeout=120.0)
+    if not ok:
+        raise TimeoutError(f"{what} stalled after {head.answers} iterations")
     return {"iterations": iterations, "wall_s": w.wall_s, "cpu_s": w.cpu_s,
             "it_per_s": iterations / w.wall_s, "cpu_per_it_us": 1e6 * w.cpu_s / iterations}
 
