@@ -149,8 +149,8 @@ def make_graph(namespace: str = "", domain_id: int | None = None, discoverable: 
     """An :class:`InProcessGraph` as the project builds it. ``discoverable``: reachable from
     other processes (needed when a node runs elsewhere). ``executor``: ``"events"`` (rclpy's
     EventsExecutor) or ``"single"`` (the SingleThreadedExecutor); None = the project's choice
-    (``pt326_driver/executors.py``: $PT326_EXECUTOR, else the EventsExecutor)."""
-    from pt326_driver.in_process_graph import InProcessGraph
+    (``pt326_driver/ros/executors.py``: $PT326_EXECUTOR, else the EventsExecutor)."""
+    from pt326_driver.ros.in_process_graph import InProcessGraph
 
     graph = InProcessGraph(namespace=namespace, domain_id=domain_id, isolated=not discoverable,
                            executor=executor)

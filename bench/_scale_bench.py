@@ -52,7 +52,7 @@ def build_bench(graph, namespace: str):
     from pt326_control.controller_node import ControllerNode
     from pt326_control.setpoint_profile import SetpointProfile
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_driver.calibration_node import CalibrationNode
+    from pt326_driver.bench.calibration_node import CalibrationNode
 
     from _timed_driver import TimedDriverNode
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 import time
 from collections import deque
 
-from pt326_driver.driver_node import DriverNode
+from pt326_driver.bench.driver_node import DriverNode
 
 pc = time.perf_counter
 

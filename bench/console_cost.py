@@ -78,9 +78,9 @@ def bench_worker(seconds: float) -> int:
     from pt326_control.controller_node import ControllerNode
     from pt326_control.setpoint_profile import SetpointProfile
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_driver.calibration_node import CalibrationNode
-    from pt326_driver.driver_node import DriverNode
-    from pt326_driver.in_process_graph import InProcessGraph
+    from pt326_driver.bench.calibration_node import CalibrationNode
+    from pt326_driver.bench.driver_node import DriverNode
+    from pt326_driver.ros.in_process_graph import InProcessGraph
 
     with InProcessGraph(domain_id=int(os.environ["ROS_DOMAIN_ID"]), isolated=False) as g:
         g.add(DriverNode, use_sim_time=False, parameters={"lockstep": False})

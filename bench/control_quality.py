@@ -53,9 +53,9 @@ from pt326_control.controllers.switching_pi import SwitchingPIConfig
 from pt326_control.controllers.velocity_pi import VelocitySwitchingPI
 from pt326_control.setpoint_profile import paper_experiment
 from pt326_control.step_metrics import step_metrics
-from pt326_driver.backends.simulated import PARAMETERS as SIM_PARAMETERS
-from pt326_driver.backends.simulated import backend_from_parameters
-from pt326_driver.params_files import node_values, read_params_file
+from pt326_driver.bench.backends.simulated import PARAMETERS as SIM_PARAMETERS
+from pt326_driver.bench.backends.simulated import backend_from_parameters
+from pt326_driver.ros.params_files import node_values, read_params_file
 
 PARAMS_FILE = REPO / "params" / "pt326.yaml"
 SEED = 0

@@ -76,7 +76,7 @@ def run_case(executor_name: str, variant: str, n: int, window: float, work_ms: f
     if sim:
         from rosgraph_msgs.msg import Clock as ClockMsg
 
-        from pt326_driver.node_tools import CLOCK_QOS
+        from pt326_driver.ros.node_tools import CLOCK_QOS
 
         clock_node = Node("clock_source", context=context)
         clock_pub = clock_node.create_publisher(ClockMsg, "/clock", CLOCK_QOS)

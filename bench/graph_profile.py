@@ -66,9 +66,9 @@ def profiled(tool: str, executor: str) -> None:
 def entities() -> None:
     from pt326_control.controller_node import ControllerNode
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_driver.calibration_node import CalibrationNode
-    from pt326_driver.driver_node import DriverNode
-    from pt326_driver.recorder_node import BagRecorderNode
+    from pt326_driver.bag.recorder_node import BagRecorderNode
+    from pt326_driver.bench.calibration_node import CalibrationNode
+    from pt326_driver.bench.driver_node import DriverNode
 
     kinds = ("subscriptions", "timers", "services", "clients", "guards", "waitables",
              "publishers")
@@ -94,9 +94,9 @@ def entities() -> None:
 def _without_recorder(profile, executor: str) -> dict:
     from pt326_control.controller_node import ControllerNode
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_driver.calibration_node import CalibrationNode
-    from pt326_driver.driver_node import DriverNode
-    from pt326_driver.in_process_graph import wait_for_subscribers
+    from pt326_driver.bench.calibration_node import CalibrationNode
+    from pt326_driver.bench.driver_node import DriverNode
+    from pt326_driver.ros.in_process_graph import wait_for_subscribers
 
     with C.make_graph(executor=executor) as graph:
         driver = graph.add(DriverNode, use_sim_time=False,

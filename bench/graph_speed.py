@@ -4,7 +4,7 @@ What it measures
 ----------------
 * **Graph**: the closed loop exactly as ``pt326_control.experiment.run_closed_loop`` builds it
   — one :class:`InProcessGraph` (one rclpy context, the project's executor: rclpy's
-  ``EventsExecutor``, ``pt326_driver/executors.py``), the ``driver`` (simulated backend,
+  ``EventsExecutor``, ``pt326_driver/ros/executors.py``), the ``driver`` (simulated backend,
   ``lockstep: true``, publishing /clock), ``calibration``, ``switching_pi`` (its defaults: the
   paper's eq. 3 gains, positional form), ``setpoint_profile`` (the main job's 35 -> 45 -> 55 ->
   45 -> 35 degC profile, ``absolute_time``) and the bag recorder (MCAP, every graph topic) —
@@ -82,10 +82,10 @@ def graph_run(profile, workdir: Path, executor: str | None = None,
 
     from pt326_control.controller_node import ControllerNode
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_driver.calibration_node import CalibrationNode
-    from pt326_driver.driver_node import DriverNode
-    from pt326_driver.in_process_graph import wait_for_subscribers
-    from pt326_driver.recorder_node import BagRecorderNode
+    from pt326_driver.bag.recorder_node import BagRecorderNode
+    from pt326_driver.bench.calibration_node import CalibrationNode
+    from pt326_driver.bench.driver_node import DriverNode
+    from pt326_driver.ros.in_process_graph import wait_for_subscribers
 
     bag = workdir / "bag"
     with C.make_graph(executor=executor) as graph:
@@ -123,7 +123,7 @@ def _bare_node_classes():
     from rclpy.node import Node
     from std_msgs.msg import Float64
 
-    from pt326_driver.node_tools import SAMPLE_QOS
+    from pt326_driver.ros.node_tools import SAMPLE_QOS
 
     class Source(Node):
         def __init__(self, iterations: int, **kw) -> None:
@@ -157,7 +157,7 @@ def _pattern_node_classes():
     from sensor_msgs.msg import Temperature
     from std_msgs.msg import Float64, UInt8
 
-    from pt326_driver.node_tools import CLOCK_QOS, SAMPLE_QOS
+    from pt326_driver.ros.node_tools import CLOCK_QOS, SAMPLE_QOS
 
     class Driver(Node):  # /clock + voltage per sample, applied_command per answer
         def __init__(self, iterations: int, **kw) -> None:
@@ -221,7 +221,7 @@ def _pattern_node_classes():
 
 def pattern_run(iterations: int, executor: str | None = None) -> dict:
     """The graph's message pattern (``_pattern_node_classes``), ``iterations`` samples."""
-    from pt326_driver.in_process_graph import wait_for_subscribers
+    from pt326_driver.ros.in_process_graph import wait_for_subscribers
 
     Driver, Calibration, Controller, Recorder = _pattern_node_classes()
     with C.make_graph(executor=executor) as graph:
@@ -267,7 +267,7 @@ def bare_run(iterations: int, executor: str | None = None, minimal: bool = False
     """The bare ring source -> relay -> sink -> source, ``iterations`` round trips."""
     import contextlib
 
-    from pt326_driver.in_process_graph import wait_for_subscribers
+    from pt326_driver.ros.in_process_graph import wait_for_subscribers
 
     Source, Relay = _bare_node_classes()
     with (_LeanNodes() if minimal else contextlib.nullcontext()):
@@ -297,7 +297,7 @@ def _cores():
     """The graph's nodes' defaults as pure cores: the plant, eq. (1), the controller."""
     from pt326_control.control_loop import loop_parameters
     from pt326_control.controllers import DEFAULT_FORM, all_parameters, make_controller
-    from pt326_driver.calibration import Calibration
+    from pt326_driver.bench.calibration import Calibration
     from pt326_sim.plant import PlantParams, PT326Plant
 
     values = (loop_parameters() + all_parameters()).defaults()
@@ -309,7 +309,7 @@ def pure_run(profile) -> dict:
     (``pt326_control.closed_loop.simulate``: bench loop with its interlock, eq. 1, the control
     loop, the controller)."""
     from pt326_control.closed_loop import simulate
-    from pt326_driver.backends.simulated import SimulatedBackend
+    from pt326_driver.bench.backends.simulated import SimulatedBackend
 
     plant, _, controller = _cores()
     with C.CpuWindow() as w:

@@ -10,8 +10,8 @@ removed from each part, simulation (not prediction) error, fit = 100 (1 - ||y_ha
 ||y - mean(y)||).
 
 It calls the package's public functions as they are:
-``pt326_identification.recorded_data.load_recording`` and
-``pt326_identification.identify.identify_general(record, estimation, validation,
+``pt326_identification.identification.recorded_data.load_recording`` and
+``pt326_identification.identification.identify.identify_general(record, estimation, validation,
 structures)`` (the `general input` method; ``model_fit.fit_model`` underneath: a grid over the
 time constants and the dead time with K by linear least squares, then
 ``scipy.optimize.least_squares`` from the best grid points), and the command
@@ -81,9 +81,9 @@ def _timed(fn, repeats: int) -> tuple[list[float], object]:
 def run(quick: bool = False, repeats: int | None = None) -> dict:
     m = C.print_header("identification on the real PT326 dryer record", quick)
     repeats = repeats or (3 if quick else 7)
-    from pt326_identification import identify
-    from pt326_identification.general_identification import identify_general
-    from pt326_identification.recorded_data import load_recording
+    from pt326_identification.identification import identify
+    from pt326_identification.identification.recorded_data import load_recording
+    from pt326_identification.identification.single_model import identify_general
 
     path = _record_path()
     print(f"record {path}; estimate samples 1-500, validate 501-1000, mean removed; "
@@ -176,9 +176,9 @@ REAL_REFERENCE = {
 
 def real_steps(repeats: int) -> tuple[str, list[dict]]:
     """Ours beside the reference fits of the three real step recordings (skipped if absent)."""
-    from pt326_identification.model_structures import CANDIDATES
-    from pt326_identification.recorded_data import load_recording
-    from pt326_identification.step_identification import identify_steps
+    from pt326_identification.identification.model_structures import CANDIDATES
+    from pt326_identification.identification.recorded_data import load_recording
+    from pt326_identification.identification.regional_models import identify_steps
 
     if not REAL_STEPS.is_dir():
         print(f"real steps: {REAL_STEPS} absent, skipped")
@@ -218,11 +218,11 @@ def long_records(repeats: int) -> tuple[str, list[dict]]:
     """Wall time of fits of 50,000 samples: the steps method per structure, the general one."""
     import numpy as np
 
-    from pt326_identification.general_identification import identify_general
-    from pt326_identification.model_structures import CANDIDATES
-    from pt326_identification.process_models import FirstOrderModel, simulate
-    from pt326_identification.recorded_data import RecordedData
-    from pt326_identification.step_identification import identify_steps
+    from pt326_identification.identification.model_structures import CANDIDATES
+    from pt326_identification.identification.process_models import FirstOrderModel, simulate
+    from pt326_identification.identification.recorded_data import RecordedData
+    from pt326_identification.identification.regional_models import identify_steps
+    from pt326_identification.identification.single_model import identify_general
 
     n, ts = 50_000, 0.01
     rng = np.random.default_rng(0)

@@ -123,8 +123,8 @@ def _record(graph, driver, samples: int) -> tuple[float, dict]:
 def in_process(samples: int) -> dict:
     from pt326_control.controller_node import ControllerNode
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_driver.calibration_node import CalibrationNode
-    from pt326_driver.in_process_graph import wait_for_subscribers
+    from pt326_driver.bench.calibration_node import CalibrationNode
+    from pt326_driver.ros.in_process_graph import wait_for_subscribers
 
     from _timed_driver import TimedDriverNode
 
@@ -145,7 +145,7 @@ def in_process(samples: int) -> dict:
 
 def separate_process(samples: int) -> dict:
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_driver.calibration_node import CalibrationNode
+    from pt326_driver.bench.calibration_node import CalibrationNode
 
     from _timed_driver import TimedDriverNode
 

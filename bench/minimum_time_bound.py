@@ -66,7 +66,7 @@ for _pkg in ("pt326_sim", "pt326_driver", "pt326_control"):
 
 from pt326_control.setpoint_profile import SetpointProfile, paper_experiment
 from pt326_control.step_metrics import step_metrics
-from pt326_driver.calibration import Calibration
+from pt326_driver.bench.calibration import Calibration
 from pt326_sim.plant import PT326Plant, plant_with
 
 TS = 0.1

@@ -2,7 +2,7 @@
 
 mutmut 3 names a mutant by its file's path (``src/`` stripped) and has to import the mutated
 copy under the same name the tests use; this repository's ROS layout (``pt326_driver/
-pt326_driver/interlocks.py``) does not fit that, so the script lays out a workspace in
+pt326_driver/bench/interlocks.py``) does not fit that, so the script lays out a workspace in
 ``build/mutation``: the four packages' Python code flat under ``src/``, only the fast unit
 tests of the mutated modules under ``test/`` (no ROS graph, no subprocess), the parameter
 files, and a ``setup.cfg`` with the ``[mutmut]`` section. Then it runs ``mutmut run`` there
@@ -36,13 +36,13 @@ PACKAGES = ("pt326_sim", "pt326_driver", "pt326_control", "pt326_identification"
 
 #: module name -> (its file under src/, its fast unit tests)
 MODULES = {
-    "interlocks": ("pt326_driver/interlocks.py",
+    "interlocks": ("pt326_driver/bench/interlocks.py",
                    ["test_interlocks.py", "test_boundaries_trip.py", "test_interlocks_exact.py"]),
-    "lockstep": ("pt326_driver/lockstep.py", ["test_lockstep.py"]),
-    "calibration": ("pt326_driver/calibration.py",
+    "lockstep": ("pt326_driver/bench/lockstep.py", ["test_lockstep.py"]),
+    "calibration": ("pt326_driver/bench/calibration.py",
                     ["test_calibration.py", "test_calibration_exact.py", "test_interlocks.py",
                      "test_interlocks_exact.py"]),
-    "usb1208fs_protocol": ("pt326_driver/backends/usb1208fs_protocol.py",
+    "usb1208fs_protocol": ("pt326_driver/bench/backends/usb1208fs_protocol.py",
                            ["test_usb1208fs.py", "test_usb1208fs_protocol_exact.py"]),
     "switching_pi": ("pt326_control/controllers/switching_pi.py",
                      ["test_switching_pi.py", "test_boundaries_integrator.py",
@@ -53,11 +53,11 @@ MODULES = {
     "velocity_pi": ("pt326_control/controllers/velocity_pi.py",
                     ["test_switching_pi.py", "test_switching_pi_exact.py",
                      "test_controllers_exact.py"]),
-    "bench_loop": ("pt326_driver/bench_loop.py",
+    "bench_loop": ("pt326_driver/bench/bench_loop.py",
                    ["test_bench_loop.py", "test_bench_loop_exact.py"]),
     "control_loop": ("pt326_control/control_loop.py",
                      ["test_control_loop.py", "test_control_loop_exact.py"]),
-    "process_models": ("pt326_identification/process_models.py",
+    "process_models": ("pt326_identification/identification/process_models.py",
                        ["test_identification_models.py", "test_process_models_exact.py"]),
 }
 #: Tests in those files that need a ROS graph, a subprocess or the repository's own layout.

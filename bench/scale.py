@@ -14,7 +14,7 @@ bench/_common.py ``make_graph(executor=...)``, which checks that the graph has i
 * ``processes`` — **one process per bench, SingleThreadedExecutor**: bench/_scale_bench.py as
   a worker script, one bench each, its own InProcessGraph and executor;
 * ``one_process_events`` — **one process, EventsExecutor**: as the first, on rclpy's
-  ``rclpy.experimental.EventsExecutor`` (the project's default, ``pt326_driver/executors.py``);
+  ``rclpy.experimental.EventsExecutor`` (the project's default, ``pt326_driver/ros/executors.py``);
 * ``spread`` — **P processes x N/P benches, EventsExecutor**: P worker processes (default one
   per CPU, ``os.cpu_count()``), the N benches dealt round-robin to them, each worker one
   InProcessGraph on the EventsExecutor with its share of the benches.

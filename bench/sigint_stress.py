@@ -43,9 +43,9 @@ def child(writes: str) -> int:
     """The driver, its simulated backend logging every write and close to ``writes``."""
     sys.path[:0] = [str(Path(__file__).resolve().parents[1] / p)
                     for p in ("pt326_sim", "pt326_driver")]
-    from pt326_driver.backends.simulated import SimulatedBackend
-    from pt326_driver.driver_node import DriverNode
-    from pt326_driver.node_tools import run_node
+    from pt326_driver.bench.backends.simulated import SimulatedBackend
+    from pt326_driver.bench.driver_node import DriverNode
+    from pt326_driver.ros.node_tools import run_node
 
     fd = os.open(writes, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
 

@@ -21,12 +21,12 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'driver = pt326_driver.driver_node:main',
-            'calibration = pt326_driver.calibration_node:main',
-            'record = pt326_driver.record:main',
-            'list_daq = pt326_driver.daq_tools:list_daq_main',
-            'blink_daq = pt326_driver.daq_tools:blink_daq_main',
-            'repair = pt326_driver.bag_repair:main',
+            'driver = pt326_driver.bench.driver_node:main',
+            'calibration = pt326_driver.bench.calibration_node:main',
+            'record = pt326_driver.bag.record:main',
+            'list_daq = pt326_driver.bench.daq_tools:list_daq_main',
+            'blink_daq = pt326_driver.bench.daq_tools:blink_daq_main',
+            'repair = pt326_driver.bag.repair:main',
         ],
     },
 )

@@ -18,11 +18,11 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'fit_calibration = pt326_identification.calibration_fit:main',
-            'identify = pt326_identification.identify:main',
-            'tune = pt326_identification.tune:main',
-            'step_test = pt326_identification.step_test:main',
-            'input_staircase = pt326_identification.staircase_node:main',
+            'fit_calibration = pt326_identification.calibration.fit_calibration:main',
+            'identify = pt326_identification.identification.identify:main',
+            'tune = pt326_identification.tuning.tune:main',
+            'step_test = pt326_identification.identification.step_test:main',
+            'input_staircase = pt326_identification.identification.staircase_node:main',
         ],
     },
 )

@@ -15,9 +15,9 @@ import urllib.request
 
 from pt326_control.console.graph import add_console
 from pt326_control.controller_node import ControllerNode
-from pt326_driver.calibration_node import CalibrationNode
-from pt326_driver.driver_node import DriverNode
-from pt326_driver.in_process_graph import InProcessGraph
+from pt326_driver.bench.calibration_node import CalibrationNode
+from pt326_driver.bench.driver_node import DriverNode
+from pt326_driver.ros.in_process_graph import InProcessGraph
 
 
 class ConsoleRig:

@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys.stores.ros2_jazzy import std_msgs__msg__Float64 as Float64
 
-from pt326_driver import bag_repair
-from pt326_driver.recording import TYPESTORE, BagWriter, read_messages
+from pt326_driver.bag import repair as bag_repair
+from pt326_driver.bag.bag_io import TYPESTORE, BagWriter, read_messages
 
 TOPICS = {"/voltage": "std_msgs/msg/Float64", "/temperature": "sensor_msgs/msg/Temperature"}
 

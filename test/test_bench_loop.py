@@ -4,10 +4,10 @@ import math
 
 import pytest
 
-from pt326_driver.backends.base import Backend, BackendError
-from pt326_driver.backends.simulated import SimulatedBackend
-from pt326_driver.bench_loop import BenchLoop
-from pt326_driver.interlocks import HeaterInterlock, InterlockConfig
+from pt326_driver.bench.backends.base import Backend, BackendError
+from pt326_driver.bench.backends.simulated import SimulatedBackend
+from pt326_driver.bench.bench_loop import BenchLoop
+from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
 from pt326_sim.plant import PT326Plant
 
 

@@ -7,11 +7,11 @@ import math
 
 import pytest
 
-from pt326_driver.backends.base import Backend, BackendError
-from pt326_driver.bench_loop import BenchLoop
-from pt326_driver.command_arbiter import CommandArbiter
-from pt326_driver.health import ERROR, OK, WARN
-from pt326_driver.interlocks import HeaterInterlock, InterlockConfig
+from pt326_driver.bench.backends.base import Backend, BackendError
+from pt326_driver.bench.bench_loop import BenchLoop
+from pt326_driver.bench.command_arbiter import CommandArbiter
+from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
+from pt326_driver.ros.health import ERROR, OK, WARN
 
 
 class Bench(Backend):

@@ -63,7 +63,7 @@ def test_a_namespaced_bench_in_processes_is_recorded_and_reported(tmp_path):
 
 
 def test_record_stops_on_sigterm_and_closes_a_readable_bag(tmp_path):
-    from pt326_driver.recording import bag_topics
+    from pt326_driver.bag.bag_io import bag_topics
 
     bag = tmp_path / "bag"
     env = bench_env(3)
@@ -133,7 +133,7 @@ def test_repeated_sigints_stop_the_driver_and_record_cleanly(tmp_path):
     """What `ros2 launch` does on Ctrl-C (the terminal signals the process group, then launch
     signals each node), and more: no KeyboardInterrupt traceback, the heater at 0 V, the bag
     closed, exit status 0."""
-    from pt326_driver.recording import bag_topics
+    from pt326_driver.bag.bag_io import bag_topics
 
     env = bench_env(11)
     ns = ["--ros-args", "-r", f"__ns:=/twice_{os.getpid()}"]

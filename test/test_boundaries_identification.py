@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import yaml
 
-from pt326_identification.identify import main as identify_main
+from pt326_identification.identification.identify import main as identify_main
 
 TS = 0.1
 K, TAU, AMBIENT = 10.0, 4.0, 30.0

@@ -12,8 +12,8 @@ import pytest
 from scipy.optimize import brentq
 from test_faults import Rig  # the lock-step graph with a spying backend
 
-from pt326_driver.calibration import Calibration
-from pt326_driver.interlocks import HeaterInterlock, InterlockConfig
+from pt326_driver.bench.calibration import Calibration
+from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
 
 #: T = V + 40: temperatures exact in floating point, so "on the threshold" is exact.
 LINEAR = Calibration((1.0, 40.0), (-30.0, 50.0))

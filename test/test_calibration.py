@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from pt326_driver.calibration import Calibration, CalibrationError, is_increasing
+from pt326_driver.bench.calibration import Calibration, CalibrationError, is_increasing
 
 
 def test_eq1_at_the_points_of_table1(table1):

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from pt326_driver.calibration import Calibration, CalibrationError, is_increasing
+from pt326_driver.bench.calibration import Calibration, CalibrationError, is_increasing
 
 
 def test_values_are_stored_as_tuples_of_floats():

@@ -14,16 +14,16 @@ from pt326_control.controller_node import ControllerNode
 from pt326_control.controllers.base import ConfigError, Controller, ControlStep, clamp
 from pt326_control.experiment import run_closed_loop
 from pt326_control.setpoint_profile import paper_experiment
-from pt326_driver.backends.simulated import PARAMETERS as SIM_PARAMETERS
-from pt326_driver.backends.simulated import backend_from_parameters
-from pt326_driver.calibration_node import CalibrationNode
-from pt326_driver.driver_node import DriverNode
-from pt326_driver.executors import ENV as EXECUTOR_ENV
-from pt326_driver.executors import events_available
-from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
-from pt326_driver.parameter_schema import Param, Schema
-from pt326_driver.params_files import node_values, read_params_file
-from pt326_driver.recording import read_messages, scalar_series
+from pt326_driver.bag.bag_io import read_messages, scalar_series
+from pt326_driver.bench.backends.simulated import PARAMETERS as SIM_PARAMETERS
+from pt326_driver.bench.backends.simulated import backend_from_parameters
+from pt326_driver.bench.calibration_node import CalibrationNode
+from pt326_driver.bench.driver_node import DriverNode
+from pt326_driver.ros.executors import ENV as EXECUTOR_ENV
+from pt326_driver.ros.executors import events_available
+from pt326_driver.ros.in_process_graph import InProcessGraph, wait_for_subscribers
+from pt326_driver.ros.params_files import node_values, read_params_file
+from pt326_sim.parameter_schema import Param, Schema
 
 from conftest import PARAMS
 

@@ -6,16 +6,16 @@ heater gets follows from these cores.
 
 import pytest
 
-from pt326_driver.backends.simulated import SimulatedBackend
-from pt326_driver.bench_loop import BenchLoop
-from pt326_driver.command_arbiter import (
+from pt326_driver.bench.backends.simulated import SimulatedBackend
+from pt326_driver.bench.bench_loop import BenchLoop
+from pt326_driver.bench.command_arbiter import (
     CommandArbiter,
     command_source_problem,
     other_drivers,
     qualified,
 )
-from pt326_driver.health import ERROR, OK, WARN
-from pt326_driver.interlocks import HeaterInterlock
+from pt326_driver.bench.interlocks import HeaterInterlock
+from pt326_driver.ros.health import ERROR, OK, WARN
 from pt326_sim.plant import PT326Plant
 
 

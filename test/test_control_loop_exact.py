@@ -15,7 +15,7 @@ from pt326_control.control_loop import (
 )
 from pt326_control.controllers import DEFAULT_FORM, ConfigError, forms
 from pt326_control.controllers.base import ControlStep
-from pt326_driver.health import OK, WARN
+from pt326_driver.ros.health import OK, WARN
 
 
 class Law:

@@ -5,10 +5,10 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from pt326_control.controller_node import ControllerNode
-from pt326_driver.calibration_node import CalibrationNode
-from pt326_driver.executors import ENV, events_available, executor_kind
-from pt326_driver.in_process_graph import CLOCK_NODE, InProcessGraph
-from pt326_driver.node_tools import CLOCK_QOS
+from pt326_driver.bench.calibration_node import CalibrationNode
+from pt326_driver.ros.executors import ENV, events_available, executor_kind
+from pt326_driver.ros.in_process_graph import CLOCK_NODE, InProcessGraph
+from pt326_driver.ros.node_tools import CLOCK_QOS
 
 needs_events = pytest.mark.skipif(not events_available(), reason="rclpy has no EventsExecutor")
 

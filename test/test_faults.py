@@ -26,11 +26,11 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from pt326_control.controller_node import ControllerNode
-from pt326_driver.backends.simulated import SimulatedBackend
-from pt326_driver.calibration_node import CalibrationNode
-from pt326_driver.driver_node import DriverNode
-from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
-from pt326_driver.recording import read_messages
+from pt326_driver.bag.bag_io import read_messages
+from pt326_driver.bench.backends.simulated import SimulatedBackend
+from pt326_driver.bench.calibration_node import CalibrationNode
+from pt326_driver.bench.driver_node import DriverNode
+from pt326_driver.ros.in_process_graph import InProcessGraph, wait_for_subscribers
 from pt326_sim.plant import PT326Plant, plant_with
 
 LIMITS = (0.0, 4.095)

@@ -25,8 +25,9 @@ from rosbags.typesys.stores.ros2_jazzy import (
     std_msgs__msg__Header as Header,
 )
 
-from pt326_driver.recording import TYPESTORE, BagWriter
-from pt326_identification import calibration_fit, identify
+from pt326_driver.bag.bag_io import TYPESTORE, BagWriter
+from pt326_identification.calibration import fit_calibration as calibration_fit
+from pt326_identification.identification import identify
 
 FUZZ = settings(max_examples=60, deadline=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture,

@@ -19,12 +19,12 @@ from rclpy.parameter import Parameter
 from pt326_control import controller_node, setpoint_profile_node
 from pt326_control.control_loop import loop_parameters
 from pt326_control.controllers import all_parameters, make_controller
-from pt326_driver import calibration_node
-from pt326_driver.driver_parameters import PARAMETERS as DRIVER
-from pt326_driver.driver_parameters import backend_parameters, driver_settings
-from pt326_driver.interlocks import HeaterInterlock
-from pt326_driver.parameter_schema import merged, params_in
-from pt326_identification import staircase_node
+from pt326_driver.bench import calibration_node
+from pt326_driver.bench.driver_parameters import PARAMETERS as DRIVER
+from pt326_driver.bench.driver_parameters import backend_parameters, driver_settings
+from pt326_driver.bench.interlocks import HeaterInterlock
+from pt326_identification.identification import staircase_node
+from pt326_sim.parameter_schema import merged, params_in
 
 NODES = {
     "driver": (params_in(DRIVER, [n for n in DRIVER.names if n != "backend"])
@@ -130,7 +130,7 @@ def ros_value(p):
 
 @pytest.fixture(scope="module")
 def graph():
-    from pt326_driver.in_process_graph import InProcessGraph
+    from pt326_driver.ros.in_process_graph import InProcessGraph
 
     g = InProcessGraph()
     yield g
@@ -140,8 +140,8 @@ def graph():
 @pytest.fixture(scope="module")
 def nodes(graph):
     from pt326_control.controller_node import ControllerNode
-    from pt326_driver.backends.simulated import SimulatedBackend
-    from pt326_driver.driver_node import DriverNode
+    from pt326_driver.bench.backends.simulated import SimulatedBackend
+    from pt326_driver.bench.driver_node import DriverNode
 
     return {"driver": graph.add(DriverNode, SimulatedBackend(), use_sim_time=False),
             "switching_pi": graph.add(ControllerNode)}

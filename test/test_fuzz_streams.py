@@ -16,9 +16,9 @@ from hypothesis import strategies as st
 
 from pt326_control.control_loop import ControlLoop, LoopConfig
 from pt326_control.controllers import all_parameters, controller_class, forms
-from pt326_driver.backends.base import Backend, BackendError
-from pt326_driver.bench_loop import BenchLoop
-from pt326_driver.interlocks import HeaterInterlock, InterlockConfig
+from pt326_driver.bench.backends.base import Backend, BackendError
+from pt326_driver.bench.bench_loop import BenchLoop
+from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
 
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True, width=64)
 #: measured signal: ordinary, hot enough to trip (eq. 1: 75 degC at about 8.1 V), at the

@@ -15,10 +15,10 @@ from std_msgs.msg import Float64
 from pt326_control.controller_node import ControllerNode
 from pt326_control.experiment import run_closed_loop
 from pt326_control.setpoint_profile import SetpointProfile
-from pt326_driver.calibration_node import CalibrationNode
-from pt326_driver.driver_node import DriverNode
-from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
-from pt326_driver.recording import read_messages, scalar_series
+from pt326_driver.bag.bag_io import read_messages, scalar_series
+from pt326_driver.bench.calibration_node import CalibrationNode
+from pt326_driver.bench.driver_node import DriverNode
+from pt326_driver.ros.in_process_graph import InProcessGraph, wait_for_subscribers
 
 from conftest import PARAMS
 

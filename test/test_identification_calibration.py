@@ -6,10 +6,14 @@ import numpy as np
 import pytest
 import yaml
 
-from pt326_driver.calibration import is_increasing
-from pt326_driver.params_files import node_values
-from pt326_identification import calibration_fit
-from pt326_identification.calibration_fit import CalibrationFitError, fit_calibration, read_table
+from pt326_driver.bench.calibration import is_increasing
+from pt326_driver.ros.params_files import node_values
+from pt326_identification.calibration import fit_calibration as calibration_fit
+from pt326_identification.calibration.fit_calibration import (
+    CalibrationFitError,
+    fit_calibration,
+    read_table,
+)
 
 from conftest import PARAMS
 
@@ -44,8 +48,8 @@ def test_command_prints_residuals_and_writes_a_params_file(tmp_path, capsys):
 
 
 def test_the_calibration_node_loads_the_written_file(tmp_path):
-    from pt326_driver.calibration_node import CalibrationNode
-    from pt326_driver.in_process_graph import InProcessGraph
+    from pt326_driver.bench.calibration_node import CalibrationNode
+    from pt326_driver.ros.in_process_graph import InProcessGraph
 
     out = tmp_path / "calibration.yaml"
     assert calibration_fit.main([str(TABLE1), "--order", "2", "-o", str(out)]) == 0

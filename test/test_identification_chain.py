@@ -23,8 +23,9 @@ from scipy.ndimage import uniform_filter1d
 
 from pt326_control.experiment import run_closed_loop
 from pt326_control.setpoint_profile import SetpointProfile
-from pt326_driver.recording import read_messages, scalar_series
-from pt326_identification import identify, step_test, tune
+from pt326_driver.bag.bag_io import read_messages, scalar_series
+from pt326_identification.identification import identify, step_test
+from pt326_identification.tuning import tune
 
 EQ2 = {"I": (9.5, 6.5), "II": (8.0, 15.0), "III": (10.0, 16.0)}  # region: K degC/V, tau s
 CHECK_HOLD_S, APPROACH_HOLD_S = 40.0, 60.0

@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pt326_identification import identify
-from pt326_identification.general_identification import identify_general
-from pt326_identification.input_steps import choose_method
-from pt326_identification.recorded_data import load_recording
+from pt326_identification.identification import identify
+from pt326_identification.identification.input_steps import choose_method
+from pt326_identification.identification.recorded_data import load_recording
+from pt326_identification.identification.single_model import identify_general
 
 DRYER = Path(__file__).parent / "data" / "dryer_pt326.csv"
 ESTIMATE, VALIDATE = slice(0, 500), slice(500, 1000)

@@ -7,7 +7,7 @@ import pytest
 from matplotlib.figure import Figure
 from test_boundaries_identification import AMBIENT, K, staircase_csv
 
-from pt326_identification.identify import main as identify_main
+from pt326_identification.identification.identify import main as identify_main
 
 
 @pytest.fixture

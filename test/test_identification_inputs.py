@@ -5,9 +5,9 @@ what it can use with a caveat (Latin-1, millisecond-looking time) it reads and s
 import numpy as np
 import pytest
 
-from pt326_identification import identify
-from pt326_identification.csv_recording import CsvColumns
-from pt326_identification.recorded_data import load_recording
+from pt326_identification.identification import identify
+from pt326_identification.identification.csv_reader import CsvColumns
+from pt326_identification.identification.recorded_data import load_recording
 
 TS = 0.5
 

@@ -5,15 +5,15 @@ import control
 import numpy as np
 import pytest
 
-from pt326_identification.closed_loop_checks import closed_loop_step, linear_closed_loop
-from pt326_identification.input_steps import find_steps, region_of_level
-from pt326_identification.model_fit import FitError, Segment, fit_model
-from pt326_identification.process_models import (
+from pt326_identification.identification.input_steps import find_steps, region_of_level
+from pt326_identification.identification.output_error_fit import FitError, Segment, fit_model
+from pt326_identification.identification.process_models import (
     FirstOrderModel,
     SecondOrderModel,
     fit_percent,
     simulate,
 )
+from pt326_identification.tuning.loop_checks import closed_loop_step, linear_closed_loop
 
 
 def test_discretisation_without_dead_time_is_control_c2d_zoh():

@@ -6,13 +6,13 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
-from pt326_driver.recording import BagWriter
-from pt326_identification import identify, step_test
-from pt326_identification.input_steps import choose_method
-from pt326_identification.process_models import FirstOrderModel, simulate
-from pt326_identification.recorded_data import load_recording
-from pt326_identification.staircase import Staircase, StaircaseError
-from pt326_identification.step_identification import identify_regions, identify_steps
+from pt326_driver.bag.bag_io import BagWriter
+from pt326_identification.identification import identify, step_test
+from pt326_identification.identification.input_steps import choose_method
+from pt326_identification.identification.process_models import FirstOrderModel, simulate
+from pt326_identification.identification.recorded_data import load_recording
+from pt326_identification.identification.regional_models import identify_regions, identify_steps
+from pt326_identification.identification.staircase import Staircase, StaircaseError
 
 TS = 0.1
 

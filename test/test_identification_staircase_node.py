@@ -5,8 +5,8 @@ import pytest
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
-from pt326_driver.in_process_graph import InProcessGraph
-from pt326_identification.staircase_node import StaircaseInputNode
+from pt326_driver.ros.in_process_graph import InProcessGraph
+from pt326_identification.identification.staircase_node import StaircaseInputNode
 
 
 def test_levels_follow_the_samples_time_and_end_at_the_final_level():

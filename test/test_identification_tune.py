@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import yaml
 
-from pt326_driver.params_files import node_values
-from pt326_identification import tune
-from pt326_identification.process_models import FirstOrderModel
+from pt326_driver.ros.params_files import node_values
+from pt326_identification.identification.process_models import FirstOrderModel
+from pt326_identification.tuning import tune
 
 TS = 0.1
 EQ2 = {"I": (9.5, 6.5), "II": (8.0, 15.0), "III": (10.0, 16.0)}
@@ -50,7 +50,7 @@ def test_neighbouring_gains_are_close(eq2_tuned):
 
 def test_the_switching_pi_node_loads_the_written_file(eq2_models, tmp_path):
     from pt326_control.controller_node import ControllerNode
-    from pt326_driver.in_process_graph import InProcessGraph
+    from pt326_driver.ros.in_process_graph import InProcessGraph
 
     out = tmp_path / "switching_pi.yaml"
     assert tune.main([str(eq2_models), "--no-bench-check", "-o", str(out)]) == 0

@@ -6,9 +6,14 @@ import numpy as np
 import pytest
 import yaml
 
-from pt326_driver.params_files import node_values
-from pt326_identification import identify, tune
-from pt326_identification.process_models import FirstOrderModel, TwoLagModel, simulate
+from pt326_driver.ros.params_files import node_values
+from pt326_identification.identification import identify
+from pt326_identification.identification.process_models import (
+    FirstOrderModel,
+    TwoLagModel,
+    simulate,
+)
+from pt326_identification.tuning import tune
 
 HEATER_OPTIONS = ["--output-limits", "0", "100", "--sample-time", "1", "--rise-time", "120"]
 

@@ -12,17 +12,17 @@
 import numpy as np
 import pytest
 
-from pt326_identification.identified_plant import IdentifiedPlant, RegionalModels
-from pt326_identification.input_steps import find_steps, region_of_level
-from pt326_identification.process_models import (
+from pt326_identification.identification.input_steps import find_steps, region_of_level
+from pt326_identification.identification.process_models import (
     FirstOrderModel,
     SecondOrderModel,
     TwoLagModel,
     simulate,
 )
-from pt326_identification.recorded_data import RecordedData
-from pt326_identification.step_identification import identify_steps
-from pt326_identification.switched_response import StepEvent, switched_response
+from pt326_identification.identification.recorded_data import RecordedData
+from pt326_identification.identification.regional_models import identify_steps
+from pt326_identification.identification.switched_response import StepEvent, switched_response
+from pt326_identification.tuning.model_plant import IdentifiedPlant, RegionalModels
 from pt326_sim.plant import PlantParams, PT326Plant
 
 TS = 0.1

@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from pt326_driver.calibration import Calibration
-from pt326_driver.interlocks import HeaterInterlock, InterlockConfig
+from pt326_driver.bench.calibration import Calibration
+from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
 
 HOT_V = 7.5  # eq. (1): about 69 degC
 COOL_V = 1.0  # about 40 degC

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from pt326_driver.calibration import Calibration
-from pt326_driver.interlocks import HEATER_OFF, HeaterInterlock, InterlockConfig
+from pt326_driver.bench.calibration import Calibration
+from pt326_driver.bench.interlocks import HEATER_OFF, HeaterInterlock, InterlockConfig
 
 LINEAR = Calibration((1.0, 40.0), (-30.0, 50.0))  # T = V + 40
 

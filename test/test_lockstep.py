@@ -1,6 +1,6 @@
 """Lock-step answers matched to samples, through late, extra and missing commands."""
 
-from pt326_driver.lockstep import LockstepHandshake
+from pt326_driver.bench.lockstep import LockstepHandshake
 
 
 def test_each_answer_steps_once():

@@ -1,4 +1,4 @@
-"""The one orderly stop of every node process (pt326_driver.orderly_stop, node_tools.run_node):
+"""The one orderly stop of every node process (pt326_driver.ros.orderly_stop, node_tools.run_node):
 signal -> stop spinning -> timers cancelled -> node.shutdown() while ROS is up -> destroy ->
 ROS shutdown; more signals during the stop are ignored; the driver's 0 V is written, confirmed
 and said once.
@@ -15,11 +15,11 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: F401 - ROS messages importable
 from rclpy.node import Node
 
-from pt326_driver.backends.base import BackendError
-from pt326_driver.backends.simulated import SimulatedBackend
-from pt326_driver.driver_node import DriverNode
-from pt326_driver.in_process_graph import InProcessGraph
-from pt326_driver.orderly_stop import FORCE_AFTER, StopSignals
+from pt326_driver.bench.backends.base import BackendError
+from pt326_driver.bench.backends.simulated import SimulatedBackend
+from pt326_driver.bench.driver_node import DriverNode
+from pt326_driver.ros.in_process_graph import InProcessGraph
+from pt326_driver.ros.orderly_stop import FORCE_AFTER, StopSignals
 from pt326_sim.plant import PT326Plant
 
 from conftest import REPO
@@ -29,7 +29,7 @@ PRELUDE = textwrap.dedent(f"""
     sys.path[:0] = [{str(REPO / "pt326_driver")!r}, {str(REPO / "pt326_sim")!r}]
     import rclpy
     from rclpy.node import Node
-    from pt326_driver.node_tools import run_node
+    from pt326_driver.ros.node_tools import run_node
 """)
 
 

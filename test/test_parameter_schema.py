@@ -9,8 +9,8 @@ from array import array
 import pytest
 
 from pt326_control.parameter_docs import render
-from pt326_driver.parameter_schema import Param, ParameterError, Schema
-from pt326_driver.params_files import node_values, read_params_file, shared_value_problems
+from pt326_driver.ros.params_files import node_values, read_params_file, shared_value_problems
+from pt326_sim.parameter_schema import Param, ParameterError, Schema
 
 from conftest import PARAMS, REPO
 

@@ -9,7 +9,7 @@ import control
 import numpy as np
 import pytest
 
-from pt326_identification.process_models import (
+from pt326_identification.identification.process_models import (
     FirstOrderModel,
     SecondOrderModel,
     fit_percent,

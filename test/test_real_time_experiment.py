@@ -16,7 +16,7 @@ from pt326_control.experiment import Bench, run_closed_loop
 from pt326_control.experiment import main as experiment_main
 from pt326_control.report import main as report_main
 from pt326_control.setpoint_profile import SetpointProfile
-from pt326_driver.recording import read_messages, scalar_series
+from pt326_driver.bag.bag_io import read_messages, scalar_series
 from pt326_sim.plant import PlantParams, PT326Plant
 
 from conftest import PARAMS
@@ -78,7 +78,7 @@ def test_the_simulated_bench_in_real_time(tmp_path):
 def test_the_experiment_on_an_emulated_usb1208fs_with_a_backend_built_here(tmp_path):
     """The driver is handed the USB backend (on the emulated hid module): works with the
     backend API before and after its rework."""
-    from pt326_driver.backends.usb1208fs import Usb1208fsBackend
+    from pt326_driver.bench.backends.usb1208fs import Usb1208fsBackend
 
     bus = EmulatedBus()
     box, bench = emulated_box(bus, "01AA0001")
@@ -95,7 +95,7 @@ def test_the_experiment_on_an_emulated_usb1208fs_with_a_backend_built_here(tmp_p
 
 
 def usb_backend_from_parameters_or_skip():
-    from pt326_driver.backends import usb1208fs
+    from pt326_driver.bench.backends import usb1208fs
 
     if not hasattr(usb1208fs, "backend_from_parameters"):
         pytest.skip("the USB backend's PARAMETERS/backend_from_parameters API has not landed")

@@ -5,7 +5,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
-from pt326_driver.recording import BagWriter, read_messages, scalar_series
+from pt326_driver.bag.bag_io import BagWriter, read_messages, scalar_series
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])

@@ -18,8 +18,8 @@ from pt326_control.profile_limits import (
 )
 from pt326_control.report import main as report_main
 from pt326_control.setpoint_profile import SetpointProfile
-from pt326_driver.params_files import read_params_file
-from pt326_driver.recording import TYPESTORE, BagWriter
+from pt326_driver.bag.bag_io import TYPESTORE, BagWriter
+from pt326_driver.ros.params_files import read_params_file
 
 from conftest import PARAMS
 

@@ -7,7 +7,7 @@ import pytest
 
 from pt326_control.experiment import run_closed_loop
 from pt326_control.setpoint_profile import SetpointProfile, paper_experiment
-from pt326_driver.recording import read_messages, scalar_series
+from pt326_driver.bag.bag_io import read_messages, scalar_series
 from pt326_sim.plant import PT326Plant
 
 from conftest import PARAMS

@@ -14,13 +14,13 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from pt326_control import controller_node, setpoint_profile_node
-from pt326_driver import calibration_node, driver_node
-from pt326_driver.calibration_node import CalibrationNode
-from pt326_driver.driver_node import DriverNode
-from pt326_driver.in_process_graph import InProcessGraph
-from pt326_driver.node_help import help_requested
-from pt326_driver.staleness import InputWatch
-from pt326_identification import staircase_node
+from pt326_driver.bench import calibration_node, driver_node
+from pt326_driver.bench.calibration_node import CalibrationNode
+from pt326_driver.bench.driver_node import DriverNode
+from pt326_driver.ros.in_process_graph import InProcessGraph
+from pt326_driver.ros.node_help import help_requested
+from pt326_driver.ros.staleness import InputWatch
+from pt326_identification.identification import staircase_node
 
 
 @pytest.mark.parametrize("module, executable, parameter", [

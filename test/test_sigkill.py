@@ -21,8 +21,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64
 
-from pt326_driver.node_tools import SAMPLE_QOS
-from pt326_driver.recording import FLUSH_PERIOD, read_messages
+from pt326_driver.bag.bag_io import FLUSH_PERIOD, read_messages
+from pt326_driver.ros.node_tools import SAMPLE_QOS
 
 #: the recorder in a process of its own, and beside it a witness node that writes the wall
 #: time of every sample the process receives to stdout, unbuffered, so that what it received
@@ -31,8 +31,8 @@ RECORDER = """
 import os, sys, time, rclpy
 from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64
-from pt326_driver.node_tools import SAMPLE_QOS
-from pt326_driver.recorder_node import BagRecorderNode
+from pt326_driver.ros.node_tools import SAMPLE_QOS
+from pt326_driver.bag.recorder_node import BagRecorderNode
 rclpy.init()
 executor = SingleThreadedExecutor()
 executor.add_node(BagRecorderNode(sys.argv[1], {"voltage": "std_msgs/msg/Float64"}))

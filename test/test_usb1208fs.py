@@ -16,13 +16,13 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from pt326_driver.backends import usb1208fs_protocol as proto
-from pt326_driver.backends.base import BackendError
-from pt326_driver.backends.usb1208fs import Usb1208fsBackend, Usb1208fsConfig
-from pt326_driver.backends.usb1208fs_device import Usb1208fsDevice
-from pt326_driver.backends.usb1208fs_help import udev_hint, udev_rules_path
-from pt326_driver.backends.usb1208fs_hid import available_hid_modules, find_boxes
-from pt326_driver.daq_tools import blink_daq_main, list_daq_main
+from pt326_driver.bench.backends import usb1208fs_protocol as proto
+from pt326_driver.bench.backends.base import BackendError
+from pt326_driver.bench.backends.usb1208fs import Usb1208fsBackend, Usb1208fsConfig
+from pt326_driver.bench.backends.usb1208fs_device import Usb1208fsDevice
+from pt326_driver.bench.backends.usb1208fs_help import udev_hint, udev_rules_path
+from pt326_driver.bench.backends.usb1208fs_hid import available_hid_modules, find_boxes
+from pt326_driver.bench.daq_tools import blink_daq_main, list_daq_main
 
 from usb1208fs_emulator import EmulatedBus, EmulatorMisuse, FakeClock
 
@@ -546,8 +546,8 @@ def test_blink_daq_blinks_only_the_chosen_box(capsys):
 def test_backend_from_node_declares_read_only_parameters():
     from rclpy.node import Node
 
-    from pt326_driver.backends.usb1208fs import PARAMETERS, backend_from_node
-    from pt326_driver.in_process_graph import InProcessGraph
+    from pt326_driver.bench.backends.usb1208fs import PARAMETERS, backend_from_node
+    from pt326_driver.ros.in_process_graph import InProcessGraph
 
     bus = EmulatedBus()
     three_boxes(bus)
@@ -592,7 +592,7 @@ def isolated_graph():
     """
     from rclpy.parameter import Parameter
 
-    from pt326_driver.in_process_graph import InProcessGraph
+    from pt326_driver.ros.in_process_graph import InProcessGraph
 
     namespace = f"/usb1208fs_test_{uuid.uuid4().hex[:12]}"
     with InProcessGraph(namespace=namespace) as graph:
@@ -616,8 +616,8 @@ def driver_answered_with(add, backend, volts: float):
     from rclpy.node import Node
     from std_msgs.msg import Float64
 
-    from pt326_driver.driver_node import DriverNode
-    from pt326_driver.node_tools import SAMPLE_QOS
+    from pt326_driver.bench.driver_node import DriverNode
+    from pt326_driver.ros.node_tools import SAMPLE_QOS
 
     voltages, statuses = [], []
     driver = add(DriverNode, backend=backend, use_sim_time=False,
@@ -642,10 +642,10 @@ def run_closed_loop(backend):
     from pt326_control.controller_node import ControllerNode
     from pt326_control.setpoint_profile import SetpointProfile
     from pt326_control.setpoint_profile_node import SetpointProfileNode
-    from pt326_driver.calibration_node import CalibrationNode
-    from pt326_driver.driver_node import DriverNode
-    from pt326_driver.in_process_graph import wait_for_subscribers
-    from pt326_driver.node_tools import SAMPLE_QOS
+    from pt326_driver.bench.calibration_node import CalibrationNode
+    from pt326_driver.bench.driver_node import DriverNode
+    from pt326_driver.ros.in_process_graph import wait_for_subscribers
+    from pt326_driver.ros.node_tools import SAMPLE_QOS
 
     class TemperatureProbe(Node):
         def __init__(self, **kwargs):
@@ -687,7 +687,7 @@ def settled_errors(samples):
 
 
 def test_the_graph_closes_the_loop_through_the_emulated_daq_as_with_the_simulated_backend():
-    from pt326_driver.backends.simulated import SimulatedBackend
+    from pt326_driver.bench.backends.simulated import SimulatedBackend
     from pt326_sim.plant import PlantParams, PT326Plant
 
     class LockstepUsb1208fsBackend(Usb1208fsBackend):
@@ -792,8 +792,8 @@ def test_real_hidapi_without_a_device_lists_nothing_and_fails_clearly(capsys):
 
 def test_real_hidapi_driver_start_without_a_device_fails_with_the_message():
     real_hidapi_or_skip()
-    from pt326_driver.driver_node import DriverNode
-    from pt326_driver.in_process_graph import InProcessGraph
+    from pt326_driver.bench.driver_node import DriverNode
+    from pt326_driver.ros.in_process_graph import InProcessGraph
 
     with InProcessGraph() as graph:
         with pytest.raises(BackendError, match=r"no USB-1208FS found \(09db:0082\)"):
@@ -802,7 +802,7 @@ def test_real_hidapi_driver_start_without_a_device_fails_with_the_message():
 
 def test_real_hidapi_driver_main_prints_one_line_not_a_traceback(capsys):
     real_hidapi_or_skip()
-    from pt326_driver.driver_node import main
+    from pt326_driver.bench.driver_node import main
 
     assert main(["driver", "--ros-args", "-p", "backend:=usb1208fs"]) == 2
     err = capsys.readouterr().err

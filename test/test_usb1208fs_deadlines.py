@@ -16,15 +16,15 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from pt326_driver.backends.base import BackendError
-from pt326_driver.backends.io_worker import DeadlineMissed, IoWorker
-from pt326_driver.backends.usb1208fs import (
+from pt326_driver.bench.backends.base import BackendError
+from pt326_driver.bench.backends.io_worker import DeadlineMissed, IoWorker
+from pt326_driver.bench.backends.usb1208fs import (
     PARAMETERS,
     Usb1208fsBackend,
     Usb1208fsConfig,
     backend_from_parameters,
 )
-from pt326_driver.backends.usb_reset import (
+from pt326_driver.bench.backends.usb_reset import (
     USBDEVFS_RESET,
     reset_usb_device,
     usb_device_node,

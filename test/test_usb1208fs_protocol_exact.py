@@ -8,7 +8,7 @@ import re
 
 import pytest
 
-from pt326_driver.backends import usb1208fs_protocol as proto
+from pt326_driver.bench.backends import usb1208fs_protocol as proto
 
 SINGLE_ENDED = proto.INPUT_RANGES["single_ended_10v"]
 DIFFERENTIAL = proto.INPUT_RANGES["differential_10v"]

@@ -23,10 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pt326_driver.recording import Series, bag_topics, read_messages, scalar_series
-
-from .figures import closed_loop_figure
-from .step_metrics import StepMetrics, step_metrics
+from pt326_control.figures import closed_loop_figure
+from pt326_control.step_metrics import StepMetrics, step_metrics
+from pt326_driver.bag.bag_io import Series, bag_topics, read_messages, scalar_series
 
 NEEDED = ("temperature", "setpoint")
 DRAWN = ("actuator_command", "active_region")

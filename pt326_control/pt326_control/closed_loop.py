@@ -20,14 +20,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pt326_driver.backends.base import Backend
-from pt326_driver.bench_loop import BenchLoop
-from pt326_driver.calibration import Calibration
-from pt326_driver.interlocks import HeaterInterlock, InterlockConfig
-
-from .control_loop import ControlLoop, LoopConfig
-from .controllers.base import Controller
-from .setpoint_profile import SetpointProfile
+from pt326_control.control_loop import ControlLoop, LoopConfig
+from pt326_control.controllers.base import Controller
+from pt326_control.setpoint_profile import SetpointProfile
+from pt326_driver.bench.backends.base import Backend
+from pt326_driver.bench.bench_loop import BenchLoop
+from pt326_driver.bench.calibration import Calibration
+from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
 
 
 @dataclass(frozen=True)

@@ -21,10 +21,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pt326_driver.health import OK, WARN, Health
-from pt326_driver.parameter_schema import Param, Schema
-
-from .controllers import DEFAULT_FORM, ConfigError, Controller, forms
+from pt326_control.controllers import DEFAULT_FORM, ConfigError, Controller, forms
+from pt326_driver.ros.health import OK, WARN, Health
+from pt326_sim.parameter_schema import Param, Schema
 
 
 def loop_parameters() -> Schema:

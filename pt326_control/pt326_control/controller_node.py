@@ -18,9 +18,11 @@ from rclpy.node import Node
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64, UInt8
 
-from pt326_driver.node_help import help_requested, print_usage
-from pt326_driver.node_parameters import NodeParameters
-from pt326_driver.node_tools import (
+from pt326_control.control_loop import ControlLoop, LoopConfig, loop_parameters
+from pt326_control.controllers import all_parameters, controller_class
+from pt326_driver.ros.node_help import help_requested, print_usage
+from pt326_driver.ros.node_parameters import NodeParameters
+from pt326_driver.ros.node_tools import (
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
     SAMPLE_QOS,
@@ -28,9 +30,6 @@ from pt326_driver.node_tools import (
     run_node,
     status_name,
 )
-
-from .control_loop import ControlLoop, LoopConfig, loop_parameters
-from .controllers import all_parameters, controller_class
 
 #: wall seconds between two looks for a temperature that stopped coming
 WATCH_PERIOD = 0.1

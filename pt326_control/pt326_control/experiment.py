@@ -28,31 +28,30 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from pt326_driver.backends.base import Backend, BackendError
-from pt326_driver.calibration_node import CalibrationNode
-from pt326_driver.driver_node import DriverNode
-from pt326_driver.in_process_graph import InProcessGraph, wait_for_subscribers
-from pt326_driver.params_files import (
-    ParamsFileError,
-    node_values,
-    read_params_file,
-    shared_value_problems,
-)
-from pt326_driver.recorder_node import BagRecorderNode
-
-from .bag_report import load_run, write_report
-from .controller_node import ControllerNode
-from .controllers import forms
-from .profile_limits import bench_limits, profile_problems, start_warnings
-from .run_status import Every, LiveStatus, status_line
-from .setpoint_profile import (
+from pt326_control.bag_report import load_run, write_report
+from pt326_control.controller_node import ControllerNode
+from pt326_control.controllers import forms
+from pt326_control.profile_limits import bench_limits, profile_problems, start_warnings
+from pt326_control.run_status import Every, LiveStatus, status_line
+from pt326_control.setpoint_profile import (
     PAPER_EXPERIMENT_SETPOINTS,
     PAPER_EXPERIMENT_STEP_S,
     ProfileError,
     SetpointProfile,
 )
-from .setpoint_profile_node import SetpointProfileNode
-from .step_metrics import StepMetrics, format_table
+from pt326_control.setpoint_profile_node import SetpointProfileNode
+from pt326_control.step_metrics import StepMetrics, format_table
+from pt326_driver.bag.recorder_node import BagRecorderNode
+from pt326_driver.bench.backends.base import Backend, BackendError
+from pt326_driver.bench.calibration_node import CalibrationNode
+from pt326_driver.bench.driver_node import DriverNode
+from pt326_driver.ros.in_process_graph import InProcessGraph, wait_for_subscribers
+from pt326_driver.ros.params_files import (
+    ParamsFileError,
+    node_values,
+    read_params_file,
+    shared_value_problems,
+)
 
 SAMPLE_TOPICS = ("voltage", "temperature", "actuator_command", "active_region")
 TITLES = {"simulated": "Switching PI control of the PT326 (simulated)",
@@ -126,7 +125,7 @@ def run_closed_loop(output_dir: str | Path, profile: SetpointProfile,
         if stop_on_signals:
             graph.stop_on_signals()
         if console is not None:
-            from .console.graph import add_console, announce
+            from pt326_control.console.graph import add_console, announce
             print(announce(add_console(graph, **console)[1]), flush=True)
         run = _lockstep_run if bench.lockstep else _real_time_run
         samples, sim_s, interrupted = run(graph, bench, bag, profile, params_file, controller,

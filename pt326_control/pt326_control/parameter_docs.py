@@ -17,18 +17,18 @@ from pathlib import Path
 #: attribute ending in "()" is called; and the prefix each is declared under)
 NODES = (
     ("driver", "driver (pt326_driver)",
-     (("pt326_driver.driver_parameters:PARAMETERS", ""),
-      ("pt326_driver.backends.simulated:PARAMETERS", "sim."),
-      ("pt326_driver.backends.usb1208fs:PARAMETERS", "usb1208fs."))),
+     (("pt326_driver.bench.driver_parameters:PARAMETERS", ""),
+      ("pt326_driver.bench.backends.simulated:PARAMETERS", "sim."),
+      ("pt326_driver.bench.backends.usb1208fs:PARAMETERS", "usb1208fs."))),
     ("calibration", "calibration (pt326_driver)",
-     (("pt326_driver.calibration_node:PARAMETERS", ""),)),
+     (("pt326_driver.bench.calibration_node:PARAMETERS", ""),)),
     ("switching_pi", "switching_pi (pt326_control)",
      (("pt326_control.control_loop:loop_parameters()", ""),
       ("pt326_control.controllers:all_parameters()", ""))),
     ("setpoint_profile", "setpoint_profile (pt326_control)",
      (("pt326_control.setpoint_profile_node:PARAMETERS", ""),)),
     ("input_staircase", "input_staircase (pt326_identification)",
-     (("pt326_identification.staircase_node:PARAMETERS", ""),)),
+     (("pt326_identification.identification.staircase_node:PARAMETERS", ""),)),
 )
 DOC = Path(__file__).resolve().parents[2] / "docs" / "parameters.md"
 HEADER = """# Parameters

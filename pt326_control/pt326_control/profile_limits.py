@@ -21,12 +21,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from pt326_driver.backends.simulated import PARAMETERS as SIM_PARAMETERS
-from pt326_driver.driver_parameters import PARAMETERS as DRIVER_PARAMETERS
-from pt326_driver.params_files import node_values
-
-from .control_loop import loop_parameters
-from .setpoint_profile import SetpointProfile
+from pt326_control.control_loop import loop_parameters
+from pt326_control.setpoint_profile import SetpointProfile
+from pt326_driver.bench.backends.simulated import PARAMETERS as SIM_PARAMETERS
+from pt326_driver.bench.driver_parameters import PARAMETERS as DRIVER_PARAMETERS
+from pt326_driver.ros.params_files import node_values
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .bag_report import ReportError, load_run, write_report
-from .step_metrics import format_table
+from pt326_control.bag_report import ReportError, load_run, write_report
+from pt326_control.step_metrics import format_table
 
 
 def _parse(argv):

@@ -20,9 +20,14 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
-from pt326_driver.node_help import help_requested, print_usage
-from pt326_driver.node_parameters import NodeParameters
-from pt326_driver.node_tools import (
+from pt326_control.setpoint_profile import (
+    PAPER_EXPERIMENT_SETPOINTS,
+    PAPER_EXPERIMENT_STEP_S,
+    SetpointProfile,
+)
+from pt326_driver.ros.node_help import help_requested, print_usage
+from pt326_driver.ros.node_parameters import NodeParameters
+from pt326_driver.ros.node_tools import (
     DIAGNOSTICS_QOS,
     DIAGNOSTICS_TOPIC,
     OK,
@@ -31,9 +36,7 @@ from pt326_driver.node_tools import (
     run_node,
     status_name,
 )
-from pt326_driver.parameter_schema import Param, Schema
-
-from .setpoint_profile import PAPER_EXPERIMENT_SETPOINTS, PAPER_EXPERIMENT_STEP_S, SetpointProfile
+from pt326_sim.parameter_schema import Param, Schema
 
 PARAMETERS = Schema((
     Param("setpoints", list(PAPER_EXPERIMENT_SETPOINTS), "Setpoint of each step (degC)",

@@ -13,7 +13,7 @@ import argparse
 import numpy as np
 from scipy.optimize import curve_fit
 
-from .plant import PAPER_CALIBRATION, PT326Plant
+from pt326_sim.plant import PAPER_CALIBRATION, PT326Plant
 
 PAPER_ENDS = (39.5, 48.7, 59.0)
 EQ2 = ((9.5, 6.5), (8.0, 15.0), (10.0, 16.0))

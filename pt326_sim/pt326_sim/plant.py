@@ -51,8 +51,10 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 from scipy.optimize import newton
 
-from .facts import ADC_FULL_SCALE_V, ADC_MAX_COUNT, DAQ_OUTPUT_RANGE
-from .facts import EQ1_COEFFICIENTS as PAPER_CALIBRATION  # eq. (1), the sensor's true curve
+from pt326_sim.facts import ADC_FULL_SCALE_V, ADC_MAX_COUNT, DAQ_OUTPUT_RANGE
+from pt326_sim.facts import (
+    EQ1_COEFFICIENTS as PAPER_CALIBRATION,  # eq. (1), the sensor's true curve
+)
 
 DAQ_OUTPUT_MAX_V = DAQ_OUTPUT_RANGE[1]
 

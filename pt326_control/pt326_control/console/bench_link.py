@@ -15,9 +15,8 @@ from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64, UInt8
 from std_srvs.srv import Trigger
 
-from pt326_driver.node_tools import SAMPLE_QOS
-
-from .hub import ConsoleHub
+from pt326_control.console.hub import ConsoleHub
+from pt326_driver.ros.node_tools import SAMPLE_QOS
 
 #: The controller parameters the page shows (and, of these, sets form, kp and ki).
 SHOWN_PARAMETERS = ("form", "kp", "ki", "setpoint_limits")

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import math
 
-from .health import HealthBoard, Status, banners
-from .last_step import LastStepCache
-from .samples import SampleWindow
-from .setpoint_check import SetpointCheck
+from pt326_control.console.health import HealthBoard, Status, banners
+from pt326_control.console.last_step import LastStepCache
+from pt326_control.console.samples import SampleWindow
+from pt326_control.console.setpoint_check import SetpointCheck
 
 #: The command must exceed the applied value by this much (V), for this many samples in a
 #: row, before the page says the driver holds the heater off.

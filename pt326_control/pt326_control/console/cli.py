@@ -18,7 +18,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.utilities import remove_ros_args
 
-from .graph import announce, start_console
+from pt326_control.console.graph import announce, start_console
 
 
 def parse(argv: list[str]) -> argparse.Namespace:

@@ -8,10 +8,10 @@ from pathlib import Path
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from .access import AccessPolicy
-from .hub import ConsoleHub
-from .node import ConsoleNode
-from .server import ConsoleServer
+from pt326_control.console.access import AccessPolicy
+from pt326_control.console.hub import ConsoleHub
+from pt326_control.console.node import ConsoleNode
+from pt326_control.console.server import ConsoleServer
 
 
 def start_console(make_node, host: str = "127.0.0.1", port: int = 8326,

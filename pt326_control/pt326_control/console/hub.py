@@ -14,7 +14,7 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from typing import Protocol
 
-from .bench_state import BenchState
+from pt326_control.console.bench_state import BenchState
 
 
 class ControlPort(Protocol):

@@ -7,8 +7,8 @@ only when new samples arrived, so a 15-minute window costs little.
 
 from __future__ import annotations
 
-from ..step_metrics import step_metrics
-from .samples import Row
+from pt326_control.console.samples import Row
+from pt326_control.step_metrics import step_metrics
 
 
 def last_step(rows: list[Row]) -> dict | None:

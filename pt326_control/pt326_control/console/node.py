@@ -28,14 +28,13 @@ from rclpy.qos import qos_profile_parameter_events
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
-from pt326_driver.node_tools import DIAGNOSTICS_QOS
-
-from .bench_link import SHOWN_PARAMETERS, BenchLink, no_events
-from .health import Status, namespace_of
-from .hub import ConsoleHub
-from .parameter_calls import fetch_parameters, set_parameters
-from .recorder_control import start_recording, stop_recording
-from .runs import describe, latest_run
+from pt326_control.console.bench_link import SHOWN_PARAMETERS, BenchLink, no_events
+from pt326_control.console.health import Status, namespace_of
+from pt326_control.console.hub import ConsoleHub
+from pt326_control.console.parameter_calls import fetch_parameters, set_parameters
+from pt326_control.console.recorder_control import start_recording, stop_recording
+from pt326_control.console.runs import describe, latest_run
+from pt326_driver.ros.node_tools import DIAGNOSTICS_QOS
 
 TEMPERATURE_TYPE = "sensor_msgs/msg/Temperature"
 

@@ -13,8 +13,8 @@ from concurrent.futures import Future
 
 from rclpy.parameter import Parameter, parameter_value_to_python
 
-from .bench_link import SHOWN_PARAMETERS, BenchLink
-from .controls import form_choices
+from pt326_control.console.bench_link import SHOWN_PARAMETERS, BenchLink
+from pt326_control.console.controls import form_choices
 
 TYPES = {"form": Parameter.Type.STRING, "kp": Parameter.Type.DOUBLE_ARRAY,
          "ki": Parameter.Type.DOUBLE_ARRAY}

@@ -11,11 +11,10 @@ from pathlib import Path
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from pt326_driver.recorder_node import BagRecorderNode
-
-from .bench_link import BenchLink
-from .recording_analysis import analyse_recording
-from .runs import describe, recording_dir
+from pt326_control.console.bench_link import BenchLink
+from pt326_control.console.recording_analysis import analyse_recording
+from pt326_control.console.runs import describe, recording_dir
+from pt326_driver.bag.recorder_node import BagRecorderNode
 
 
 def start_recording(node: Node, link: BenchLink, runs_dir: Path) -> tuple[bool, str]:

@@ -11,9 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pt326_driver.recording import read_messages, scalar_series
-
-from ..step_metrics import step_metrics
+from pt326_control.step_metrics import step_metrics
+from pt326_driver.bag.bag_io import read_messages, scalar_series
 
 
 def topic(namespace: str, name: str) -> str:
@@ -25,7 +24,7 @@ def analyse_recording(bag: Path, out_dir: Path, namespace: str = "/",
     """Write the figure and metrics of a recorded bag; {'figure', 'metrics', 'samples'} or
     {'error'} when the bag holds too little to analyse. ``initial_setpoint``: the one in
     force when the recording began (the bag holds only setpoints sent after)."""
-    from ..figures import closed_loop_figure  # matplotlib: only when a recording ends
+    from pt326_control.figures import closed_loop_figure  # matplotlib: only when a recording ends
 
     messages = read_messages(bag)
     series = {n: scalar_series(messages, topic(namespace, n))

@@ -31,11 +31,17 @@ from pathlib import Path
 
 from aiohttp import WSMsgType, web
 
-from .access import AccessPolicy
-from .controls import ControlError, parse_bench, parse_parameters, parse_record, parse_setpoint
-from .hub import ConsoleHub
-from .rate_limit import RateLimiter
-from .runs import run_file
+from pt326_control.console.access import AccessPolicy
+from pt326_control.console.controls import (
+    ControlError,
+    parse_bench,
+    parse_parameters,
+    parse_record,
+    parse_setpoint,
+)
+from pt326_control.console.hub import ConsoleHub
+from pt326_control.console.rate_limit import RateLimiter
+from pt326_control.console.runs import run_file
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 ROW_FRAME_S, STATE_PERIOD_S, CONTROL_TIMEOUT_S = 0.05, 0.5, 10.0

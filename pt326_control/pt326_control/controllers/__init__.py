@@ -13,9 +13,8 @@ from __future__ import annotations
 import importlib
 from importlib.metadata import entry_points
 
-from pt326_driver.parameter_schema import Schema
-
-from .base import ConfigError, Controller, ControlStep
+from pt326_control.controllers.base import ConfigError, Controller, ControlStep
+from pt326_sim.parameter_schema import Schema
 
 #: The built-in laws. A new law: one module, one line here.
 BUILTIN = {

@@ -4,7 +4,7 @@ A controller is one law, called once per temperature sample by the generic contr
 (``controller_node.py``) through the loop policy (``control_loop.py``), by the closed-loop
 simulation (``closed_loop.py``), by ``tune`` and by the benchmarks, all through this interface:
 
-* ``parameters``: its :class:`~pt326_driver.parameter_schema.Schema` (the node declares it);
+* ``parameters``: its :class:`~pt326_sim.parameter_schema.Schema` (the node declares it);
 * ``config_from_parameters(values)``: the whole set of parameter values -> its validated
   config, or :class:`ConfigError` with the reason (whole-set validation);
 * ``update(setpoint, measurement, applied)`` -> a :class:`ControlStep` (output volts within the
@@ -22,7 +22,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from pt326_driver.parameter_schema import Schema
+from pt326_sim.parameter_schema import Schema
 
 
 class ConfigError(ValueError):

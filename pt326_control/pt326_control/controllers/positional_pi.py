@@ -40,8 +40,13 @@ from __future__ import annotations
 
 import math
 
-from .base import check_finite
-from .switching_pi import SwitchingLaw, SwitchingPIConfig, SwitchingPIStep, region_of
+from pt326_control.controllers.base import check_finite
+from pt326_control.controllers.switching_pi import (
+    SwitchingLaw,
+    SwitchingPIConfig,
+    SwitchingPIStep,
+    region_of,
+)
 
 
 def bumpless_integral(integral: float, error: float, kp_old: float, kp_new: float,

@@ -21,11 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pt326_driver.parameter_schema import Param, Schema
+from pt326_control.controllers.switching_pi import PARAMETERS as SWITCHING_PARAMETERS
+from pt326_control.controllers.switching_pi import SwitchingPIConfig
 from pt326_sim.facts import EQ2_MODELS, STAIRCASE_INPUTS, STAIRCASE_TEMPERATURES
-
-from .switching_pi import PARAMETERS as SWITCHING_PARAMETERS
-from .switching_pi import SwitchingPIConfig
+from pt326_sim.parameter_schema import Param, Schema
 
 #: The heater's time constant at 0, 1, 2, 3 V (s): eq. (2)'s at 1, 2, 3 V; at 0 V the fall to
 #: ambient (faster: 4.8 s on the simulated bench; the paper identifies no 0 V step).

@@ -44,10 +44,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .base import check_finite
-from .predictive_config import PARAMETERS, PredictiveConfig
-from .predictor import FallBank, SmithPredictor
-from .switching_pi import SwitchingLaw, SwitchingPIStep, region_of
+from pt326_control.controllers.base import check_finite
+from pt326_control.controllers.predictive_config import PARAMETERS, PredictiveConfig
+from pt326_control.controllers.predictor import FallBank, SmithPredictor
+from pt326_control.controllers.switching_pi import SwitchingLaw, SwitchingPIStep, region_of
 
 
 def transfer_term(term: float, u_old: float, free: float, lo: float, hi: float) -> float:

@@ -27,7 +27,7 @@ from dataclasses import dataclass, fields, replace
 
 from scipy.interpolate import interp1d
 
-from pt326_driver.parameter_schema import Param, Schema
+from pt326_control.controllers.base import ConfigError, Controller, ControlStep, clamp
 from pt326_sim.facts import (
     DAQ_OUTPUT_RANGE,
     EQ3_KI,
@@ -37,8 +37,7 @@ from pt326_sim.facts import (
     STAIRCASE_INPUTS,
     STAIRCASE_TEMPERATURES,
 )
-
-from .base import ConfigError, Controller, ControlStep, clamp
+from pt326_sim.parameter_schema import Param, Schema
 
 #: Recommended derivative on the measurement, a little under the plant's air-path lag plus
 #: delay (0.39 s): it removes most of the overshoot fast steps get from that lag

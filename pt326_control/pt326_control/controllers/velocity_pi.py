@@ -12,8 +12,8 @@ are ignored).
 
 from __future__ import annotations
 
-from .base import check_finite
-from .switching_pi import SwitchingLaw, SwitchingPIStep, region_of
+from pt326_control.controllers.base import check_finite
+from pt326_control.controllers.switching_pi import SwitchingLaw, SwitchingPIStep, region_of
 
 
 class VelocitySwitchingPI(SwitchingLaw):

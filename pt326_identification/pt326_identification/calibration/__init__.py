@@ -1,0 +1,1 @@
+"""The sensor calibration: eq. (1) fitted from a table of temperatures and signals."""

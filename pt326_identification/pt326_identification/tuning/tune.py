@@ -1,0 +1,171 @@
+"""`tune`: PI gains per region from the models `identify` wrote, to a specification (the
+paper's eq. 3): the command.
+
+Plain Python; no ROS. The design is :mod:`tuning`; what it reads and whether the models are
+fit to tune, :mod:`tuning_inputs`; the controller's configuration and its --params-file,
+:mod:`switching_pi_gains`; the printed table, :mod:`tuning_report`.
+
+Before designing, `tune` reads what `identify` said: models whose fit is below ``--min-fit``
+or that carry identify's warnings are refused (``--force`` goes on with a loud warning). The
+gains are checked on the simulated PT326 bench when the recording was of a PT326
+(``plant: pt326`` in the models file) and on the identified regional models themselves
+otherwise (``--check-on`` to choose).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from pt326_control.controllers import DEFAULT_FORM
+from pt326_identification.cli_support import (
+    EXIT_NOT_MET,
+    InputError,
+    add_bench_arguments,
+    check_bench_arguments,
+    run_command,
+    write_yaml,
+)
+from pt326_identification.tuning.deployed_config import (
+    DEFAULT_CONFIG,
+    FORMS,
+    switching_pi_parameters,
+)
+from pt326_identification.tuning.models_check import (
+    DEFAULT_MIN_FIT,
+    ModelsFile,
+    load_models,
+    quality_problems,
+)
+from pt326_identification.tuning.pi_design import PlantCheck, Specification, lambda_tuning, tune
+from pt326_identification.tuning.report import fmt_metric, format_report
+from pt326_sim.plant import PlantParams
+
+# what tests and scripts used to find here
+__all__ = ["main", "load_models", "tune", "format_report", "Specification", "lambda_tuning"]
+
+
+def _parse(argv):
+    p = argparse.ArgumentParser(
+        prog="tune",
+        description="PI gains per region from the models `identify` wrote, to a "
+                    "specification (default: the paper's rise < 4 s, overshoot < 10 %%, "
+                    "neighbouring gains close); checked on the discretised linear loop "
+                    "(python-control) and in closed loop with actuator saturation, on the "
+                    "simulated PT326 for a PT326 recording, on the identified models "
+                    "otherwise. Writes the switching_pi node's --params-file.")
+    p.add_argument("models", help="models YAML written by identify -o")
+    d = Specification()
+    p.add_argument("--rise-time", type=float, default=d.rise_time,
+                   help="closed-loop 10-90 %% rise time limit, s (default: %(default)s)")
+    p.add_argument("--overshoot", type=float, default=d.overshoot,
+                   help="overshoot limit, %% (default: %(default)s)")
+    p.add_argument("--max-gain-ratio", type=float, default=d.max_gain_ratio,
+                   help="neighbouring regions' Kp and Ki within this factor (default: "
+                        "%(default)s)")
+    p.add_argument("--sample-time", type=float, default=d.sample_time,
+                   help="controller sample time, s (default: %(default)s)")
+    c = DEFAULT_CONFIG
+    p.add_argument("--output-limits", type=float, nargs=2, default=[c.output_min, c.output_max],
+                   metavar=("MIN", "MAX"), help="actuator limits, V (default: %(default)s)")
+    p.add_argument("--hysteresis", type=float, default=c.hysteresis,
+                   help="region switching hysteresis, V (default: %(default)s)")
+    p.add_argument("--form", choices=FORMS, default=DEFAULT_FORM,
+                   help="controller law (default: %(default)s; velocity = the paper's literal "
+                        "eq. 3)")
+    p.add_argument("--no-feedforward", action="store_true",
+                   help="do not give the controller the steady-state map (temperature -> "
+                        "input) from the identified steps")
+    _check_options(p)
+    p.add_argument("-o", "--output", metavar="FILE",
+                   help="write the switching_pi --params-file YAML here (only if the "
+                        "specification is met)")
+    return p.parse_args(argv)
+
+
+def _check_options(p) -> None:
+    g = p.add_argument_group("what the models are checked on")
+    g.add_argument("--min-fit", type=float, default=DEFAULT_MIN_FIT,
+                   help="refuse models that fit the recording less than this %% (default: "
+                        "%(default)s)")
+    g.add_argument("--force", action="store_true",
+                   help="tune models that identify warned about, or that fit less than "
+                        "--min-fit, with a loud warning")
+    g.add_argument("--check-on", choices=("auto", "bench", "model", "none"), default="auto",
+                   help="closed-loop check on the simulated PT326 bench, on the identified "
+                        "regional models, or none; auto (default): the bench for a PT326 "
+                        "recording, the models otherwise")
+    g.add_argument("--no-bench-check", action="store_true", help="the same as --check-on none")
+    add_bench_arguments(g, "simulated bench for the check (use the bench the models came from)")
+
+
+def _gate(models: ModelsFile, args) -> None:
+    problems = quality_problems(models, args.min_fit)
+    if problems and not args.force:
+        raise InputError(f"{args.models}: not fit to tune: {'; '.join(problems)}; improve the "
+                         "identification (identify --model, --start/--end, a longer record) or "
+                         "pass --force to tune anyway")
+    for problem in problems:
+        print(f"WARNING (--force): {problem}", file=sys.stderr)
+
+
+def _plant_check(models: ModelsFile, args) -> PlantCheck | None:
+    where = "none" if args.no_bench_check else args.check_on
+    if where == "auto":
+        where = "bench" if models.plant == "pt326" else "model"
+    if where == "none":
+        return None
+    if where == "model":
+        return PlantCheck.identified(models.regional(), models.output_unit)
+    check_bench_arguments(args)
+    return PlantCheck.bench(PlantParams(sensor_position=args.sensor_position,
+                                        throttle_deg=float(args.throttle)), args.seed)
+
+
+def _write(args, result, spec, forced: list[str]) -> None:
+    lines = [f"switching_pi gains written by tune from {args.models}",
+             f"specification: {spec.describe()}"]
+    lines += [f"WARNING: tuned with --force despite: {p}" for p in forced]
+    for r in result.regions:
+        lines.append(f"region {r.name}: linear rise {fmt_metric(r.linear.rise_time_s)} s, "
+                     f"overshoot {fmt_metric(r.linear.overshoot_pct, '.1f')} %"
+                     + (f"; {result.where} rise {fmt_metric(r.bench.rise_time_s)} s, overshoot "
+                        f"{fmt_metric(r.bench.overshoot_pct, '.1f')} %" if r.bench else ""))
+    lines.append("Load with: --ros-args --params-file THIS_FILE (node: switching_pi)")
+    path = write_yaml(args.output, switching_pi_parameters(result.config, result.form),
+                      header="\n".join(lines))
+    print(f"wrote {path}")
+
+
+def main(argv=None) -> int:
+    args = _parse(sys.argv[1:] if argv is None else argv)
+
+    def body() -> int:
+        spec = Specification(args.rise_time, args.overshoot, args.max_gain_ratio,
+                             args.sample_time)
+        models = load_models(args.models)
+        _gate(models, args)
+        check = _plant_check(models, args)
+        controller = {"output_min": args.output_limits[0], "output_max": args.output_limits[1],
+                      "hysteresis": args.hysteresis, "form": args.form,
+                      "feedforward": not args.no_feedforward}
+        print(f"tune {args.models}: {len(models.regions)} region(s): "
+              + "; ".join(f"{r.name}: {r.design_model.describe()}" for r in models.regions))
+        result = tune(models.regions, models.bounds, spec, check, controller)
+        print(format_report(models.regions, result, spec, models.output_unit or "output"))
+        if not result.met:
+            print("the specification cannot be met; no gains written:", file=sys.stderr)
+            for problem in result.problems:
+                print(f"  {problem}", file=sys.stderr)
+            return EXIT_NOT_MET
+        print("specification met in every region"
+              + (f" (linear and {result.where})" if check else " (linear)"))
+        if args.output:
+            _write(args, result, spec, quality_problems(models, args.min_fit))
+        return 0
+
+    return run_command(body)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
