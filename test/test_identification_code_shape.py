@@ -13,7 +13,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "pt326_identification" / "pt326_
 MAX_BODY_LINES = 60
 
 
-@pytest.mark.parametrize("tool", ["calibration_fit", "identify", "tune"])
+@pytest.mark.parametrize("tool", ["calibration.fit_calibration", "identification.identify",
+                                  "tuning.tune"])
 def test_the_offline_tools_import_no_rclpy(tool):
     ros = ("rclpy", "rosidl_runtime_py", "rcl_interfaces")
     code = (f"import sys, pt326_identification.{tool} as m; m._parse(['x']); "

@@ -22,7 +22,7 @@ GROUP_RULES_FILE_NAME = "70-pt326-usb1208fs-plugdev.rules"
 
 def udev_rules_path(name: str = RULES_FILE_NAME) -> str:
     """Where a shipped udev rule is: the source tree, else the installed share directory."""
-    source = Path(__file__).resolve().parents[2] / "udev" / name
+    source = Path(__file__).resolve().parents[3] / "udev" / name
     if source.is_file():
         return str(source)
     try:
