@@ -27,6 +27,7 @@ from pt326_driver.bench.backends.base import Backend
 from pt326_driver.bench.bench_loop import BenchLoop
 from pt326_driver.bench.calibration import Calibration
 from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
+from pt326_sim.facts import SAMPLE_TIME
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,7 @@ class ClosedLoopRun:
 
 
 def simulate(backend: Backend, controller: Controller, profile: SetpointProfile,
-             duration: float | None = None, sample_time: float = 0.1,
+             duration: float | None = None, sample_time: float = SAMPLE_TIME,
              interlock: InterlockConfig | None = None,
              calibration: Calibration | None = None,
              loop_config: LoopConfig | None = None,

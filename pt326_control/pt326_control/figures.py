@@ -10,6 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from pt326_sim.facts import REGION_BOUNDS
+
 REGION_COLOURS = {1: "#dbe9f6", 2: "#fde7c8", 3: "#f6d5d5"}
 REGION_NAMES = {1: "region I", 2: "region II", 3: "region III"}
 
@@ -24,7 +26,7 @@ def _region_spans(t: np.ndarray, region: np.ndarray):
 
 
 def closed_loop_figure(path: str | Path, temperature, setpoint, command, region,
-                       bounds=(1.0, 2.0), title="Switching PI control of the PT326 (simulated)"):
+                       bounds=REGION_BOUNDS, title="Switching PI control of the PT326 (simulated)"):
     """Temperature with its reference (top) and the actuator with the active region (bottom).
 
     Each argument is a ``Series``-like object with ``t`` and ``y`` arrays.

@@ -12,7 +12,8 @@ MEASURED_SIGNAL_RANGE = (-3.0, 8.0)
 
 #: USB-1208FS analog output: 0..4095 counts of 1 mV.
 DAQ_OUTPUT_COUNTS = 4095
-DAQ_OUTPUT_RANGE = (0.0, 4.095)  # V: DAQ_OUTPUT_COUNTS of 1 mV
+DAQ_OUTPUT_VOLTS_PER_COUNT = 0.001
+DAQ_OUTPUT_RANGE = (0.0, DAQ_OUTPUT_COUNTS * DAQ_OUTPUT_VOLTS_PER_COUNT)  # V: 0..4.095
 #: USB-1208FS analog input, differential +-10 V, signed 12 bit.
 ADC_FULL_SCALE_V = 10.0
 ADC_MAX_COUNT = 2047
@@ -28,5 +29,10 @@ EQ3_KI = (0.11, 0.13, 0.12)
 EQ2_MODELS = ((9.5, 6.5), (8.0, 15.0), (10.0, 16.0))
 #: Section III's staircase: the inputs held (V) and where each 60 s step ended (degC).
 STAIRCASE_INPUTS = (0.0, 1.0, 2.0, 3.0)
+STAIRCASE_STEP_TIME = 60.0  # s
 STAIRCASE_TEMPERATURES = (29.6, 39.5, 48.7, 59.0)
 AMBIENT_TEMPERATURE = STAIRCASE_TEMPERATURES[0]
+
+#: Where the driver's over-temperature trip may be set (degC): above the ambient of any lab,
+#: and below what the trainer reaches at full heat (trainer facts: ambient to about 60-70 degC).
+TRIP_TEMPERATURE_RANGE = (20.0, 80.0)

@@ -13,17 +13,25 @@ import argparse
 import numpy as np
 from scipy.optimize import curve_fit
 
+from pt326_sim.facts import (
+    AMBIENT_TEMPERATURE,
+    EQ2_MODELS,
+    SAMPLE_TIME,
+    STAIRCASE_INPUTS,
+    STAIRCASE_STEP_TIME,
+    STAIRCASE_TEMPERATURES,
+)
 from pt326_sim.plant import PAPER_CALIBRATION, PT326Plant
 
-PAPER_ENDS = (39.5, 48.7, 59.0)
-EQ2 = ((9.5, 6.5), (8.0, 15.0), (10.0, 16.0))
+PAPER_ENDS = STAIRCASE_TEMPERATURES[1:]
+EQ2 = EQ2_MODELS
 
 
-def staircase(seed: int = 0, ts: float = 0.1, seconds: float = 60.0):
+def staircase(seed: int = 0, ts: float = SAMPLE_TIME, seconds: float = STAIRCASE_STEP_TIME):
     plant, cal = PT326Plant(seed=seed), np.poly1d(PAPER_CALIBRATION)
     n = int(round(seconds / ts))
     out = []
-    for u in (0.0, 1.0, 2.0, 3.0):
+    for u in STAIRCASE_INPUTS:
         plant.set_input(u)
         seg = []
         for _ in range(n):
@@ -33,7 +41,7 @@ def staircase(seed: int = 0, ts: float = 0.1, seconds: float = 60.0):
     return out
 
 
-def first_order_fit(y: np.ndarray, y0: float, ts: float = 0.1) -> tuple[float, float]:
+def first_order_fit(y: np.ndarray, y0: float, ts: float = SAMPLE_TIME) -> tuple[float, float]:
     t = np.arange(len(y)) * ts
     (k, tau), _ = curve_fit(lambda t, k, tau: y0 + k * (1 - np.exp(-t / tau)), t, y,
                             p0=(10.0, 10.0))
@@ -45,7 +53,7 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
     steps = staircase(args.seed)
-    print(f"start {steps[0].mean():.2f} degC (paper 29.6)")
+    print(f"start {steps[0].mean():.2f} degC (paper {AMBIENT_TEMPERATURE})")
     print("step    end degC (paper)   K degC/V (eq. 2)   tau s (eq. 2)")
     for i in range(1, 4):
         k, tau = first_order_fit(steps[i], steps[i - 1][-20:].mean())

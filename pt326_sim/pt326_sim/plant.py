@@ -51,7 +51,12 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 from scipy.optimize import newton
 
-from pt326_sim.facts import ADC_FULL_SCALE_V, ADC_MAX_COUNT, DAQ_OUTPUT_RANGE
+from pt326_sim.facts import (
+    ADC_FULL_SCALE_V,
+    ADC_MAX_COUNT,
+    AMBIENT_TEMPERATURE,
+    DAQ_OUTPUT_RANGE,
+)
 from pt326_sim.facts import (
     EQ1_COEFFICIENTS as PAPER_CALIBRATION,  # eq. (1), the sensor's true curve
 )
@@ -63,7 +68,7 @@ DAQ_OUTPUT_MAX_V = DAQ_OUTPUT_RANGE[1]
 class PlantParams:
     """Physical parameters of one simulated bench. Defaults: the paper's bench."""
 
-    ambient_temperature: float = 29.6
+    ambient_temperature: float = AMBIENT_TEMPERATURE
     """Air temperature at the sensor with the heater input at 0 V (degC)."""
     rise_points: tuple[tuple[float, float], ...] = (
         (0.0, 0.0),

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from pt326_sim.facts import SAMPLE_TIME
+
 LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 #: A status not heard again for this long (s) is shown as stale: its node may be gone.
 STALE_AFTER_S = 5.0
@@ -94,7 +96,7 @@ def banners(board: HealthBoard, now: float, last_sample_at: float | None,
         out.append({"level": 1, "text": "the driver holds the heater below the command "
                                         "(applied 0 V while the controller asks for more)"})
     if last_sample_at is not None:
-        limit = max(1.0, 10 * (sample_time or 0.1))
+        limit = max(1.0, 10 * (sample_time or SAMPLE_TIME))
         if now - last_sample_at > limit:
             out.append({"level": 2, "text": f"samples stopped: no temperature for "
                                             f"{now - last_sample_at:.0f} s"})

@@ -38,7 +38,8 @@ from pt326_sim.parameter_schema import Param, Schema
 
 PARAMETERS = Schema((
     Param("coefficients", list(EQ1_COEFFICIENTS), "Polynomial T(V), highest power first "
-          "(eq. 1: 0.072, -0.3033, 2.2459, 38.1792); must increase over signal_range"),
+          f"(eq. 1: {', '.join(f'{c:g}' for c in EQ1_COEFFICIENTS)}); must increase over "
+          "signal_range"),
     Param("signal_range", list(MEASURED_SIGNAL_RANGE), "Measured-signal range the "
           "calibration holds for (V); values outside are converted but flagged", size=2),
     Param("frame_id", "pt326_sensor", "frame_id of the temperature"),

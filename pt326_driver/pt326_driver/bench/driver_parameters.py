@@ -12,7 +12,12 @@ import importlib
 from pt326_driver.bench.calibration import Calibration
 from pt326_driver.bench.command_arbiter import command_source_problem
 from pt326_driver.bench.interlocks import InterlockConfig
-from pt326_sim.facts import DAQ_OUTPUT_RANGE, EQ1_COEFFICIENTS, SAMPLE_TIME
+from pt326_sim.facts import (
+    DAQ_OUTPUT_RANGE,
+    EQ1_COEFFICIENTS,
+    SAMPLE_TIME,
+    TRIP_TEMPERATURE_RANGE,
+)
 from pt326_sim.parameter_schema import Param, Schema
 
 #: backend name -> (module with PARAMETERS and backend_from_parameters(values, log), the
@@ -36,7 +41,7 @@ PARAMETERS = Schema((
     Param("command_timeout_samples", _d.command_timeout_samples,
           "Write 0 V when no command arrived for this many samples", bounds=(1, None)),
     Param("trip_temperature", _d.trip_temperature, "Over-temperature trip (degC), from the "
-          "raw signal: heater off, latched", bounds=(20.0, 80.0)),
+          "raw signal: heater off, latched", bounds=TRIP_TEMPERATURE_RANGE),
     Param("trip_reset_margin", _d.reset_margin, "reset_trip works only below "
           "trip_temperature minus this (degC)", bounds=(0.0, None)),
     Param("sensor_signal_limits", list(_d.signal_limits), "Measured signal outside [min, "

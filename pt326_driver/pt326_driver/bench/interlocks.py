@@ -24,6 +24,7 @@ import math
 from dataclasses import dataclass
 
 from pt326_driver.bench.calibration import Calibration
+from pt326_sim.facts import DAQ_OUTPUT_RANGE, TRIP_TEMPERATURE_RANGE
 
 HEATER_OFF = 0.0
 
@@ -31,7 +32,7 @@ HEATER_OFF = 0.0
 @dataclass(frozen=True)
 class InterlockConfig:
     output_min: float = 0.0
-    output_max: float = 4.095
+    output_max: float = DAQ_OUTPUT_RANGE[1]
     command_timeout_samples: int = 3
     trip_temperature: float = 75.0
     reset_margin: float = 5.0
@@ -48,15 +49,17 @@ class InterlockConfig:
                 *self.signal_limits)
         if not all(math.isfinite(v) for v in nums):
             return "interlock limits must be finite"
-        if not 0.0 <= self.output_min < self.output_max <= 4.095:
-            return (f"output_limits must satisfy 0 <= min < max <= 4.095 V, got "
+        if not DAQ_OUTPUT_RANGE[0] <= self.output_min < self.output_max <= DAQ_OUTPUT_RANGE[1]:
+            return (f"output_limits must satisfy {DAQ_OUTPUT_RANGE[0]:g} <= min < max <= "
+                    f"{DAQ_OUTPUT_RANGE[1]:g} V, got "
                     f"[{self.output_min}, {self.output_max}]")
         if self.command_timeout_samples < 1:
             return "command_timeout_samples must be at least 1"
         if self.reset_margin < 0:
             return "trip reset_margin must not be negative"
-        if not 20.0 <= self.trip_temperature <= 80.0:
-            return f"trip_temperature must be within 20..80 degC, got {self.trip_temperature}"
+        if not TRIP_TEMPERATURE_RANGE[0] <= self.trip_temperature <= TRIP_TEMPERATURE_RANGE[1]:
+            return (f"trip_temperature must be within {TRIP_TEMPERATURE_RANGE[0]:g}.."
+                    f"{TRIP_TEMPERATURE_RANGE[1]:g} degC, got {self.trip_temperature}")
         if self.signal_limits[1] <= self.signal_limits[0]:
             return f"sensor signal limits inverted: {list(self.signal_limits)}"
         if self.sensor_fault_samples < 1:

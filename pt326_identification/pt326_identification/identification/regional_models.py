@@ -43,8 +43,9 @@ from pt326_identification.identification.whole_record_fit import (
     fit_regional,
     fit_step_alone,
 )
+from pt326_sim.facts import REGION_BOUNDS
 
-DEFAULT_BOUNDS = (1.0, 2.0)
+DEFAULT_BOUNDS = REGION_BOUNDS
 DEFAULT_MIN_FIT = 80.0
 SETTLED_TIME_CONSTANTS = 4.0  # 1 - e^-4 = 98 % of the final value
 FOPDT_FLAG_POINTS = 5.0  # FOPDT this much worse than the chosen structure is flagged

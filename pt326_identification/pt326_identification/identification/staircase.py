@@ -11,10 +11,10 @@ import math
 from dataclasses import dataclass, field
 
 from pt326_control.setpoint_profile import ProfileError, SetpointProfile, step_durations
+from pt326_sim.facts import DAQ_OUTPUT_RANGE, STAIRCASE_INPUTS, STAIRCASE_STEP_TIME
 
-PAPER_LEVELS = (0.0, 1.0, 2.0, 3.0)
-PAPER_STEP_S = 60.0
-DAQ_OUTPUT_RANGE = (0.0, 4.095)
+PAPER_LEVELS = STAIRCASE_INPUTS
+PAPER_STEP_S = STAIRCASE_STEP_TIME
 
 
 class StaircaseError(ValueError):

@@ -35,6 +35,7 @@ from pt326_identification.identification.staircase import (
     Staircase,
     StaircaseError,
 )
+from pt326_sim.facts import SAMPLE_TIME
 
 #: What the experiment records (names relative to the bench's namespace).
 RECORDED_TOPICS = {
@@ -58,7 +59,7 @@ class StepTestResult:
 
 
 def run_step_test(bag: str | Path, staircase: Staircase, bench: dict | None = None,
-                  sample_time: float = 0.1, storage: str = "mcap",
+                  sample_time: float = SAMPLE_TIME, storage: str = "mcap",
                   backend: str = "simulated", calibration_params: str | Path | None = None,
                   progress=None) -> StepTestResult:
     """Run the staircase through the graph and record it to ``bag`` (a new directory).
@@ -152,7 +153,8 @@ def _parse(argv):
                         "%(default)s)")
     p.add_argument("--down-steps", action="store_true",
                    help="come back down the staircase (a falling step per region too)")
-    p.add_argument("--sample-time", type=float, default=0.1, help="s (default: %(default)s)")
+    p.add_argument("--sample-time", type=float, default=SAMPLE_TIME,
+                   help="s (default: %(default)s)")
     p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
                    help="rosbag2 storage (default: %(default)s)")
     p.add_argument("--backend", choices=("simulated", "usb1208fs"), default="simulated",

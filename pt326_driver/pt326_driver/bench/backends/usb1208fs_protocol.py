@@ -54,6 +54,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from pt326_sim.facts import DAQ_OUTPUT_COUNTS
+
 VENDOR_ID = 0x09DB
 PRODUCT_ID = 0x0082
 DEVICE_ID_TEXT = "09db:0082"
@@ -111,7 +113,7 @@ def reply_matches(report: Sequence[int], command: int) -> bool:
 
 # ---- analog output ---------------------------------------------------------------------------
 AOUT_CHANNELS = (0, 1)
-AOUT_MAX_COUNTS = 4095
+AOUT_MAX_COUNTS = DAQ_OUTPUT_COUNTS
 AOUT_REFERENCE_VOLTS = 4.096
 AOUT_VOLTS_PER_COUNT = AOUT_REFERENCE_VOLTS / 4096  # 1.000 mV
 AOUT_MAX_VOLTS = AOUT_MAX_COUNTS * AOUT_VOLTS_PER_COUNT  # 4.095 V
