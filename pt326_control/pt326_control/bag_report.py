@@ -26,10 +26,18 @@ import numpy as np
 from pt326_control.figures import closed_loop_figure
 from pt326_control.step_metrics import StepMetrics, step_metrics
 from pt326_driver.bag.bag_io import Series, bag_topics, read_messages, scalar_series
+from pt326_driver.ros.topics import (
+    ACTIVE_REGION,
+    ACTUATOR_COMMAND,
+    APPLIED_COMMAND,
+    SETPOINT,
+    TEMPERATURE,
+    VOLTAGE,
+)
 
-NEEDED = ("temperature", "setpoint")
-DRAWN = ("actuator_command", "active_region")
-BENCH_TOPICS = (*NEEDED, *DRAWN, "voltage", "applied_command")
+NEEDED = (TEMPERATURE.name, SETPOINT.name)
+DRAWN = (ACTUATOR_COMMAND.name, ACTIVE_REGION.name)
+BENCH_TOPICS = (*NEEDED, *DRAWN, VOLTAGE.name, APPLIED_COMMAND.name)
 
 
 class ReportError(ValueError):
@@ -51,9 +59,9 @@ def bench_namespaces(topics) -> list[str]:
     """The namespaces with both a ``temperature`` and a ``setpoint`` topic ('' = root)."""
     found = []
     for topic in topics:
-        if topic.endswith("/temperature"):
-            ns = topic[: -len("/temperature")]
-            if f"{ns}/setpoint" in topics:
+        if topic.endswith(f"/{TEMPERATURE.name}"):
+            ns = topic[: -len(f"/{TEMPERATURE.name}")]
+            if f"{ns}/{SETPOINT.name}" in topics:
                 found.append(ns)
     return sorted(found)
 
@@ -88,12 +96,12 @@ def load_run(bag: str | Path, namespace: str | None = None) -> BenchRun:
     wanted = [f"{ns}/{name}" for name in BENCH_TOPICS if f"{ns}/{name}" in topics]
     messages = read_messages(bag, wanted)
     firsts = [rows[0][0] for rows in messages.values() if rows]
-    if not messages.get(f"{ns}/temperature"):
-        raise ReportError(f"{bag}: no message on {ns}/temperature")
+    if not messages.get(f"{ns}/{TEMPERATURE.name}"):
+        raise ReportError(f"{bag}: no message on {ns}/{TEMPERATURE.name}")
     t0 = min(firsts)
     series = {name: scalar_series(messages, f"{ns}/{name}", t0) for name in (*NEEDED, *DRAWN)}
-    return BenchRun(ns, series["temperature"], series["setpoint"],
-                    series["actuator_command"], series["active_region"])
+    return BenchRun(ns, series[TEMPERATURE.name], series[SETPOINT.name],
+                    series[ACTUATOR_COMMAND.name], series[ACTIVE_REGION.name])
 
 
 def reference(run: BenchRun) -> tuple[Series, Series]:

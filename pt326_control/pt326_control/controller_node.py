@@ -12,7 +12,6 @@ and every registered law's schemas, validated as a whole set. This module only m
 
 from __future__ import annotations
 
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Temperature
@@ -20,15 +19,15 @@ from std_msgs.msg import Float64, UInt8
 
 from pt326_control.control_loop import ControlLoop, LoopConfig, loop_parameters
 from pt326_control.controllers import all_parameters, controller_class
+from pt326_driver.ros import topics
 from pt326_driver.ros.node_help import help_requested, print_usage
 from pt326_driver.ros.node_parameters import NodeParameters
 from pt326_driver.ros.node_tools import (
-    DIAGNOSTICS_QOS,
-    DIAGNOSTICS_TOPIC,
-    SAMPLE_QOS,
     health_array,
+    publisher,
     run_node,
     status_name,
+    subscription,
 )
 
 #: wall seconds between two looks for a temperature that stopped coming
@@ -53,17 +52,16 @@ class ControllerNode(Node):
         loop_config, form, config = self.params.config
         self.form = form
         self.loop = ControlLoop(controller_class(form)(config), loop_config)
-        self.create_subscription(Float64, "applied_command", self._on_applied, SAMPLE_QOS)
-        self._cmd_pub = self.create_publisher(Float64, "actuator_command", SAMPLE_QOS)
-        self._region_pub = self.create_publisher(UInt8, "active_region", SAMPLE_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                              DIAGNOSTICS_QOS)
+        subscription(self, topics.APPLIED_COMMAND, self._on_applied)
+        self._cmd_pub = publisher(self, topics.ACTUATOR_COMMAND)
+        self._region_pub = publisher(self, topics.ACTIVE_REGION)
+        self._diag_pub = publisher(self, topics.DIAGNOSTICS)
         # setpoint before temperature: an executor that finds both waiting (rclpy's
         # SingleThreadedExecutor takes a node's subscriptions in creation order) applies the
         # new setpoint to the sample that came with it, as the EventsExecutor (in arrival
         # order) does; so a lock-step run is the same on both
-        self.create_subscription(Float64, "setpoint", self._on_setpoint, SAMPLE_QOS)
-        self.create_subscription(Temperature, "temperature", self._on_temperature, SAMPLE_QOS)
+        subscription(self, topics.SETPOINT, self._on_setpoint)
+        subscription(self, topics.TEMPERATURE, self._on_temperature)
         # one timer: the staleness watch, and the diagnostics on every tenth of its ticks
         self._watch_ticks = 0
         self.create_timer(WATCH_PERIOD, self._watch_temperature,

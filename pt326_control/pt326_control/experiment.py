@@ -52,8 +52,18 @@ from pt326_driver.ros.params_files import (
     read_params_file,
     shared_value_problems,
 )
+from pt326_driver.ros.topics import (
+    ACTIVE_REGION,
+    ACTUATOR_COMMAND,
+    APPLIED_COMMAND,
+    SETPOINT,
+    TEMPERATURE,
+    VOLTAGE,
+    names,
+)
 
-SAMPLE_TOPICS = ("voltage", "temperature", "actuator_command", "active_region")
+#: One message per sample: the bag holds every sample once it has as many of each.
+SAMPLE_TOPICS = names((VOLTAGE, TEMPERATURE, ACTUATOR_COMMAND, ACTIVE_REGION))
 TITLES = {"simulated": "Switching PI control of the PT326 (simulated)",
           "simulated real time": "Switching PI control of the PT326 (simulated, real time)",
           "usb1208fs": "Switching PI control of the PT326 (USB-1208FS)"}
@@ -165,9 +175,9 @@ def _lockstep_run(graph, bench, bag, profile, params_file, controller, progress)
     driver, control = _add_bench(graph, bench, params_file, True, controller)
     graph.add(SetpointProfileNode, profile, parameters={"absolute_time": True})
     recorder = graph.add(BagRecorderNode, bag)
-    wait_for_subscribers(graph, driver, {"voltage": 2, "temperature": 2, "setpoint": 2,
-                                         "actuator_command": 2, "applied_command": 1,
-                                         "active_region": 1})
+    wait_for_subscribers(graph, driver, {VOLTAGE.name: 2, TEMPERATURE.name: 2, SETPOINT.name: 2,
+                                         ACTUATOR_COMMAND.name: 2, APPLIED_COMMAND.name: 1,
+                                         ACTIVE_REGION.name: 1})
     driver.start()
     every = Every(profile.end / 10)
 
@@ -197,11 +207,11 @@ def _lockstep_run(graph, bench, bag, profile, params_file, controller, progress)
 def _real_time_run(graph, bench, bag, profile, params_file, controller, progress):
     driver, control = _add_bench(graph, bench, params_file, False, controller)
     graph.add(BagRecorderNode, bag, use_sim_time=False)
-    wait_for_subscribers(graph, driver, {"voltage": 2, "temperature": 2,
-                                         "actuator_command": 2, "applied_command": 2,
-                                         "active_region": 1})
+    wait_for_subscribers(graph, driver, {VOLTAGE.name: 2, TEMPERATURE.name: 2,
+                                         ACTUATOR_COMMAND.name: 2, APPLIED_COMMAND.name: 2,
+                                         ACTIVE_REGION.name: 1})
     follower = graph.add(SetpointProfileNode, profile, use_sim_time=False)
-    wait_for_subscribers(graph, driver, {"setpoint": 2})
+    wait_for_subscribers(graph, driver, {SETPOINT.name: 2})
     began, every, warned = time.monotonic(), Every(1.0), [False]
 
     def report() -> None:

@@ -14,7 +14,6 @@ the last setpoint is held.
 
 from __future__ import annotations
 
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -25,14 +24,13 @@ from pt326_control.setpoint_profile import (
     PAPER_EXPERIMENT_STEP_S,
     SetpointProfile,
 )
+from pt326_driver.ros import topics
 from pt326_driver.ros.node_help import help_requested, print_usage
 from pt326_driver.ros.node_parameters import NodeParameters
 from pt326_driver.ros.node_tools import (
-    DIAGNOSTICS_QOS,
-    DIAGNOSTICS_TOPIC,
     OK,
-    SAMPLE_QOS,
     diagnostic_array,
+    publisher,
     run_node,
     status_name,
 )
@@ -72,9 +70,8 @@ class SetpointProfileNode(Node):
         self.absolute_time = self.params["absolute_time"]
         self._start = None
         self.finished = False
-        self._pub = self.create_publisher(Float64, "setpoint", SAMPLE_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                              DIAGNOSTICS_QOS)
+        self._pub = publisher(self, topics.SETPOINT)
+        self._diag_pub = publisher(self, topics.DIAGNOSTICS)
         self._current: float | None = None
         self._published_at: float | None = None  # schedule time of the last publication
         self.republish_period = self.params["republish_period"]

@@ -12,11 +12,11 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.node import Node
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import Temperature
-from std_msgs.msg import Float64, UInt8
 from std_srvs.srv import Trigger
 
 from pt326_control.console.hub import ConsoleHub
-from pt326_driver.ros.node_tools import SAMPLE_QOS
+from pt326_driver.ros import topics
+from pt326_driver.ros.node_tools import publisher, subscription
 
 #: The controller parameters the page shows (and, of these, sets form, kp and ki).
 SHOWN_PARAMETERS = ("form", "kp", "ki", "setpoint_limits")
@@ -37,24 +37,21 @@ class BenchLink:
         self.node, self.hub, self.namespace = node, hub, namespace
         ns = namespace
         self.controller_name = absolute(ns, "switching_pi")
-        self.setpoint_pub = node.create_publisher(Float64, absolute(ns, "setpoint"), SAMPLE_QOS,
-                                                  event_callbacks=no_events(
-                                                      PublisherEventCallbacks))
+        self.setpoint_pub = publisher(node, topics.SETPOINT, topics.SETPOINT.in_namespace(ns),
+                                      event_callbacks=no_events(PublisherEventCallbacks))
 
-        def sub(msg_type, topic, callback, qos):
-            return node.create_subscription(msg_type, topic, callback, qos,
-                                            event_callbacks=no_events())
+        def sub(topic, callback):
+            return subscription(node, topic, callback, topic.in_namespace(ns),
+                                event_callbacks=no_events())
 
         self.subscriptions = [
-            sub(Temperature, absolute(ns, "temperature"), self._on_temperature, SAMPLE_QOS),
-            sub(Float64, absolute(ns, "setpoint"),
-                lambda m: self._update(lambda s: s.on_setpoint(m.data)), SAMPLE_QOS),
-            sub(Float64, absolute(ns, "actuator_command"),
-                lambda m: self._update(lambda s: s.on_command(m.data), wake=True), SAMPLE_QOS),
-            sub(Float64, absolute(ns, "applied_command"),
-                lambda m: self._update(lambda s: s.on_applied(m.data)), SAMPLE_QOS),
-            sub(UInt8, absolute(ns, "active_region"),
-                lambda m: self._update(lambda s: s.on_region(m.data), wake=True), SAMPLE_QOS),
+            sub(topics.TEMPERATURE, self._on_temperature),
+            sub(topics.SETPOINT, lambda m: self._update(lambda s: s.on_setpoint(m.data))),
+            sub(topics.ACTUATOR_COMMAND,
+                lambda m: self._update(lambda s: s.on_command(m.data), wake=True)),
+            sub(topics.APPLIED_COMMAND, lambda m: self._update(lambda s: s.on_applied(m.data))),
+            sub(topics.ACTIVE_REGION,
+                lambda m: self._update(lambda s: s.on_region(m.data), wake=True)),
         ]
         self.parameters = AsyncParameterClient(node, self.controller_name)
         # the driver's service is becoming private (<ns>/driver/reset_trip): prefer that one

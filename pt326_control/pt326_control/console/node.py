@@ -24,7 +24,6 @@ from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
-from rclpy.qos import qos_profile_parameter_events
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
@@ -34,9 +33,8 @@ from pt326_control.console.hub import ConsoleHub
 from pt326_control.console.parameter_calls import fetch_parameters, set_parameters
 from pt326_control.console.recorder_control import start_recording, stop_recording
 from pt326_control.console.runs import describe, latest_run
-from pt326_driver.ros.node_tools import DIAGNOSTICS_QOS
-
-TEMPERATURE_TYPE = "sensor_msgs/msg/Temperature"
+from pt326_driver.ros import topics
+from pt326_driver.ros.node_tools import subscription
 
 
 class ConsoleNode(Node):
@@ -53,10 +51,10 @@ class ConsoleNode(Node):
         self.shutdown_hooks: list = []
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._guard = self.create_guard_condition(self._run_queued)
-        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
-                                 DIAGNOSTICS_QOS, event_callbacks=no_events())
-        self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
-                                 qos_profile_parameter_events, event_callbacks=no_events())
+        subscription(self, topics.DIAGNOSTICS, self._on_diagnostics,
+                     event_callbacks=no_events())
+        subscription(self, topics.PARAMETER_EVENTS, self._on_parameter_event,
+                     event_callbacks=no_events())
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery_period, self._discover, clock=steady)
         self._discover()
@@ -70,8 +68,9 @@ class ConsoleNode(Node):
         found = set(self.fixed)
         if not self.fixed:
             for name, types in self.get_topic_names_and_types():
-                if name.endswith("/temperature") and TEMPERATURE_TYPE in types:
-                    found.add(self._normalise(name[: -len("/temperature")]))
+                if (name.endswith(f"/{topics.TEMPERATURE.name}")
+                        and topics.TEMPERATURE.type in types):
+                    found.add(self._normalise(name[: -len(f"/{topics.TEMPERATURE.name}")]))
         for ns in sorted(found - set(self.links)):
             self.links[ns] = BenchLink(self, self.hub, ns)
             self.get_logger().info(f"bench {ns}: watching")

@@ -13,6 +13,7 @@ import numpy as np
 
 from pt326_control.step_metrics import step_metrics
 from pt326_driver.bag.bag_io import read_messages, scalar_series
+from pt326_driver.ros.topics import ACTIVE_REGION, ACTUATOR_COMMAND, SETPOINT, TEMPERATURE
 
 
 def topic(namespace: str, name: str) -> str:
@@ -27,9 +28,9 @@ def analyse_recording(bag: Path, out_dir: Path, namespace: str = "/",
     from pt326_control.figures import closed_loop_figure  # matplotlib: only when a recording ends
 
     messages = read_messages(bag)
-    series = {n: scalar_series(messages, topic(namespace, n))
-              for n in ("temperature", "setpoint", "actuator_command", "active_region")}
-    temperature, setpoint = series["temperature"], series["setpoint"]
+    series = {n.name: scalar_series(messages, topic(namespace, n.name))
+              for n in (TEMPERATURE, SETPOINT, ACTUATOR_COMMAND, ACTIVE_REGION)}
+    temperature, setpoint = series[TEMPERATURE.name], series[SETPOINT.name]
     if initial_setpoint is not None and len(temperature.t):
         start = min(temperature.t[0], setpoint.t[0] if len(setpoint.t) else np.inf)
         setpoint.t = np.r_[start, setpoint.t]
@@ -41,7 +42,7 @@ def analyse_recording(bag: Path, out_dir: Path, namespace: str = "/",
     for s in series.values():
         s.t = s.t - t0
     figure = closed_loop_figure(Path(out_dir) / "closed_loop.png", temperature, setpoint,
-                                series["actuator_command"], series["active_region"],
+                                series[ACTUATOR_COMMAND.name], series[ACTIVE_REGION.name],
                                 title="Switching PI control of the PT326 (console recording)")
     idx = np.searchsorted(setpoint.t, temperature.t, side="right") - 1
     valid = idx >= 0

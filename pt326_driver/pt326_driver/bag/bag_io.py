@@ -20,22 +20,15 @@ from rosbags.typesys import Stores, get_typestore
 
 from pt326_driver.bag.durable_mcap import DurableMcapWriter
 from pt326_driver.bag.metadata import METADATA, TopicRecord, metadata_document, write_metadata
+from pt326_driver.ros.topics import RECORDED, types_of
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 STORAGE = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 #: seconds between two flushes of an MCAP bag: at most this much is lost to a SIGKILL
 FLUSH_PERIOD = 0.5
 
-#: The graph's topics and their types (names relative to the bench's namespace).
-GRAPH_TOPICS = {
-    "voltage": "std_msgs/msg/Float64",
-    "temperature": "sensor_msgs/msg/Temperature",
-    "setpoint": "std_msgs/msg/Float64",
-    "actuator_command": "std_msgs/msg/Float64",
-    "applied_command": "std_msgs/msg/Float64",
-    "active_region": "std_msgs/msg/UInt8",
-    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-}
+#: The graph's recorded topics and their types (names relative to the bench's namespace).
+GRAPH_TOPICS = types_of(RECORDED)
 
 
 class BagWriter:

@@ -13,7 +13,8 @@ from pathlib import Path
 from rclpy.node import Node
 
 from pt326_driver.bag.bag_io import GRAPH_TOPICS, BagWriter
-from pt326_driver.ros.node_tools import SAMPLE_QOS
+from pt326_driver.ros.node_tools import SAMPLE_QOS, qos_profile
+from pt326_driver.ros.topics import BY_NAME
 
 
 def message_class(msgtype: str):
@@ -33,7 +34,8 @@ class BagRecorderNode(Node):
         for name, msgtype in topics.items():
             sub = self.create_subscription(message_class(msgtype), name,
                                            lambda data, n=name: self._on_message(n, data),
-                                           SAMPLE_QOS, raw=True)
+                                           qos_profile(BY_NAME[name].qos) if name in BY_NAME
+                                           else SAMPLE_QOS, raw=True)
             subs[name] = sub
         self._resolved = {name: sub.topic_name for name, sub in subs.items()}
         self.bag = BagWriter(path, {self._resolved[n]: t for n, t in topics.items()}, storage)

@@ -13,24 +13,23 @@ from __future__ import annotations
 import math
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
 from pt326_driver.bench.calibration import Calibration
+from pt326_driver.ros import topics
 from pt326_driver.ros.node_help import help_requested, print_usage
 from pt326_driver.ros.node_parameters import NodeParameters
 from pt326_driver.ros.node_tools import (
-    DIAGNOSTICS_QOS,
-    DIAGNOSTICS_TOPIC,
     OK,
-    SAMPLE_QOS,
     WARN,
     diagnostic_array,
+    publisher,
     run_node,
     status_name,
+    subscription,
 )
 from pt326_driver.ros.staleness import InputWatch
 from pt326_sim.facts import EQ1_COEFFICIENTS, MEASURED_SIGNAL_RANGE
@@ -62,11 +61,11 @@ class CalibrationNode(Node):
         self._out_of_range = 0
         self._published = 0
         self._last_problem = ""
-        self._input = InputWatch("voltage", self.params["voltage_timeout"], time.monotonic())
-        self._pub = self.create_publisher(Temperature, "temperature", SAMPLE_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                              DIAGNOSTICS_QOS)
-        self.create_subscription(Float64, "voltage", self._on_voltage, SAMPLE_QOS)
+        self._input = InputWatch(topics.VOLTAGE.name, self.params["voltage_timeout"],
+                                 time.monotonic())
+        self._pub = publisher(self, topics.TEMPERATURE)
+        self._diag_pub = publisher(self, topics.DIAGNOSTICS)
+        subscription(self, topics.VOLTAGE, self._on_voltage)
         self.create_timer(1.0, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info("calibration up: T(V) = polynomial "

@@ -16,7 +16,6 @@ from __future__ import annotations
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
@@ -36,16 +35,15 @@ from pt326_driver.bench.driver_parameters import (
     driver_settings,
 )
 from pt326_driver.bench.interlocks import HEATER_OFF, HeaterInterlock
+from pt326_driver.ros import topics
 from pt326_driver.ros.node_help import help_requested, print_usage
 from pt326_driver.ros.node_parameters import NodeParameters, declare_schema
 from pt326_driver.ros.node_tools import (
-    CLOCK_QOS,
-    DIAGNOSTICS_QOS,
-    DIAGNOSTICS_TOPIC,
-    SAMPLE_QOS,
     health_array,
+    publisher,
     run_node,
     status_name,
+    subscription,
 )
 from pt326_sim.parameter_schema import Schema, params_in
 
@@ -73,14 +71,13 @@ class DriverNode(Node):
                               values["lockstep_timeout"],
                               CommandArbiter(self._source(values["command_source"])))
         self._autostart = values["autostart"]
-        self._voltage_pub = self.create_publisher(Float64, "voltage", SAMPLE_QOS)
-        self._applied_pub = self.create_publisher(Float64, "applied_command", SAMPLE_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                              DIAGNOSTICS_QOS)
-        self._clock_pub = (self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
+        self._voltage_pub = publisher(self, topics.VOLTAGE)
+        self._applied_pub = publisher(self, topics.APPLIED_COMMAND)
+        self._diag_pub = publisher(self, topics.DIAGNOSTICS)
+        self._clock_pub = (publisher(self, topics.CLOCK)
                            if self.loop.lockstep else None)
-        sub = self.create_subscription(
-            Float64, "actuator_command", self._on_command, SAMPLE_QOS,
+        sub = subscription(
+            self, topics.ACTUATOR_COMMAND, self._on_command,
             event_callbacks=SubscriptionEventCallbacks(matched=self._on_commanders_matched))
         self._command_topic, self._voltage_topic = (sub.topic_name,
                                                     self._voltage_pub.topic_name)
@@ -199,8 +196,8 @@ class DriverNode(Node):
     def _lockstep_watch(self) -> None:
         now = time.monotonic()
         if not self.loop.started:
-            if (self._autostart and self.count_subscribers("voltage") > 0
-                    and self.count_publishers("actuator_command") > 0):
+            if (self._autostart and self.count_subscribers(topics.VOLTAGE.name) > 0
+                    and self.count_publishers(topics.ACTUATOR_COMMAND.name) > 0):
                 self.start()
             return
         self._publish(self.loop.watch(now))

@@ -5,6 +5,7 @@ The four packages' nodes all use these, so the conventions live in one place.
 
 from __future__ import annotations
 
+import functools
 import sys
 from collections.abc import Callable
 
@@ -16,6 +17,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from pt326_driver.bench.backends.base import BackendError
+from pt326_driver.ros import topics
 from pt326_driver.ros.executors import make_executor
 from pt326_driver.ros.orderly_stop import (
     StopSignals,
@@ -25,19 +27,39 @@ from pt326_driver.ros.orderly_stop import (
     stop_node,
 )
 
-#: Samples, commands and setpoints: reliable, so lock-step never loses the sample it waits for,
-#: and deep enough that a burst of samples is not dropped while a callback runs.
-SAMPLE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
-#: The simulation clock: the driver publishes it and every node with use_sim_time follows it.
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-DIAGNOSTICS_QOS = SAMPLE_QOS
+
+@functools.cache
+def qos_profile(qos: topics.Qos) -> QoSProfile:
+    """The rclpy QoSProfile of a topic's QoS (``topics.py``); one object per QoS."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=qos.depth,
+                      reliability=(ReliabilityPolicy.RELIABLE if qos.reliable
+                                   else ReliabilityPolicy.BEST_EFFORT),
+                      durability=(DurabilityPolicy.TRANSIENT_LOCAL if qos.transient_local
+                                  else DurabilityPolicy.VOLATILE))
+
+
+def publisher(node: Node, topic: topics.Topic, name: str | None = None, **kwargs):
+    """``node.create_publisher`` for one of ``topics.py``'s topics: its type and QoS from there;
+    ``name`` another name for it (e.g. in another bench's namespace: ``topic.in_namespace``)."""
+    return node.create_publisher(topic.message_class(), name or topic.name,
+                                 qos_profile(topic.qos), **kwargs)
+
+
+def subscription(node: Node, topic: topics.Topic, callback, name: str | None = None, **kwargs):
+    """``node.create_subscription`` for one of ``topics.py``'s topics (see :func:`publisher`)."""
+    return node.create_subscription(topic.message_class(), name or topic.name, callback,
+                                    qos_profile(topic.qos), **kwargs)
+
+
+#: Samples, commands and setpoints (``topics.SAMPLES_QOS``): reliable, keep-last 10.
+SAMPLE_QOS = qos_profile(topics.SAMPLES_QOS)
+#: The simulation clock (``topics.CLOCK_QOS``): the driver publishes it and every node with
+#: use_sim_time follows it.
+CLOCK_QOS = qos_profile(topics.CLOCK_QOS)
+DIAGNOSTICS_QOS = qos_profile(topics.DIAGNOSTICS.qos)
 #: Absolute, as the ROS diagnostics tools expect; each status names its node, so benches in
 #: different namespaces stay apart on the one topic.
-DIAGNOSTICS_TOPIC = "/diagnostics"
+DIAGNOSTICS_TOPIC = topics.DIAGNOSTICS.name
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}

@@ -15,6 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from pt326_driver.ros.topics import ACTUATOR_COMMAND, APPLIED_COMMAND, TEMPERATURE, VOLTAGE
+
 MODEL_STYLES = {"fo": ("tab:green", "--"), "fopdt": ("tab:red", "-"),
                 "sopdt": ("tab:purple", ":"), "parallel": ("tab:blue", "-.")}
 
@@ -57,8 +59,10 @@ def model_vs_data_figure(path: str | Path, title: str, pieces, output_label: str
 
 def axis_label(name: str) -> str:
     """A readable axis label for a signal name (a bag topic or a CSV column)."""
-    known = {"/temperature": "temperature (°C)", "/actuator_command": "heater command (V)",
-             "/applied_command": "heater input applied (V)", "/voltage": "measured signal (V)"}
+    known = {TEMPERATURE.in_namespace("/"): "temperature (°C)",
+             ACTUATOR_COMMAND.in_namespace("/"): "heater command (V)",
+             APPLIED_COMMAND.in_namespace("/"): "heater input applied (V)",
+             VOLTAGE.in_namespace("/"): "measured signal (V)"}
     return known.get(name, name)
 
 

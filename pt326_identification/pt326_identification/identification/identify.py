@@ -21,6 +21,8 @@ from pt326_identification.identification.input_steps import choose_method
 from pt326_identification.identification.model_structures import CANDIDATES, STRUCTURES
 from pt326_identification.identification.models_file import general_yaml, regions_yaml
 from pt326_identification.identification.recorded_data import (
+    INPUT_TOPIC,
+    OUTPUT_TOPIC,
     check_usable,
     decimated,
     load_recording,
@@ -94,8 +96,8 @@ def _data_options(p) -> None:
                                         "header, V for a bag)")
     g.add_argument("--output-unit", help="unit of the output (default: from the header, degC "
                                          "for a bag)")
-    g.add_argument("--input-topic", default="/actuator_command", help="bag: input topic")
-    g.add_argument("--output-topic", default="/temperature", help="bag: output topic")
+    g.add_argument("--input-topic", default=INPUT_TOPIC, help="bag: input topic")
+    g.add_argument("--output-topic", default=OUTPUT_TOPIC, help="bag: output topic")
 
 
 def _check_options(args) -> None:

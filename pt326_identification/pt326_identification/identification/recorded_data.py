@@ -29,9 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
+from pt326_driver.ros.topics import ACTUATOR_COMMAND, APPLIED_COMMAND, TEMPERATURE
 from pt326_identification.cli_support import InputError
 from pt326_identification.identification.csv_reader import CsvColumns, read_table, unit_of
 
+#: The graph's topics in a bag of a bench in the root namespace (``step_test``, ``record``)
+INPUT_TOPIC, OUTPUT_TOPIC, APPLIED_TOPIC = (t.in_namespace("/") for t in (
+    ACTUATOR_COMMAND, TEMPERATURE, APPLIED_COMMAND))
 MIN_SAMPLES = 10
 #: Sample times (read as s) that are typical millisecond periods of a logger
 MS_LIKE = (10, 20, 25, 40, 50, 100, 200, 250, 500, 1000)
@@ -69,8 +73,8 @@ class RecordedData:
         return f"t = {self.t[k]:g} s"
 
 
-def load_recording(path: str | Path, input_topic: str = "/actuator_command",
-                   output_topic: str = "/temperature",
+def load_recording(path: str | Path, input_topic: str = INPUT_TOPIC,
+                   output_topic: str = OUTPUT_TOPIC,
                    columns: CsvColumns = CsvColumns()) -> RecordedData:
     """A bag directory (or a bag's metadata.yaml / storage file) or a CSV file."""
     path = Path(path)
@@ -82,8 +86,8 @@ def load_recording(path: str | Path, input_topic: str = "/actuator_command",
     return read_csv(path, columns)
 
 
-def read_bag(path: Path, input_topic: str = "/actuator_command",
-             output_topic: str = "/temperature") -> RecordedData:
+def read_bag(path: Path, input_topic: str = INPUT_TOPIC,
+             output_topic: str = OUTPUT_TOPIC) -> RecordedData:
     from pt326_driver.bag.bag_io import read_messages, scalar_series
 
     if not (path / "metadata.yaml").is_file():
@@ -112,18 +116,18 @@ def read_bag(path: Path, input_topic: str = "/actuator_command",
     notes = []
     if (~keep).any():
         notes.append(f"{int((~keep).sum())} samples before the first command dropped")
-    applied = scalar_series(messages, "/applied_command")
-    if len(applied.t) and input_topic != "/applied_command":
+    applied = scalar_series(messages, APPLIED_TOPIC)
+    if len(applied.t) and input_topic != APPLIED_TOPIC:
         lo, hi = uk.min(), uk.max()
         inside = applied.y[(applied.t >= t[0]) & (applied.t <= t[-1] + ts / 2)]
         changed = inside[(inside < lo - 1e-6) | (inside > hi + 1e-6)]
         if len(changed):
             notes.append(f"the driver applied values outside the commanded {lo:g}..{hi:g} V on "
                          f"{len(changed)} samples (clamp, watchdog or trip): check the run")
-    ours = input_topic in ("/actuator_command", "/applied_command") and \
-        output_topic == "/temperature"
+    ours = input_topic in (INPUT_TOPIC, APPLIED_TOPIC) and \
+        output_topic == OUTPUT_TOPIC
     return RecordedData(t - t[0], uk, yv, ts, str(path), input_topic, output_topic, notes,
-                        "V" if ours else "", "degC" if output_topic == "/temperature" else "",
+                        "V" if ours else "", "degC" if output_topic == OUTPUT_TOPIC else "",
                         "pt326" if ours else "other")
 
 

@@ -21,9 +21,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
+from pt326_driver.ros import topics
 from pt326_driver.ros.node_help import help_requested, print_usage
 from pt326_driver.ros.node_parameters import NodeParameters
-from pt326_driver.ros.node_tools import SAMPLE_QOS, run_node
+from pt326_driver.ros.node_tools import publisher, run_node, subscription
 from pt326_identification.identification.staircase import PAPER_LEVELS, PAPER_STEP_S, Staircase
 from pt326_sim.facts import DAQ_OUTPUT_RANGE
 from pt326_sim.parameter_schema import Param, Schema
@@ -59,13 +60,11 @@ class StaircaseInputNode(Node):
         self.finished = False
         self.published = 0
         self._start: float | None = None
-        self._pub = self.create_publisher(Float64, "actuator_command", SAMPLE_QOS)
+        self._pub = publisher(self, topics.ACTUATOR_COMMAND)
         if self.answer == "temperature":
-            self.create_subscription(Temperature, "temperature", self._on_temperature,
-                                     SAMPLE_QOS)
+            subscription(self, topics.TEMPERATURE, self._on_temperature)
         elif self.answer == "voltage":
-            self.create_subscription(Float64, "voltage", lambda _: self._publish(self._now()),
-                                     SAMPLE_QOS)
+            subscription(self, topics.VOLTAGE, lambda _: self._publish(self._now()))
         else:
             self.create_timer(float(period), lambda: self._publish(self._now()))
 

@@ -21,6 +21,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from pt326_driver.ros import topics
 from pt326_identification.cli_support import (
     InputError,
     add_bench_arguments,
@@ -38,13 +39,7 @@ from pt326_identification.identification.staircase import (
 from pt326_sim.facts import SAMPLE_TIME
 
 #: What the experiment records (names relative to the bench's namespace).
-RECORDED_TOPICS = {
-    "voltage": "std_msgs/msg/Float64",
-    "temperature": "sensor_msgs/msg/Temperature",
-    "actuator_command": "std_msgs/msg/Float64",
-    "applied_command": "std_msgs/msg/Float64",
-    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-}
+RECORDED_TOPICS = topics.types_of(topics.STEP_TEST_RECORDED)
 
 
 @dataclass
@@ -94,8 +89,9 @@ def run_step_test(bag: str | Path, staircase: Staircase, bench: dict | None = No
         graph.add(StaircaseInputNode, staircase, use_sim_time=simulated)
         recorder = graph.add(BagRecorderNode, bag, RECORDED_TOPICS, storage,
                              use_sim_time=simulated)
-        wait_for_subscribers(graph, driver, {"voltage": 2, "temperature": 2,
-                                             "actuator_command": 2, "applied_command": 1})
+        wait_for_subscribers(graph, driver, {topics.VOLTAGE.name: 2, topics.TEMPERATURE.name: 2,
+                                             topics.ACTUATOR_COMMAND.name: 2,
+                                             topics.APPLIED_COMMAND.name: 1})
         if simulated:
             driver.start()
         end, next_report = staircase.end, [0.0]
@@ -116,7 +112,8 @@ def run_step_test(bag: str | Path, staircase: Staircase, bench: dict | None = No
         samples = driver.samples
         # drain: every sample, and its answer, reaches the bag before it closes
         if not graph.spin_until(lambda: all(recorder.count(t) >= samples for t in
-                                            ("voltage", "temperature", "actuator_command")),
+                                            topics.names((topics.VOLTAGE, topics.TEMPERATURE,
+                                                          topics.ACTUATOR_COMMAND))),
                                 timeout=10.0):
             raise TimeoutError("the recorder did not receive every sample")
     wall = time.monotonic() - started
