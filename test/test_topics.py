@@ -246,3 +246,13 @@ def test_no_package_module_but_topics_py_writes_a_topic_by_hand():
     offenders = {str(p.relative_to(REPO)): found for p in modules
                  if (found := topic_literals(p.read_text()))}
     assert offenders == {}, "take these from pt326_driver/ros/topics.py"
+
+
+def test_the_step_test_summary_names_the_topics_as_the_bag_does():
+    """Absolute names, as ``ros2 bag info`` lists them (``/diagnostics``, not ``//diagnostics``)."""
+    from pt326_identification.identification.staircase import Staircase
+    from pt326_identification.identification.step_test import StepTestResult, experiment_summary
+
+    result = StepTestResult(Path("bag"), Staircase.from_levels(), {}, 10, 1.0, 1.0, "mcap")
+    assert experiment_summary(result, 0.1)["topics"] == [
+        "/voltage", "/temperature", "/actuator_command", "/applied_command", "/diagnostics"]

@@ -131,7 +131,7 @@ def experiment_summary(result: StepTestResult, sample_time: float) -> dict:
         "bench": dict(result.bench),
         "samples": result.samples, "simulated_s": rounded(result.sim_s),
         "wall_s": round(result.wall_s, 2),
-        "topics": ["/" + t for t in RECORDED_TOPICS],
+        "topics": [t.in_namespace("/") for t in topics.STEP_TEST_RECORDED],
     }
 
 
