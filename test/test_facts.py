@@ -61,7 +61,7 @@ FACT_NUMBERS = {4.095, 29.6, 38.1792, 2.2459, 0.3033, 0.072, 39.5, 48.7}
 #: Whole tuples of facts (only float literals count: (0, 1, 2, 3) may be levels of a log).
 FACT_TUPLES = {facts.REGION_BOUNDS, facts.EQ3_KP, facts.EQ3_KI, facts.STAIRCASE_INPUTS,
                facts.DAQ_OUTPUT_RANGE, facts.EQ1_COEFFICIENTS, facts.TRIP_TEMPERATURE_RANGE,
-               facts.STAIRCASE_TEMPERATURES, *facts.EQ2_MODELS}
+               facts.STAIRCASE_TEMPERATURES, facts.THROTTLE_RANGE_DEG, *facts.EQ2_MODELS}
 SAMPLE_TIME_NAMES = {"sample_time", "ts"}
 #: Written again where another change of issue 19 moves it to facts (tuning's own defaults).
 OWNED_ELSEWHERE = {"pt326_identification/pt326_identification/tuning/pi_design.py"}

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import yaml
 
+from pt326_sim.facts import THROTTLE_RANGE_DEG
+
 #: Exit status for input that cannot be used (bad file, bad option, data that cannot be fitted).
 EXIT_BAD_INPUT = 2
 #: Exit status when the input is fine but the result does not meet what was asked (tune).
@@ -74,8 +76,9 @@ def add_bench_arguments(parser, what: str = "simulated bench") -> None:
 
 
 def check_bench_arguments(args) -> None:
-    if not 20.0 <= args.throttle <= 90.0:
-        raise InputError("--throttle must be within 20..90 deg")
+    if not THROTTLE_RANGE_DEG[0] <= args.throttle <= THROTTLE_RANGE_DEG[1]:
+        raise InputError(f"--throttle must be within {THROTTLE_RANGE_DEG[0]:g}.."
+                         f"{THROTTLE_RANGE_DEG[1]:g} deg")
 
 
 def write_yaml(path: str | Path, data: dict, header: str = "") -> Path:

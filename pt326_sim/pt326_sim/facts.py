@@ -33,6 +33,9 @@ STAIRCASE_STEP_TIME = 60.0  # s
 STAIRCASE_TEMPERATURES = (29.6, 39.5, 48.7, 59.0)
 AMBIENT_TEMPERATURE = STAIRCASE_TEMPERATURES[0]
 
+#: The trainer's inlet throttle scale (deg; trainer facts: 20-90 deg).
+THROTTLE_RANGE_DEG = (20.0, 90.0)
+
 #: Where the driver's over-temperature trip may be set (degC): above the ambient of any lab,
 #: and below what the trainer reaches at full heat (trainer facts: ambient to about 60-70 degC).
 TRIP_TEMPERATURE_RANGE = (20.0, 80.0)

@@ -56,6 +56,7 @@ from pt326_sim.facts import (
     ADC_MAX_COUNT,
     AMBIENT_TEMPERATURE,
     DAQ_OUTPUT_RANGE,
+    THROTTLE_RANGE_DEG,
 )
 from pt326_sim.facts import (
     EQ1_COEFFICIENTS as PAPER_CALIBRATION,  # eq. (1), the sensor's true curve
@@ -115,8 +116,9 @@ class PlantParams:
     def __post_init__(self) -> None:
         if self.sensor_position not in (1, 2, 3):
             raise ValueError(f"sensor_position must be 1, 2 or 3, got {self.sensor_position!r}")
-        if not 20.0 <= self.throttle_deg <= 90.0:
-            raise ValueError(f"throttle_deg must be within 20..90 deg, got {self.throttle_deg!r}")
+        if not THROTTLE_RANGE_DEG[0] <= self.throttle_deg <= THROTTLE_RANGE_DEG[1]:
+            raise ValueError(f"throttle_deg must be within {THROTTLE_RANGE_DEG[0]:g}.."
+                             f"{THROTTLE_RANGE_DEG[1]:g} deg, got {self.throttle_deg!r}")
         numbers = [self.ambient_temperature, self.sensor_lag, self.throttle_deg,
                    self.nominal_throttle_deg, self.flow_exponent, self.amplifier_gain,
                    self.trainer_input_max, self.noise_base, self.noise_per_degree,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 from pt326_driver.bench.backends.base import Backend
+from pt326_sim.facts import THROTTLE_RANGE_DEG
 from pt326_sim.parameter_schema import Param, Schema
 from pt326_sim.plant import PlantParams, PT326Plant
 
@@ -14,7 +15,7 @@ PARAMETERS = Schema((
     Param("sensor_position", _d.sensor_position, "Sensor hole 1, 2 or 3 (28, 140, 279 mm "
           "from the heater)", read_only=True, bounds=(1, 3)),
     Param("throttle_deg", _d.throttle_deg, "Inlet throttle angle, 20..90 deg (air flow "
-          "disturbance)", read_only=True, bounds=(20.0, 90.0)),
+          "disturbance)", read_only=True, bounds=THROTTLE_RANGE_DEG),
     Param("ambient_temperature", _d.ambient_temperature, "Temperature at the sensor with the "
           "heater at 0 V (degC)", read_only=True),
     Param("noise", True, "Measurement noise on (growing with temperature)", read_only=True),
