@@ -51,7 +51,13 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 from scipy.optimize import newton
 
-from pt326_sim.facts import ADC_FULL_SCALE_V, ADC_MAX_COUNT, DAQ_OUTPUT_RANGE
+from pt326_sim.facts import (
+    ADC_FULL_SCALE_V,
+    ADC_MAX_COUNT,
+    AMBIENT_TEMPERATURE,
+    DAQ_OUTPUT_RANGE,
+    THROTTLE_RANGE_DEG,
+)
 from pt326_sim.facts import (
     EQ1_COEFFICIENTS as PAPER_CALIBRATION,  # eq. (1), the sensor's true curve
 )
@@ -63,7 +69,7 @@ DAQ_OUTPUT_MAX_V = DAQ_OUTPUT_RANGE[1]
 class PlantParams:
     """Physical parameters of one simulated bench. Defaults: the paper's bench."""
 
-    ambient_temperature: float = 29.6
+    ambient_temperature: float = AMBIENT_TEMPERATURE
     """Air temperature at the sensor with the heater input at 0 V (degC)."""
     rise_points: tuple[tuple[float, float], ...] = (
         (0.0, 0.0),
@@ -110,8 +116,9 @@ class PlantParams:
     def __post_init__(self) -> None:
         if self.sensor_position not in (1, 2, 3):
             raise ValueError(f"sensor_position must be 1, 2 or 3, got {self.sensor_position!r}")
-        if not 20.0 <= self.throttle_deg <= 90.0:
-            raise ValueError(f"throttle_deg must be within 20..90 deg, got {self.throttle_deg!r}")
+        if not THROTTLE_RANGE_DEG[0] <= self.throttle_deg <= THROTTLE_RANGE_DEG[1]:
+            raise ValueError(f"throttle_deg must be within {THROTTLE_RANGE_DEG[0]:g}.."
+                             f"{THROTTLE_RANGE_DEG[1]:g} deg, got {self.throttle_deg!r}")
         numbers = [self.ambient_temperature, self.sensor_lag, self.throttle_deg,
                    self.nominal_throttle_deg, self.flow_exponent, self.amplifier_gain,
                    self.trainer_input_max, self.noise_base, self.noise_per_degree,

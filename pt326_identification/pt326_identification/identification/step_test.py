@@ -21,6 +21,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from pt326_driver.ros import topics
 from pt326_identification.cli_support import (
     InputError,
     add_bench_arguments,
@@ -35,15 +36,10 @@ from pt326_identification.identification.staircase import (
     Staircase,
     StaircaseError,
 )
+from pt326_sim.facts import SAMPLE_TIME
 
 #: What the experiment records (names relative to the bench's namespace).
-RECORDED_TOPICS = {
-    "voltage": "std_msgs/msg/Float64",
-    "temperature": "sensor_msgs/msg/Temperature",
-    "actuator_command": "std_msgs/msg/Float64",
-    "applied_command": "std_msgs/msg/Float64",
-    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-}
+RECORDED_TOPICS = topics.types_of(topics.STEP_TEST_RECORDED)
 
 
 @dataclass
@@ -58,7 +54,7 @@ class StepTestResult:
 
 
 def run_step_test(bag: str | Path, staircase: Staircase, bench: dict | None = None,
-                  sample_time: float = 0.1, storage: str = "mcap",
+                  sample_time: float = SAMPLE_TIME, storage: str = "mcap",
                   backend: str = "simulated", calibration_params: str | Path | None = None,
                   progress=None) -> StepTestResult:
     """Run the staircase through the graph and record it to ``bag`` (a new directory).
@@ -93,8 +89,9 @@ def run_step_test(bag: str | Path, staircase: Staircase, bench: dict | None = No
         graph.add(StaircaseInputNode, staircase, use_sim_time=simulated)
         recorder = graph.add(BagRecorderNode, bag, RECORDED_TOPICS, storage,
                              use_sim_time=simulated)
-        wait_for_subscribers(graph, driver, {"voltage": 2, "temperature": 2,
-                                             "actuator_command": 2, "applied_command": 1})
+        wait_for_subscribers(graph, driver, {topics.VOLTAGE.name: 2, topics.TEMPERATURE.name: 2,
+                                             topics.ACTUATOR_COMMAND.name: 2,
+                                             topics.APPLIED_COMMAND.name: 1})
         if simulated:
             driver.start()
         end, next_report = staircase.end, [0.0]
@@ -115,7 +112,8 @@ def run_step_test(bag: str | Path, staircase: Staircase, bench: dict | None = No
         samples = driver.samples
         # drain: every sample, and its answer, reaches the bag before it closes
         if not graph.spin_until(lambda: all(recorder.count(t) >= samples for t in
-                                            ("voltage", "temperature", "actuator_command")),
+                                            topics.names((topics.VOLTAGE, topics.TEMPERATURE,
+                                                          topics.ACTUATOR_COMMAND))),
                                 timeout=10.0):
             raise TimeoutError("the recorder did not receive every sample")
     wall = time.monotonic() - started
@@ -133,7 +131,7 @@ def experiment_summary(result: StepTestResult, sample_time: float) -> dict:
         "bench": dict(result.bench),
         "samples": result.samples, "simulated_s": rounded(result.sim_s),
         "wall_s": round(result.wall_s, 2),
-        "topics": ["/" + t for t in RECORDED_TOPICS],
+        "topics": [t.in_namespace("/") for t in topics.STEP_TEST_RECORDED],
     }
 
 
@@ -152,7 +150,8 @@ def _parse(argv):
                         "%(default)s)")
     p.add_argument("--down-steps", action="store_true",
                    help="come back down the staircase (a falling step per region too)")
-    p.add_argument("--sample-time", type=float, default=0.1, help="s (default: %(default)s)")
+    p.add_argument("--sample-time", type=float, default=SAMPLE_TIME,
+                   help="s (default: %(default)s)")
     p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
                    help="rosbag2 storage (default: %(default)s)")
     p.add_argument("--backend", choices=("simulated", "usb1208fs"), default="simulated",
