@@ -179,11 +179,17 @@ def test_loop_config_messages():
     for bad in [(math.nan, 40.0), (20.0, math.inf), (40.0, 40.0)]:
         with pytest.raises(ConfigError, match="setpoint_limits"):
             LoopConfig(setpoint_limits=bad)
-    for bad in [0.0, -1.0, math.nan, math.inf]:
+    for bad, why in [(0.0, "must be within 0.01..3600, got 0.0"),
+                     (-1.0, "must be within 0.01..3600, got -1.0"),
+                     (1e-6, "must be within 0.01..3600, got 1e-06"),
+                     (math.nan, "must be finite, got nan"), (math.inf, "must be finite, got inf")]:
         with pytest.raises(ConfigError) as caught:
             LoopConfig(temperature_timeout=bad)
-        assert str(caught.value) == "temperature_timeout must be a positive number of seconds"
-    LoopConfig(setpoint_limits=(-1.0, 0.0), temperature_timeout=1e-6)
+        assert str(caught.value) == f"temperature_timeout {why}"
+    with pytest.raises(ConfigError) as caught:
+        LoopConfig(setpoint_limits=(30.0, 40.0, 50.0))
+    assert str(caught.value) == "setpoint_limits must hold 2 values, got 3: [30.0, 40.0, 50.0]"
+    LoopConfig(setpoint_limits=(-1.0, 0.0), temperature_timeout=0.01)
 
 
 def test_from_parameters():
@@ -194,13 +200,15 @@ def test_from_parameters():
     assert isinstance(config.temperature_timeout, float)
     with pytest.raises(ConfigError) as caught:
         LoopConfig.from_parameters({"setpoint_limits": [30, 40, 50], "temperature_timeout": 1})
-    assert str(caught.value) == "setpoint_limits must be [min, max], got [30.0, 40.0, 50.0]"
+    assert str(caught.value) == "setpoint_limits must hold 2 values, got 3: [30.0, 40.0, 50.0]"
 
 
 def test_the_loop_parameters():
     schema = loop_parameters()
     assert schema.defaults() == {"form": DEFAULT_FORM, "setpoint_limits": [25.0, 70.0],
-                                 "temperature_timeout": 1.0}
+                                 "temperature_timeout": 1.0, "output_limits": [0.0, 4.095],
+                                 "sample_time": 0.1}
+    assert DEFAULT_FORM == "predictive"  # the main job's law (params/pt326.yaml)
     assert schema.title == "control loop"
     by_name = {p.name: p for p in schema.params}
     assert by_name["form"].choices == forms()
@@ -212,8 +220,16 @@ def test_the_loop_parameters():
 def test_the_loop_parameters_descriptions_word_for_word():
     by_name = {p.name: p.description for p in loop_parameters().params}
     assert by_name == {
-        "form": "Controller law (positional: ours; velocity: the paper's literal eq. 3)",
+        "form": "Controller law (default predictive). positional: the paper's three PI laws "
+                "with the integrator in volts, anti-windup, setpoint feedforward and a "
+                "derivative on the measurement; velocity: the paper's eq. 3 as published, the "
+                "incremental difference equation; predictive: the three PI laws on the "
+                "Smith-predicted temperature, with a predictive brake and a learnt gain",
         "setpoint_limits": "Setpoints outside [min, max] degC are refused",
         "temperature_timeout": "Seconds without a temperature sample (on the node's clock: "
                                "simulated under use_sim_time) before the loop is reported stale",
+        "output_limits": "Actuator limits [min, max] (V)",
+        "sample_time": "Sample time of the law's discretisation (s): the driver's",
     }
+    assert "ours" not in by_name["form"]
+    assert all(f"{name}: " in by_name["form"] for name in forms())

@@ -2,6 +2,8 @@
 with every field away from its default, the limits message, the velocity law's step by hand,
 and a reset with a previous error (written against the survivors of ``make mutation``)."""
 
+from dataclasses import fields
+
 import pytest
 
 from pt326_control.controllers import ConfigError
@@ -95,10 +97,17 @@ def test_the_step_telemetry_word_for_word():
     assert calm.telemetry()["saturated"] is False
 
 
-def test_the_law_reads_its_config_from_parameters_and_names_its_fields():
+def test_the_law_reads_its_config_from_parameters_and_every_field_is_a_parameter():
     assert VelocitySwitchingPI.config_from_parameters(CUSTOM.to_parameters()) == CUSTOM
     assert PositionalSwitchingPI.config_from_parameters(CUSTOM.to_parameters()) == CUSTOM
-    assert SwitchingPIConfig.field_names() == (
-        "kp", "ki", "region_bounds", "output_min", "output_max", "sample_time", "hysteresis",
-        "feedforward_temperatures", "feedforward_inputs", "derivative_time",
-        "derivative_filter")
+    # the round trip above covers every field: CUSTOM differs from the default in each one
+    # (derived from the dataclass, so a new field must be added to CUSTOM to pass)
+    default = SwitchingPIConfig()
+    same = [f.name for f in fields(SwitchingPIConfig)
+            if getattr(CUSTOM, f.name) == getattr(default, f.name)]
+    assert same == []
+    # and every field is a parameter: the law's own, or one the loop declares
+    names = set(SwitchingPIConfig.field_names())
+    assert names == set(PositionalSwitchingPI.parameters.names) | {"output_limits",
+                                                                   "sample_time"}
+    assert set(CUSTOM.to_parameters()) == names

@@ -2,6 +2,7 @@
 bumpless switching by a decaying transfer term, validation. Behaviour with numbers."""
 
 import math
+import re
 
 import control
 import numpy as np
@@ -266,19 +267,22 @@ def test_output_always_within_limits_and_non_finite_refused():
     (dict(feedforward_temperatures=(), feedforward_inputs=()), "needs a feedforward map"),
     (dict(feedforward_inputs=(0.0, 1.0, 1.0, 3.0)), "strictly increasing"),
     (dict(model_time_constants=(6.5, 15.0, 16.0)), "one time constant per"),
-    (dict(model_time_constants=(5.0, 0.0, 15.0, 16.0)), "positive"),
-    (dict(sensor_lag=-0.1), "negative"),
+    (dict(model_time_constants=(5.0, 0.0, 15.0, 16.0)),
+     "model_time_constants values must be at least 0.01, got 0.0"),
+    (dict(sensor_lag=-0.1), "sensor_lag must be within 0..10, got -0.1"),
+    (dict(sensor_lag=20.0), "sensor_lag must be within 0..10, got 20.0"),
     (dict(measurement_filter=math.nan), "finite"),
     (dict(gain_min=1.2), "gain_limits"),
     (dict(gain_min=0.0), "gain_limits"),
-    (dict(brake_lookahead=-1.0), "negative"),
+    (dict(brake_lookahead=-1.0), "brake_lookahead must be within 0..10, got -1.0"),
+    (dict(learn_gain=1.0), "learn_gain must be true or false, got 1.0"),
     (dict(learn_time=0.0), "learn_time"),
     (dict(heater_input_max=0.0), "heater_input_max"),
     (dict(fall_scale_min=1.1), "fall_scale_limits"),
     (dict(fall_scale_min=0.0), "fall_scale_limits"),
 ])
 def test_bad_predictive_configurations_are_refused(changes, reason):
-    with pytest.raises(ConfigError, match=reason):
+    with pytest.raises(ConfigError, match=re.escape(reason)):
         PredictiveConfig().with_changes(**changes)
 
 

@@ -30,17 +30,20 @@ def single(**kw):
 
 # ---- configuration -----------------------------------------------------------------------
 @pytest.mark.parametrize("changes,reason", [
-    (dict(kp=(1.0, math.nan, 1.0)), "all gains, bounds, limits and times must be finite numbers"),
+    (dict(kp=(1.0, math.nan, 1.0)), "kp must be finite, got nan"),
+    (dict(output_max=math.inf), "output_max (output_limits[1]) must be finite, got inf"),
+    (dict(kp=(1.0, "a", 1.0)), "kp must be a list of numbers, got 'a'"),
     (dict(kp=(), ki=(), region_bounds=()), "kp must hold at least one gain"),
     (dict(region_bounds=(1.0,)), "region_bounds must have one entry fewer than the gains "
                                  "(3 regions need 2 bounds, got 1)"),
-    (dict(ki=(0.1, -0.1, 0.1)), "gains must not be negative"),
+    (dict(ki=(0.1, -0.1, 0.1)), "ki values must not be negative, got -0.1"),
     (dict(output_min=2.0, output_max=2.0),
      "output limits inverted: output_min 2.0 must be below output_max 2.0"),
     (dict(sample_time=0.0), "sample_time must be positive"),
-    (dict(hysteresis=-0.01), "hysteresis must not be negative"),
-    (dict(derivative_filter=-0.1), "derivative_time and derivative_filter must not be negative"),
-    (dict(derivative_time=-0.1), "derivative_time and derivative_filter must not be negative"),
+    (dict(hysteresis=-0.01), "hysteresis must not be negative, got -0.01"),
+    (dict(hysteresis=math.nan), "hysteresis must be finite, got nan"),
+    (dict(derivative_filter=-0.1), "derivative_filter must not be negative, got -0.1"),
+    (dict(derivative_time=-0.1), "derivative_time must not be negative, got -0.1"),
     (dict(hysteresis=0.5), "hysteresis must be less than half the distance between region "
                            "bounds"),
     (dict(feedforward_temperatures=(30.0,), feedforward_inputs=(0.0,)),

@@ -21,47 +21,69 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pt326_control.controllers import DEFAULT_FORM, ConfigError, Controller, forms
+from pt326_control.controllers import (
+    DEFAULT_FORM,
+    Controller,
+    all_parameters,
+    forms,
+    summary,
+)
+from pt326_control.controllers.base import LawConfig
 from pt326_driver.ros.health import OK, WARN, Health
-from pt326_sim.parameter_schema import Param, Schema
-
-
-def loop_parameters() -> Schema:
-    """The node's own parameters (the controller's come from the registry)."""
-    return Schema((
-        Param("form", DEFAULT_FORM, "Controller law (positional: ours; velocity: the paper's "
-              "literal eq. 3)", choices=forms()),
-        Param("setpoint_limits", [25.0, 70.0], "Setpoints outside [min, max] degC are refused",
-              size=2),
-        Param("temperature_timeout", 1.0, "Seconds without a temperature sample (on the node's "
-              "clock: simulated under use_sim_time) before the loop is reported stale",
-              bounds=(0.01, 3600.0)),
-    ), "control loop")
-
+from pt326_sim.facts import DAQ_OUTPUT_RANGE, SAMPLE_TIME
+from pt326_sim.parameter_schema import Param, Schema, field_schema, param
 
 #: degC: below absolute zero or above this no sensor of a hot-air blower reads
 PLAUSIBLE_TEMPERATURE = (-273.15, 1000.0)
 
 
 @dataclass(frozen=True)
-class LoopConfig:
-    setpoint_limits: tuple[float, float] = (25.0, 70.0)
-    temperature_timeout: float = 1.0
+class LoopConfig(LawConfig):
+    """The loop policy's settings, each field the one declaration of its parameter."""
 
-    def __post_init__(self) -> None:
+    setpoint_limits: tuple[float, float] = param(
+        (25.0, 70.0), "Setpoints outside [min, max] degC are refused", size=2)
+    temperature_timeout: float = param(
+        1.0, "Seconds without a temperature sample (on the node's clock: simulated under "
+        "use_sim_time) before the loop is reported stale", bounds=(0.01, 3600.0))
+
+    def problem(self) -> str | None:
         lo, hi = self.setpoint_limits
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise ConfigError(f"setpoint_limits must be two finite degC, low < high; got "
-                              f"{list(self.setpoint_limits)}")
-        if not (math.isfinite(self.temperature_timeout) and self.temperature_timeout > 0):
-            raise ConfigError("temperature_timeout must be a positive number of seconds")
+        if not lo < hi:
+            return (f"setpoint_limits must be two finite degC, low < high; got "
+                    f"{list(self.setpoint_limits)}")
+        return None
 
-    @classmethod
-    def from_parameters(cls, values: dict) -> LoopConfig:
-        limits = [float(v) for v in values["setpoint_limits"]]
-        if len(limits) != 2:
-            raise ConfigError(f"setpoint_limits must be [min, max], got {limits}")
-        return cls((limits[0], limits[1]), float(values["temperature_timeout"]))
+
+def shared_parameters() -> Schema:
+    """What every law reads and the loop declares, once: the actuator limits and the sample
+    time (a law's config takes them as ``shared`` fields)."""
+    return Schema((
+        Param("output_limits", list(DAQ_OUTPUT_RANGE), "Actuator limits [min, max] (V)",
+              size=2),
+        Param("sample_time", SAMPLE_TIME, "Sample time of the law's discretisation (s): the "
+              "driver's", read_only=True, bounds=(1e-3, 10.0)),
+    ), "shared with every law")
+
+
+def form_description() -> str:
+    """The ``form`` parameter's description: every registered law, in its own words."""
+    laws = "; ".join(f"{name}: {summary(name)}" for name in forms())
+    return f"Controller law (default {DEFAULT_FORM}). {laws}"
+
+
+def loop_parameters() -> Schema:
+    """The loop's parameters: ``form``, its own settings (from :class:`LoopConfig`'s fields)
+    and the parameters every law shares (the controllers' own come from the registry)."""
+    form = Param("form", DEFAULT_FORM, form_description(), choices=forms())
+    return Schema((form, *field_schema(LoopConfig), *shared_parameters()), "control loop")
+
+
+def node_parameters() -> Schema:
+    """Everything the controller node declares: the loop's parameters and every registered
+    law's, each name once (the rule: :func:`~.controllers.all_parameters`)."""
+    loop = loop_parameters()
+    return loop + all_parameters(reserved=loop.names)
 
 
 @dataclass(frozen=True)

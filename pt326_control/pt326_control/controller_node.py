@@ -7,7 +7,9 @@ temperature sample, ``actuator_command`` (std_msgs/Float64, DAQ volts) and ``act
 
 The law is the registry's ``form`` (``controllers/__init__.py``); the loop policy (setpoint
 limits, 0 V until a setpoint, staleness) is ``control_loop.py``; the parameters are the loop's
-and every registered law's schemas, validated as a whole set. This module only moves messages.
+(with ``output_limits`` and ``sample_time``, which every law shares) and every registered law's
+(``control_loop.node_parameters``), validated as a whole set; a law's declaration that differs
+from the one the node uses is logged as a warning at start. This module only moves messages.
 """
 
 from __future__ import annotations
@@ -18,8 +20,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64, UInt8
 
-from pt326_control.control_loop import ControlLoop, LoopConfig, loop_parameters
-from pt326_control.controllers import all_parameters, controller_class
+from pt326_control.control_loop import (
+    ControlLoop,
+    LoopConfig,
+    loop_parameters,
+    node_parameters,
+)
+from pt326_control.controllers import controller_class, parameter_conflicts
 from pt326_driver.ros.node_help import help_requested, print_usage
 from pt326_driver.ros.node_parameters import NodeParameters
 from pt326_driver.ros.node_tools import (
@@ -48,7 +55,7 @@ def build(values: dict) -> tuple[LoopConfig, str, object]:
 class ControllerNode(Node):
     def __init__(self, node_name: str = "switching_pi", **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
-        self.params = NodeParameters(self, loop_parameters() + all_parameters(), build,
+        self.params = NodeParameters(self, node_parameters(), build,
                                      self._apply)
         loop_config, form, config = self.params.config
         self.form = form
@@ -68,6 +75,8 @@ class ControllerNode(Node):
         self._watch_ticks = 0
         self.create_timer(WATCH_PERIOD, self._watch_temperature,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        for line in parameter_conflicts(loop_parameters().names):
+            self.get_logger().warn(line)
         self.get_logger().info(f"controller up: form {form}, waiting for a setpoint")
 
     @property
@@ -131,7 +140,7 @@ class ControllerNode(Node):
 def main(args=None) -> int:
     if help_requested(args):
         return print_usage("pt326_control", "switching_pi", __doc__,
-                           loop_parameters() + all_parameters())
+                           node_parameters())
     return run_node(ControllerNode, args)
 
 

@@ -25,7 +25,9 @@ from __future__ import annotations
 import math
 from array import array
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import MISSING, dataclass, field, replace
+from dataclasses import fields as dataclass_fields
+from numbers import Integral, Real
 from typing import Any
 
 SCALAR_TYPES = {bool: "bool", int: "integer", float: "double", str: "string"}
@@ -268,3 +270,243 @@ def params_in(schema: Schema, names: Iterable[str]) -> Schema:
     """The part of ``schema`` with these names, in the schema's order."""
     wanted = set(names)
     return Schema(tuple(p for p in schema.params if p.name in wanted), schema.title)
+
+
+# ---- config dataclasses as the one declaration ---------------------------------------------
+#: the key of a dataclass field's metadata that holds its :class:`FieldParam`
+FIELD_KEY = "pt326_param"
+
+
+@dataclass(frozen=True)
+class FieldParam:
+    """How one field of a config dataclass is a ROS parameter (in the field's metadata).
+
+    The field's default is the parameter's default; the rest is the :class:`Param`'s. Where
+    the ROS parameter is not the field itself, the mapping is declared here, once:
+
+    * ``part_of``, ``index``: the field is element ``index`` of the array parameter
+      ``part_of`` (``output_min`` is ``output_limits[0]``); the part with index 0 carries the
+      description;
+    * ``switch``: a boolean parameter that turns this table on (``use_feedforward``): off,
+      the field is empty; on, it is the table parameter. ROS has no type for an empty list, so
+      a table whose field default is empty declares ``empty_default`` for the node;
+    * ``shared``: the parameter belongs to the loop that runs the law (``output_limits``,
+      ``sample_time``): the loop declares it, the law only reads it.
+    """
+
+    description: str = ""
+    bounds: tuple[float | None, float | None] | None = None
+    choices: tuple[str, ...] | None = None
+    size: int | None = None
+    read_only: bool = False
+    allow_nan: bool = False
+    unit: str = ""
+    part_of: str | None = None
+    index: int = 0
+    switch: str | None = None
+    switch_description: str = ""
+    empty_default: Any = None
+    shared: bool = False
+
+
+def param(default: Any, description: str, *, bounds=None, choices=None, size=None,
+          read_only: bool = False, allow_nan: bool = False, unit: str = "",
+          switch: str | None = None, switch_description: str = "",
+          empty_default: Any = None) -> Any:
+    """A config field that is a parameter of the same name (see :class:`FieldParam`)."""
+    if isinstance(default, list):
+        default = tuple(default)
+    return field(default=default, metadata={FIELD_KEY: FieldParam(
+        description, bounds, tuple(choices) if choices else None, size, read_only, allow_nan,
+        unit, switch=switch, switch_description=switch_description,
+        empty_default=empty_default)})
+
+
+def redeclared(base, name: str, default: Any) -> Any:
+    """Field ``name`` of the config dataclass ``base`` with another default (a subclass's),
+    its declaration otherwise unchanged."""
+    f = next(f for f in dataclass_fields(base) if f.name == name)
+    return field(default=tuple(default) if isinstance(default, list) else default,
+                 metadata=f.metadata)
+
+
+def part(default: Any, of: str, index: int, description: str = "", *, bounds=None,
+         unit: str = "", shared: bool = False) -> Any:
+    """A config field that is element ``index`` of the array parameter ``of``."""
+    size = None if shared else 1  # the array's size is the number of its parts (below)
+    return field(default=default, metadata={FIELD_KEY: FieldParam(
+        description, bounds, size=size, unit=unit, part_of=of, index=index, shared=shared)})
+
+
+def shared(default: Any, name: str | None = None, index: int = 0) -> Any:
+    """A config field the loop declares (``sample_time``; with ``name``, element ``index`` of
+    the loop's array ``name``): the law reads it, the loop's schema describes it."""
+    if name is None:
+        return field(default=default, metadata={FIELD_KEY: FieldParam(shared=True)})
+    return part(default, name, index, shared=True)
+
+
+def _field_params(cls) -> list[tuple[Any, FieldParam]]:
+    return [(f, f.metadata[FIELD_KEY]) for f in dataclass_fields(cls) if FIELD_KEY in f.metadata]
+
+
+def _as_ros(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def _field_default(f) -> Any:
+    if f.default is not MISSING:
+        return f.default
+    if f.default_factory is not MISSING:
+        return f.default_factory()
+    raise TypeError(f"config field {f.name} has no default: a parameter needs one")
+
+
+def field_schema(cls, title: str = "", shared: bool = False) -> Schema:
+    """The parameters of a config dataclass, from its fields, in field order: the law's own
+    (``shared=False``) or the names it reads from its loop (``shared=True``: only the names
+    and defaults matter, the loop declares them)."""
+    params: dict[str, Param] = {}
+    parts: dict[str, list] = {}
+    for f, fp in _field_params(cls):
+        if fp.shared != shared:
+            continue
+        default = _field_default(f)
+        if fp.part_of is not None:
+            parts.setdefault(fp.part_of, []).append((fp.index, default, fp))
+            if fp.part_of not in params:
+                params[fp.part_of] = None  # keeps the place of the first part
+            continue
+        if fp.switch is not None and fp.switch not in params:
+            params[fp.switch] = Param(fp.switch, bool(default), fp.switch_description)
+        ros_default = _as_ros(default)
+        if isinstance(ros_default, list) and not ros_default:
+            ros_default = _as_ros(fp.empty_default)
+        params[f.name] = Param(f.name, ros_default, fp.description, fp.read_only, fp.bounds,
+                               fp.choices, fp.size, fp.allow_nan, fp.unit)
+    for name, members in parts.items():
+        members.sort(key=lambda m: m[0])
+        head = next((fp for _, _, fp in members if fp.description), members[0][2])
+        params[name] = Param(name, [d for _, d, _ in members], head.description,
+                             head.read_only, head.bounds, size=len(members), unit=head.unit)
+    return Schema(tuple(params.values()), title)
+
+
+def field_names(cls) -> tuple[str, ...]:
+    """The ROS parameters a config dataclass reads (its own and its loop's)."""
+    return field_schema(cls, shared=True).names + field_schema(cls).names
+
+
+def _pair_words(members) -> str:
+    return "[" + ", ".join(f.name.rsplit("_", 1)[-1] for f, _ in members) + "]"
+
+
+def config_values(cls, values: Mapping[str, Any]) -> dict[str, Any]:
+    """The field values of ``cls`` from ROS parameter values (a name absent: the field's
+    default), the declared mappings applied: parts taken from their array, a switched table
+    empty while its switch is off. Raises :class:`ParameterError` for an array of parts of
+    the wrong length."""
+    out: dict[str, Any] = {}
+    by_array: dict[str, list] = {}
+    for f, fp in _field_params(cls):
+        if fp.part_of is not None:
+            by_array.setdefault(fp.part_of, []).append((f, fp))
+            continue
+        if fp.switch is not None and fp.switch in values and not values[fp.switch]:
+            out[f.name] = ()
+        elif f.name in values:
+            v = values[f.name]
+            out[f.name] = tuple(v) if isinstance(v, (list, tuple, array)) else v
+    for name, members in by_array.items():
+        if name not in values:
+            continue
+        items = list(values[name])
+        if len(items) != len(members):
+            raise ParameterError(f"{name} must be {_pair_words(members)}, got {items}")
+        for f, fp in members:
+            out[f.name] = items[fp.index]
+    return out
+
+
+def parameter_values(config) -> dict[str, Any]:
+    """The ROS parameter values that give ``config`` (its loop's too), the inverse of
+    :func:`config_values`: a switched table that is empty is written as its switch off
+    (and the table left to the node)."""
+    out: dict[str, Any] = {}
+    arrays: dict[str, list] = {}
+    for f, fp in _field_params(type(config)):
+        value = getattr(config, f.name)
+        if fp.part_of is not None:
+            arrays.setdefault(fp.part_of, []).append((fp.index, value))
+            continue
+        if fp.switch is not None:
+            out[fp.switch] = out.get(fp.switch, False) or bool(value)
+            if not value:
+                continue
+        out[f.name] = _as_ros(value)
+    for name, members in arrays.items():
+        out[name] = [v for _, v in sorted(members)]
+    return out
+
+
+_TYPE_WORDS = {bool: ("true or false", "booleans"), int: ("an integer", "integers"),
+               float: ("a number", "numbers"), str: ("a string", "strings")}
+
+
+def _typed(name: str, value: Any, kind: type, is_array: bool) -> Any:
+    """``value`` as the field's type (any real number for a float, as Python code passes
+    numpy scalars and ints); raises :class:`ParameterError` naming the field."""
+    def one(v):
+        if kind is float and isinstance(v, Real) and not isinstance(v, bool):
+            return float(v)
+        if kind is int and isinstance(v, Integral) and not isinstance(v, bool):
+            return int(v)
+        if kind is bool and (isinstance(v, bool) or type(v).__name__ == "bool_"):
+            return bool(v)
+        if kind is str and isinstance(v, str):
+            return v
+        raise ParameterError(f"{name} must be "
+                             + (f"a list of {_TYPE_WORDS[kind][1]}" if is_array
+                                else _TYPE_WORDS[kind][0]) + f", got {v!r}")
+
+    if is_array:
+        if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+            raise ParameterError(f"{name} must be a list of {_TYPE_WORDS[kind][1]}, got "
+                                 f"{value!r}")
+        return tuple(one(v) for v in value)
+    return one(value)
+
+
+def checked_fields(config) -> str | None:
+    """Type every parameter field of a frozen config dataclass in place (tuples of floats,
+    floats) and check it as its :class:`Param` would on the ROS path (finite, bounds,
+    choices, size); the first field that fails, as a reason, or None. Call from
+    ``__post_init__``; whole-set checks follow it."""
+    for f, fp in _field_params(type(config)):
+        default = _field_default(f)
+        kind, is_array = _kind(fp.empty_default if default == () else default)
+        value = getattr(config, f.name)
+        try:
+            value = _typed(f.name, value, kind, is_array)
+        except ParameterError as exc:
+            return str(exc)
+        object.__setattr__(config, f.name, value)
+        if is_array and not value:  # a table switched off, one region: whole-set checks
+            continue
+        name = f.name if fp.part_of is None else f"{f.name} ({fp.part_of}[{fp.index}])"
+        reason = _check_param(name, FieldParam() if fp.shared else fp, value)
+        if reason:
+            return reason
+    return None
+
+
+def _check_param(name: str, fp: FieldParam, value: Any) -> str | None:
+    """Param.problem for a value that need not be valid (a Param checks its default)."""
+    kind, is_array = _kind(_as_ros(value))
+    probe = Param.__new__(Param)
+    for attr, v in (("name", name), ("default", _as_ros(value)), ("description", ""),
+                    ("read_only", False), ("bounds", fp.bounds), ("choices", fp.choices),
+                    ("size", None if fp.part_of else fp.size), ("allow_nan", fp.allow_nan),
+                    ("unit", fp.unit), ("_type", kind), ("_array", is_array)):
+        object.__setattr__(probe, attr, v)
+    return probe.problem(_as_ros(value))

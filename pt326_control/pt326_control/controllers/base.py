@@ -4,15 +4,21 @@ A controller is one law, called once per temperature sample by the generic contr
 (``controller_node.py``) through the loop policy (``control_loop.py``), by the closed-loop
 simulation (``closed_loop.py``), by ``tune`` and by the benchmarks, all through this interface:
 
-* ``parameters``: its :class:`~pt326_sim.parameter_schema.Schema` (the node declares it);
-* ``config_from_parameters(values)``: the whole set of parameter values -> its validated
-  config, or :class:`ConfigError` with the reason (whole-set validation);
+* ``config_type``: its config, a frozen dataclass (:class:`LawConfig`) whose fields are the one
+  declaration of its parameters; from it, ``parameters`` (the law's
+  :class:`~pt326_sim.parameter_schema.Schema`, which the node declares; ``output_limits`` and
+  ``sample_time`` are the loop's, declared once by it) and ``config_from_parameters(values)``
+  (the whole set of parameter values -> its validated config, or :class:`ConfigError` with
+  the reason);
+* ``tuner``: ``"module:function"`` of the tuner that makes its config from identified models
+  (``tune --form``), or None: the law is not tunable;
 * ``update(setpoint, measurement, applied)`` -> a :class:`ControlStep` (output volts within the
   limits, the active region, telemetry for diagnostics);
 * ``reconfigure(config)`` at run time without a jump of the actuator; ``reset(output)``;
   ``forget_history()`` after a gap in the samples.
 
-A new law is one module with a subclass and one line in the registry (``__init__.py``).
+A new law is one module with a subclass and one line in the registry (``__init__.py``); a new
+parameter is one field of its config (and its use). docs/extending.md walks through both.
 """
 
 from __future__ import annotations
@@ -22,11 +28,59 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from pt326_sim.parameter_schema import Schema
+from pt326_sim.parameter_schema import (
+    ParameterError,
+    Schema,
+    checked_fields,
+    config_values,
+    field_names,
+    field_schema,
+    parameter_values,
+)
 
 
 class ConfigError(ValueError):
     """A controller configuration that cannot be used; the message says why."""
+
+
+class LawConfig:
+    """What a law's config dataclass (``@dataclass(frozen=True)``, fields declared with
+    :func:`~pt326_sim.parameter_schema.param`, ``part`` or ``shared``) gets from its fields:
+    the field checks on construction (typed, finite, bounds, choices, size: the Python path
+    as safe as the ROS path), then :meth:`problem` (the whole-set checks), the schema and the
+    two directions of the parameter mapping."""
+
+    def __post_init__(self) -> None:
+        reason = checked_fields(self) or self.problem()
+        if reason:
+            raise ConfigError(reason)
+
+    def problem(self) -> str | None:
+        """Why the fields, each valid, are unusable together; None if they are not."""
+        return None
+
+    @classmethod
+    def parameter_schema(cls, title: str = "") -> Schema:
+        """The law's own parameters (not the loop's), from the fields."""
+        return field_schema(cls, title)
+
+    @classmethod
+    def from_parameters(cls, values: dict):
+        """The node's parameter values -> a validated config (raises :class:`ConfigError`
+        with the reason); a name absent takes the field's default."""
+        try:
+            return cls(**config_values(cls, values))
+        except ParameterError as exc:
+            raise ConfigError(str(exc)) from None
+
+    def to_parameters(self) -> dict:
+        """The parameter values that give this config (its loop's too: what ``tune`` writes)."""
+        return parameter_values(self)
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        """The ROS parameters this config reads (the loop's first)."""
+        return field_names(cls)
 
 
 def clamp(value: float, lo: float, hi: float) -> float:
@@ -47,13 +101,30 @@ class ControlStep:
 
 
 class Controller(ABC):
-    #: the parameters this law reads, declared by the controller node
-    parameters: ClassVar[Schema]
+    #: the law's config dataclass (a :class:`LawConfig`): its fields declare the parameters
+    config_type: ClassVar[type | None] = None
+    #: the parameters this law reads, declared by the controller node (derived from
+    #: ``config_type`` when a subclass sets it; a law without one writes its own)
+    parameters: ClassVar[Schema] = Schema(())
+    #: "module:function" of the tuner that makes this law's config from identified models
+    #: (pt326_identification.tuning.tuner: its interface); None: not tunable
+    tuner: ClassVar[str | None] = None
+    #: what the law is, in a few words (the ``form`` parameter's description lists it)
+    summary: ClassVar[str] = ""
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        if "config_type" in cls.__dict__ and cls.config_type is not None and \
+                "parameters" not in cls.__dict__:
+            cls.parameters = cls.config_type.parameter_schema(cls.__name__)
 
     @classmethod
-    @abstractmethod
     def config_from_parameters(cls, values: dict[str, Any]) -> Any:
         """A validated config from the node's parameter values (raises ConfigError)."""
+        if cls.config_type is None:
+            raise NotImplementedError(f"{cls.__name__} has no config_type: write "
+                                      "config_from_parameters")
+        return cls.config_type.from_parameters(values)
 
     def __init__(self, config: Any) -> None:
         self.config = config

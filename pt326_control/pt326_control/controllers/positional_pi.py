@@ -64,6 +64,9 @@ def bumpless_integral(integral: float, error: float, kp_old: float, kp_new: floa
 class PositionalSwitchingPI(SwitchingLaw):
     """Switching PI, positional form; call :meth:`update` once per sample."""
 
+    summary = ("the paper's three PI laws with the integrator in volts, "
+               "anti-windup, setpoint feedforward and a derivative on the measurement")
+
     def reset(self, output: float = 0.0, error: float | None = None) -> None:
         super().reset(output, error)
         kp = self.config.kp[self._region]

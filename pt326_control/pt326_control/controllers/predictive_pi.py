@@ -45,7 +45,7 @@ import math
 from dataclasses import dataclass
 
 from pt326_control.controllers.base import check_finite
-from pt326_control.controllers.predictive_config import PARAMETERS, PredictiveConfig
+from pt326_control.controllers.predictive_config import PredictiveConfig
 from pt326_control.controllers.predictor import FallBank, SmithPredictor
 from pt326_control.controllers.switching_pi import SwitchingLaw, SwitchingPIStep, region_of
 
@@ -77,12 +77,12 @@ class PredictiveStep(SwitchingPIStep):
 class PredictiveSwitchingPI(SwitchingLaw):
     """Switching PI on the Smith-predicted temperature; call :meth:`update` once per sample."""
 
-    parameters = PARAMETERS
-    config: PredictiveConfig
+    summary = ("the three PI laws on the Smith-predicted temperature, with "
+               "a predictive brake and a learnt gain")
 
-    @classmethod
-    def config_from_parameters(cls, values: dict) -> PredictiveConfig:
-        return PredictiveConfig.from_parameters(values)
+    config_type = PredictiveConfig
+    tuner = "pt326_identification.tuning.predictive_tuner:tune_predictive"
+    config: PredictiveConfig
 
     def __init__(self, config: PredictiveConfig | None = None) -> None:
         super().__init__(config or PredictiveConfig())

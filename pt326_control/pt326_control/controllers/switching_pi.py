@@ -23,11 +23,11 @@ unsaturated:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 from scipy.interpolate import interp1d
 
-from pt326_control.controllers.base import ConfigError, Controller, ControlStep, clamp
+from pt326_control.controllers.base import Controller, ControlStep, LawConfig, clamp
 from pt326_sim.facts import (
     DAQ_OUTPUT_RANGE,
     EQ3_KI,
@@ -37,106 +37,58 @@ from pt326_sim.facts import (
     STAIRCASE_INPUTS,
     STAIRCASE_TEMPERATURES,
 )
-from pt326_sim.parameter_schema import Param, Schema
+from pt326_sim.parameter_schema import param, shared
 
 #: Recommended derivative on the measurement, a little under the plant's air-path lag plus
 #: delay (0.39 s): it removes most of the overshoot fast steps get from that lag
-#: (bench/control_quality.py). The config's own default is 0, the paper's PI.
+#: (bench/control_quality.py; params/pt326.yaml sets it). The config's default is 0, the
+#: paper's PI.
 RECOMMENDED_DERIVATIVE_TIME = 0.2
-
-#: The switching laws' ROS parameters (the node's defaults: params/pt326.yaml's bench).
-PARAMETERS = Schema((
-    Param("kp", list(EQ3_KP), "Proportional gain per region (V/degC), region I first",
-          bounds=(0.0, None)),
-    Param("ki", list(EQ3_KI), "Integral gain per region (V/(degC s))", bounds=(0.0, None)),
-    Param("region_bounds", list(REGION_BOUNDS),
-          "Actuator volts between regions (one fewer than gains), increasing"),
-    Param("output_limits", list(DAQ_OUTPUT_RANGE), "Actuator limits [min, max] (V)", size=2),
-    Param("sample_time", SAMPLE_TIME, "Sample time of the Tustin discretisation (s): the "
-          "driver's", read_only=True, bounds=(1e-3, 10.0)),
-    Param("hysteresis", 0.05, "Band around each region bound the previous actuator value "
-          "must cross (V)", bounds=(0.0, None)),
-    Param("use_feedforward", True, "Preset the integrator from the steady-state map on "
-          "setpoint changes (positional form)"),
-    Param("feedforward_temperatures", list(STAIRCASE_TEMPERATURES),
-          "Steady-state map: temperatures (degC), increasing (default: the paper's staircase)"),
-    Param("feedforward_inputs", list(STAIRCASE_INPUTS),
-          "Steady-state map: the input that holds each temperature (V)"),
-    Param("derivative_time", RECOMMENDED_DERIVATIVE_TIME, "Td (s): the P path sees "
-          "y + Td dy/dt (positional form; 0 = the paper's PI)", bounds=(0.0, None)),
-    Param("derivative_filter", 0.3, "Tf (s): first-order filter of dy/dt",
-          bounds=(0.0, None)),
-), title="switching PI")
 
 
 @dataclass(frozen=True)
-class SwitchingPIConfig:
-    """Everything that defines a switching PI law. Defaults: the paper's eq. (3)."""
+class SwitchingPIConfig(LawConfig):
+    """Everything that defines a switching PI law, each field the one declaration of its
+    parameter (:func:`~pt326_sim.parameter_schema.param`). Defaults: the paper's eq. (3)."""
 
-    kp: tuple[float, ...] = EQ3_KP
-    ki: tuple[float, ...] = EQ3_KI
-    region_bounds: tuple[float, ...] = REGION_BOUNDS
-    output_min: float = DAQ_OUTPUT_RANGE[0]
-    output_max: float = DAQ_OUTPUT_RANGE[1]
-    sample_time: float = SAMPLE_TIME
-    hysteresis: float = 0.05
-    feedforward_temperatures: tuple[float, ...] = ()
-    feedforward_inputs: tuple[float, ...] = ()
-    derivative_time: float = 0.0
-    derivative_filter: float = 0.3
-
-    def __post_init__(self) -> None:
-        for name in ("kp", "ki", "region_bounds", "feedforward_temperatures",
-                     "feedforward_inputs"):
-            object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
-        reason = self.problem()
-        if reason:
-            raise ConfigError(reason)
-
-    @classmethod
-    def from_parameters(cls, values: dict) -> SwitchingPIConfig:
-        """The node's parameter values (see :data:`PARAMETERS`) -> a validated config."""
-        limits = [float(v) for v in values["output_limits"]]
-        if len(limits) != 2:
-            raise ConfigError(f"output_limits must be [min, max], got {limits}")
-        ff = values["use_feedforward"]
-        return cls(kp=tuple(values["kp"]), ki=tuple(values["ki"]),
-                   region_bounds=tuple(values["region_bounds"]),
-                   output_min=limits[0], output_max=limits[1],
-                   sample_time=float(values["sample_time"]),
-                   hysteresis=float(values["hysteresis"]),
-                   feedforward_temperatures=tuple(values["feedforward_temperatures"]) if ff
-                   else (),
-                   feedforward_inputs=tuple(values["feedforward_inputs"]) if ff else (),
-                   derivative_time=float(values["derivative_time"]),
-                   derivative_filter=float(values["derivative_filter"]))
+    kp: tuple[float, ...] = param(EQ3_KP, "Proportional gain per region (V/degC), region I "
+                                  "first", bounds=(0.0, None))
+    ki: tuple[float, ...] = param(EQ3_KI, "Integral gain per region (V/(degC s))",
+                                  bounds=(0.0, None))
+    region_bounds: tuple[float, ...] = param(
+        REGION_BOUNDS, "Actuator volts between regions (one fewer than gains), increasing")
+    output_min: float = shared(DAQ_OUTPUT_RANGE[0], "output_limits", 0)
+    output_max: float = shared(DAQ_OUTPUT_RANGE[1], "output_limits", 1)
+    sample_time: float = shared(SAMPLE_TIME)
+    hysteresis: float = param(0.05, "Band around each region bound the previous actuator "
+                              "value must cross (V)", bounds=(0.0, None))
+    feedforward_temperatures: tuple[float, ...] = param(
+        (), "Steady-state map: temperatures (degC), increasing (default: the paper's "
+        "staircase)", switch="use_feedforward", empty_default=STAIRCASE_TEMPERATURES,
+        switch_description="Preset the integrator from the steady-state map on setpoint "
+        "changes (positional form)")
+    feedforward_inputs: tuple[float, ...] = param(
+        (), "Steady-state map: the input that holds each temperature (V)",
+        switch="use_feedforward", empty_default=STAIRCASE_INPUTS)
+    derivative_time: float = param(0.0, "Td (s): the P path sees y + Td dy/dt (positional "
+                                   "form; 0 = the paper's PI)", bounds=(0.0, None))
+    derivative_filter: float = param(0.3, "Tf (s): first-order filter of dy/dt",
+                                     bounds=(0.0, None))
 
     def to_parameters(self) -> dict:
         """The node's parameter values that give this config (what ``tune`` writes).
 
         A ROS parameter cannot hold an empty list, so one region is written as two with the
         same gains and the bound at the top of the output range: the same law."""
-        kp, ki, bounds = list(self.kp), list(self.ki), list(self.region_bounds)
-        if not bounds:
-            kp, ki, bounds = kp * 2, ki * 2, [self.output_max]
-        values = {"kp": kp, "ki": ki, "region_bounds": bounds,
-                  "output_limits": [self.output_min, self.output_max],
-                  "sample_time": self.sample_time, "hysteresis": self.hysteresis,
-                  "use_feedforward": bool(self.feedforward_temperatures),
-                  "derivative_time": self.derivative_time,
-                  "derivative_filter": self.derivative_filter}
-        if self.feedforward_temperatures:  # an empty list has no ROS type: leave the node's
-            values["feedforward_temperatures"] = list(self.feedforward_temperatures)
-            values["feedforward_inputs"] = list(self.feedforward_inputs)
+        values = super().to_parameters()
+        if not self.region_bounds:
+            values.update(kp=list(self.kp) * 2, ki=list(self.ki) * 2,
+                          region_bounds=[self.output_max])
         return values
 
     def problem(self) -> str | None:
-        """Why this configuration is unusable, or None."""
-        numbers = [*self.kp, *self.ki, *self.region_bounds, self.output_min, self.output_max,
-                   self.sample_time, self.hysteresis, *self.feedforward_temperatures,
-                   *self.feedforward_inputs, self.derivative_time, self.derivative_filter]
-        if not all(math.isfinite(v) for v in numbers):
-            return "all gains, bounds, limits and times must be finite numbers"
+        """Why this configuration is unusable as a whole, or None (each field's own checks,
+        finite and within its bounds, ran before)."""
         if not self.kp:
             return "kp must hold at least one gain"
         if len(self.ki) != len(self.kp):
@@ -145,8 +97,6 @@ class SwitchingPIConfig:
             return (f"region_bounds must have one entry fewer than the gains "
                     f"({len(self.kp)} regions need {len(self.kp) - 1} bounds, "
                     f"got {len(self.region_bounds)})")
-        if any(v < 0 for v in (*self.kp, *self.ki)):
-            return "gains must not be negative"
         b = self.region_bounds
         if any(y <= x for x, y in zip(b, b[1:])):
             return f"region_bounds must be strictly increasing, got {list(b)}"
@@ -155,10 +105,6 @@ class SwitchingPIConfig:
                     f"output_max {self.output_max}")
         if self.sample_time <= 0:
             return "sample_time must be positive"
-        if self.hysteresis < 0:
-            return "hysteresis must not be negative"
-        if self.derivative_time < 0 or self.derivative_filter < 0:
-            return "derivative_time and derivative_filter must not be negative"
         if b and 2 * self.hysteresis >= min([y - x for x, y in zip(b, b[1:])] or [math.inf]):
             return "hysteresis must be less than half the distance between region bounds"
         return self._feedforward_problem()
@@ -197,9 +143,6 @@ class SwitchingPIConfig:
         """A new validated config; raises :class:`ConfigError` with the reason if it is bad."""
         return replace(self, **changes)
 
-    @classmethod
-    def field_names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
 
 
 @dataclass(frozen=True)
@@ -231,12 +174,9 @@ def region_of(u: float, bounds: tuple[float, ...], current: int, hysteresis: flo
 class SwitchingLaw(Controller):
     """The region bookkeeping every switching form shares."""
 
-    parameters = PARAMETERS
+    config_type = SwitchingPIConfig
+    tuner = "pt326_identification.tuning.switching_tuner:tune_switching"
     config: SwitchingPIConfig
-
-    @classmethod
-    def config_from_parameters(cls, values: dict) -> SwitchingPIConfig:
-        return SwitchingPIConfig.from_parameters(values)
 
     def __init__(self, config: SwitchingPIConfig | None = None) -> None:
         super().__init__(config or SwitchingPIConfig())

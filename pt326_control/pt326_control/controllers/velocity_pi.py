@@ -19,6 +19,8 @@ from pt326_control.controllers.switching_pi import SwitchingLaw, SwitchingPIStep
 class VelocitySwitchingPI(SwitchingLaw):
     """Switching PI, the paper's velocity form; call :meth:`update` once per sample."""
 
+    summary = "the paper's eq. 3 as published, the incremental difference equation"
+
     def update(self, setpoint: float, measurement: float,
                applied: float | None = None) -> SwitchingPIStep:
         check_finite(setpoint, measurement)

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from pt326_control.control_loop import loop_parameters
-from pt326_control.controllers import DEFAULT_FORM, ConfigError, all_parameters, forms
+from pt326_control.control_loop import node_parameters
+from pt326_control.controllers import DEFAULT_FORM, ConfigError, forms
 from pt326_control.controllers.switching_pi import SwitchingPIConfig
 from pt326_identification.cli_support import InputError, rounded
 
@@ -55,7 +55,7 @@ def switching_pi_parameters(config: SwitchingPIConfig, form: str = DEFAULT_FORM)
     for these gains, checked against the node's own parameter schema. The loop deployed is
     the loop checked: the derivative too (tune's gains were checked with this value)."""
     try:
-        return (loop_parameters() + all_parameters()).section(
+        return node_parameters().section(
             "switching_pi", {"form": form, **config.to_parameters()})
     except ValueError as exc:  # e.g. one region: no bounds, which ROS cannot hold empty
         raise InputError(f"the gains cannot be written for the switching_pi node: {exc}") \
