@@ -16,6 +16,9 @@ EQ2 = {"I": (9.5, 6.5), "II": (8.0, 15.0), "III": (10.0, 16.0)}
 # the temperatures each region spans on the paper's bench (section III)
 SPANS = {"I": [29.6, 39.5], "II": [39.5, 48.7], "III": [48.7, 59.0]}
 
+#: these tests are of the switching PI design (the positional tuner)
+POSITIONAL = ("--form", "positional")
+
 
 @pytest.fixture(scope="module")
 def eq2_models(tmp_path_factory):
@@ -29,7 +32,7 @@ def eq2_models(tmp_path_factory):
 @pytest.fixture(scope="module")
 def eq2_tuned(eq2_models, tmp_path_factory):
     out = tmp_path_factory.mktemp("gains") / "switching_pi.yaml"
-    assert tune.main([str(eq2_models), "-o", str(out)]) == 0
+    assert tune.main([str(eq2_models), *POSITIONAL, "-o", str(out)]) == 0
     return node_values(yaml.safe_load(out.read_text()), "switching_pi")
 
 
@@ -53,7 +56,7 @@ def test_the_switching_pi_node_loads_the_written_file(eq2_models, tmp_path):
     from pt326_driver.ros.in_process_graph import InProcessGraph
 
     out = tmp_path / "switching_pi.yaml"
-    assert tune.main([str(eq2_models), "--no-bench-check", "-o", str(out)]) == 0
+    assert tune.main([str(eq2_models), *POSITIONAL, "--no-bench-check", "-o", str(out)]) == 0
     written = node_values(yaml.safe_load(out.read_text()), "switching_pi")
     with InProcessGraph() as graph:
         config = graph.add(ControllerNode, params_file=out).controller.config
@@ -79,7 +82,7 @@ def test_the_report_compares_with_eq3(eq2_models, capsys):
 def test_an_impossible_rise_time_is_refused_naming_the_region(eq2_models, tmp_path, capsys):
     out = tmp_path / "gains.yaml"
     # a 1.5 s rise on a 3 degC step: region III's heater saturates (models alone would allow it)
-    assert tune.main([str(eq2_models), "--rise-time", "1.5", "-o", str(out)]) == 1
+    assert tune.main([str(eq2_models), *POSITIONAL, "--rise-time", "1.5", "-o", str(out)]) == 1
     err = capsys.readouterr().err
     assert "cannot be met" in err and "no gains written" in err
     assert "region III" in err and "actuator was at its limit" in err
@@ -91,7 +94,7 @@ def test_a_dead_time_limit_is_explained(tmp_path, capsys):
     models = tmp_path / "slow.yaml"
     models.write_text(yaml.safe_dump({"region_bounds": [], "regions": [
         {"region": "I", "K": 9.5, "tau": 6.5, "theta": 5.0}]}))
-    assert tune.main([str(models), "--no-bench-check"]) == 1
+    assert tune.main([str(models), *POSITIONAL, "--no-bench-check"]) == 1
     err = capsys.readouterr().err
     assert "region I" in err and "dead time 5.00 s" in err
 

@@ -17,6 +17,9 @@ from pt326_identification.tuning import tune
 
 HEATER_OPTIONS = ["--output-limits", "0", "100", "--sample-time", "1", "--rise-time", "120"]
 
+#: these tests are of the switching PI design (the positional tuner)
+POSITIONAL = ("--form", "positional")
+
 
 def write_csv(path, t, u, y, header="time_s,Q1 [%],T1 [degC]"):
     path.write_text(header + "\n" + "\n".join(f"{a:g},{b:g},{c:.5f}" for a, b, c in zip(t, u, y)))
@@ -42,7 +45,7 @@ def test_a_recording_not_of_a_pt326_is_checked_on_its_identified_model(heater_mo
     assert models["plant"] == "other" and models["region_bounds"] == []
     assert models["output_unit"] == "degC" and models["input_unit"] == "%"
     out = tmp_path / "pi.yaml"
-    assert tune.main([str(heater_models), *HEATER_OPTIONS, "--no-feedforward",
+    assert tune.main([str(heater_models), *POSITIONAL, *HEATER_OPTIONS, "--no-feedforward",
                       "-o", str(out)]) == 0
     text = capsys.readouterr().out
     assert "identified model, one step in the region" in text and "simulated bench" not in text
@@ -60,7 +63,7 @@ def test_a_recording_not_of_a_pt326_is_checked_on_its_identified_model(heater_mo
 
 def test_what_the_linear_loop_leaves_out_is_named_when_the_model_check_fails(heater_models,
                                                                            capsys):
-    assert tune.main([str(heater_models), *HEATER_OPTIONS]) == 1
+    assert tune.main([str(heater_models), *POSITIONAL, *HEATER_OPTIONS]) == 1
     err = capsys.readouterr().err
     assert "on the identified model" in err and "--no-feedforward" in err
     assert "bench" not in err
@@ -82,7 +85,7 @@ def two_mode_models(tmp_path_factory):
 def test_a_poor_fit_is_refused_naming_min_fit_and_force(two_mode_models, capsys):
     fopdt = yaml.safe_load((two_mode_models / "fopdt.yaml").read_text())["regions"][0]
     assert 90 < fopdt["quality"]["fit_percent"] < 95  # FOPDT misses the slow creep
-    assert tune.main([str(two_mode_models / "fopdt.yaml"), "--output-limits", "0", "4",
+    assert tune.main([str(two_mode_models / "fopdt.yaml"), *POSITIONAL, "--output-limits", "0", "4",
                       "--min-fit", "95"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1
@@ -92,10 +95,10 @@ def test_a_poor_fit_is_refused_naming_min_fit_and_force(two_mode_models, capsys)
 def test_identify_warnings_are_refused_and_force_goes_on_loudly(two_mode_models, capsys):
     models = two_mode_models / "auto.yaml"
     assert yaml.safe_load(models.read_text())["model"] == "parallel"
-    assert tune.main([str(models), "--output-limits", "0", "4"]) == 2
+    assert tune.main([str(models), *POSITIONAL, "--output-limits", "0", "4"]) == 2
     err = capsys.readouterr().err
     assert "identify warned: FOPDT fits" in err and "--force" in err and err.count("\n") == 1
-    status = tune.main([str(models), "--output-limits", "0", "4", "--force"])
+    status = tune.main([str(models), *POSITIONAL, "--output-limits", "0", "4", "--force"])
     captured = capsys.readouterr()
     assert status in (0, 1)
     assert "WARNING (--force): region I: identify warned: FOPDT fits" in captured.err

@@ -1,23 +1,21 @@
-"""What `tune` hands the switching PI controller: its configuration from the tuned gains, the
-steady-state feedforward map, and the node's --params-file. No ROS.
+"""What the switching design hands the switching PI laws: their configuration from the tuned
+gains, and the steady-state feedforward map from the identified steps. No ROS.
 
 The only module of pt326_identification that builds the switching PI's configuration
-(``pt326_control.controllers.switching_pi``); the params file is checked against the
-controller node's own parameter schema.
+(``pt326_control.controllers.switching_pi``); the params file is written by
+:func:`.tuner.law_parameters`, through the controller node's own parameter schema.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from pt326_control.control_loop import node_parameters
-from pt326_control.controllers import DEFAULT_FORM, ConfigError, forms
+from pt326_control.controllers import ConfigError
 from pt326_control.controllers.switching_pi import SwitchingPIConfig
 from pt326_identification.cli_support import InputError, rounded
 
-#: The controller's defaults, for tune's options (--output-limits, --hysteresis, --form).
+#: The controller's defaults, for tune's options (--output-limits, --hysteresis).
 DEFAULT_CONFIG = SwitchingPIConfig()
-FORMS = forms()
 
 
 def controller_config(gains, bounds, sample_time: float, base: dict) -> SwitchingPIConfig:
@@ -48,15 +46,3 @@ def feedforward_map(models) -> tuple[tuple[float, ...], tuple[float, ...]]:
     if any(b <= a for a, b in zip(temps, temps[1:])):
         return (), ()
     return tuple(rounded(t) for t in temps), tuple(float(u) for u in inputs)
-
-
-def switching_pi_parameters(config: SwitchingPIConfig, form: str = DEFAULT_FORM) -> dict:
-    """The ``switching_pi`` section of a params file (``/**/switching_pi``: any namespace)
-    for these gains, checked against the node's own parameter schema. The loop deployed is
-    the loop checked: the derivative too (tune's gains were checked with this value)."""
-    try:
-        return node_parameters().section(
-            "switching_pi", {"form": form, **config.to_parameters()})
-    except ValueError as exc:  # e.g. one region: no bounds, which ROS cannot hold empty
-        raise InputError(f"the gains cannot be written for the switching_pi node: {exc}") \
-            from None

@@ -37,7 +37,7 @@ from scipy.optimize import brentq
 from scipy.signal import lfilter
 
 from pt326_control.closed_loop import simulate
-from pt326_control.controllers import DEFAULT_FORM, controller_class
+from pt326_control.controllers import controller_class
 from pt326_control.controllers.switching_pi import SwitchingPIConfig
 from pt326_control.setpoint_profile import SetpointProfile
 from pt326_control.step_metrics import step_metrics
@@ -46,6 +46,10 @@ from pt326_driver.bench.calibration import Calibration
 from pt326_driver.bench.interlocks import InterlockConfig
 from pt326_identification.identification.process_models import FirstOrderModel
 from pt326_sim.plant import PlantParams, PT326Plant
+
+#: The law the switching PI design checks its gains with unless told another: the PI on the
+#: measurement (the predictive law has its own tuner, which says so)
+DESIGN_FORM = "positional"
 
 
 @dataclass(frozen=True)
@@ -151,7 +155,7 @@ class BenchStep:
 
 def bench_step_check(config: SwitchingPIConfig, t_from: float, t_to: float,
                      plant_params: PlantParams | None = None, seed: int = 0,
-                     duration_s: float = 40.0, form: str = DEFAULT_FORM) -> BenchStep:
+                     duration_s: float = 40.0, form: str = DESIGN_FORM) -> BenchStep:
     """The switching controller on the nonlinear simulated bench, setpoint ``t_from`` ->
     ``t_to`` degC, from rest at ``t_from``, through the one closed-loop simulation."""
     params = plant_params or PlantParams()

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from pt326_control.controllers import DEFAULT_FORM, controller_class
+from pt326_control.controllers import controller_class
 from pt326_control.controllers.switching_pi import SwitchingPIConfig
-from pt326_identification.tuning.loop_checks import BenchStep, step_check_metrics
+from pt326_identification.tuning.loop_checks import DESIGN_FORM, BenchStep, step_check_metrics
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,7 @@ class IdentifiedPlant:
 
 def model_step_check(config: SwitchingPIConfig, y_from: float, y_to: float,
                      regional: RegionalModels, duration_s: float = 40.0,
-                     form: str = DEFAULT_FORM) -> BenchStep:
+                     form: str = DESIGN_FORM) -> BenchStep:
     """The switching controller on the :class:`IdentifiedPlant`, setpoint ``y_from`` ->
     ``y_to``, from rest at ``y_from`` (the input that holds it, the integrator there)."""
     u0 = regional.steady_input(y_from, config.output_min, config.output_max)

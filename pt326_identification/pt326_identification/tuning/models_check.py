@@ -23,10 +23,13 @@ from pt326_identification.identification.process_models import (
     SecondOrderModel,
     TwoLagModel,
 )
+from pt326_identification.identification.regional_models import DEFAULT_MIN_FIT
 from pt326_identification.tuning.model_plant import RegionalModels
 
+__all__ = ["DEFAULT_MIN_FIT", "ModelsFile", "RegionModel", "TuningError", "load_models",
+           "quality_problems"]
+
 CHECK_STEP = (0.35, 0.65)  # the check steps across this part of each output range
-DEFAULT_MIN_FIT = 80.0
 BUILDERS = {"fopdt": lambda d: FirstOrderModel(d["K"], d["tau"], d.get("theta", 0.0)),
             "first_order": lambda d: FirstOrderModel(d["K"], d["tau"], 0.0),
             "sopdt": lambda d: SecondOrderModel(d["K"], d["tau1"], d["tau2"], d["theta"]),

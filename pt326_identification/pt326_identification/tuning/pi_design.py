@@ -63,11 +63,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
-from pt326_control.controllers import DEFAULT_FORM
 from pt326_identification.cli_support import rounded
 from pt326_identification.identification.process_models import FirstOrderModel
 from pt326_identification.tuning.deployed_config import controller_config, feedforward_map
 from pt326_identification.tuning.loop_checks import (
+    DESIGN_FORM,
     ClosedLoopStep,
     LoopMetrics,
     bench_step_check,
@@ -76,6 +76,7 @@ from pt326_identification.tuning.loop_checks import (
 )
 from pt326_identification.tuning.model_plant import RegionalModels, model_step_check
 from pt326_identification.tuning.models_check import RegionModel, TuningError
+from pt326_sim.facts import SAMPLE_TIME
 from pt326_sim.plant import PlantParams
 
 LN9 = math.log(9.0)
@@ -94,7 +95,7 @@ class Specification:
     rise_time: float = 4.0  # s, 10-90 %, closed loop: strictly below
     overshoot: float = 10.0  # %, strictly below
     max_gain_ratio: float = 1.5  # neighbouring regions' Kp (and Ki): max/min at most this
-    sample_time: float = 0.1  # s, the controller's (Tustin)
+    sample_time: float = SAMPLE_TIME  # s, the controller's (Tustin)
 
     def __post_init__(self) -> None:
         for name in ("rise_time", "overshoot", "sample_time"):
@@ -146,10 +147,10 @@ class TuningResult:
     regions: list[RegionResult]
     problems: list[str]
     paper: list[RegionResult] | None = None
-    config: object | None = None  # SwitchingPIConfig
+    config: object | None = None  # the law's config (a LawConfig): what is written
     ratios: dict = field(default_factory=dict)
     where: str = "simulated bench"
-    form: str = DEFAULT_FORM  # the controller law the gains were checked with
+    form: str = DESIGN_FORM  # the controller law the gains were checked with
 
     @property
     def met(self) -> bool:
@@ -222,7 +223,7 @@ def neighbour_ratios(gains: list[tuple[float, float]]) -> dict[str, list[float]]
 
 def evaluate(models: list[RegionModel], gains: list[tuple[float, float]], config,
              spec: Specification, check: PlantCheck | None,
-             form: str = DEFAULT_FORM) -> list[RegionResult]:
+             form: str = DESIGN_FORM) -> list[RegionResult]:
     """Linear and plant checks of one gain set (check: None to skip the plant's), the plant's
     with the controller law ``form``."""
     horizon = _horizon(spec, models)
@@ -244,7 +245,9 @@ def evaluate(models: list[RegionModel], gains: list[tuple[float, float]], config
     return out
 
 
-def _problems(models, results, spec: Specification, ratios, where: str) -> list[str]:
+def specification_problems(models, results, spec: Specification, ratios,
+                           where: str) -> list[str]:
+    """Why a gain set misses the specification (empty: it meets it)."""
     problems = []
     for r, res in zip(models, results):
         for place, m in (("linear loop on the model", res.linear), (where, res.bench)):
@@ -328,9 +331,9 @@ def _attempts(models, bounds, spec, check, base) -> list[tuple]:
         raw = optimise_gains(models, spec, margins, kp_limits)
         gains = [(rounded(kp, GAIN_DIGITS), rounded(ki, GAIN_DIGITS)) for kp, ki in raw]
         config = controller_config(gains, bounds, spec.sample_time, base)
-        results = evaluate(models, gains, config, spec, check, base.get("form", DEFAULT_FORM))
+        results = evaluate(models, gains, config, spec, check, base.get("form", DESIGN_FORM))
         ratios = neighbour_ratios(gains)
-        problems = _problems(models, results, spec, ratios, where)
+        problems = specification_problems(models, results, spec, ratios, where)
         short = [i for i, res in enumerate(results) if res.bench is not None and not
                  res.bench.meets(BENCH_MARGIN * spec.rise_time, BENCH_MARGIN * spec.overshoot)]
         attempts.append((not problems and not short, problems, results, config, ratios))
@@ -371,10 +374,10 @@ def tune(models: list[RegionModel], bounds, spec: Specification | None = None,
     if len(models) == len(PAPER_GAINS):
         paper_config = controller_config(PAPER_GAINS, bounds, spec.sample_time, base)
         paper = evaluate(models, list(PAPER_GAINS), paper_config, spec, check,
-                         base.get("form", DEFAULT_FORM))
+                         base.get("form", DESIGN_FORM))
     return TuningResult(results, problems, paper, None if problems else config, ratios,
                         check.where if check is not None else "",
-                        base.get("form", DEFAULT_FORM))
+                        base.get("form", DESIGN_FORM))
 
 
 def _explain_linear_limits(models, spec, results, ratios) -> list[str]:

@@ -1,9 +1,11 @@
-"""`tune`: PI gains per region from the models `identify` wrote, to a specification (the
-paper's eq. 3): the command.
+"""`tune`: a controller law's parameters from the models `identify` wrote, to a
+specification (the paper's eq. 3): the command.
 
-Plain Python; no ROS. The design is :mod:`tuning`; what it reads and whether the models are
-fit to tune, :mod:`tuning_inputs`; the controller's configuration and its --params-file,
-:mod:`switching_pi_gains`; the printed table, :mod:`tuning_report`.
+Plain Python; no ROS. ``--form`` picks the law; only laws with a tuner are offered (the
+registry's ``tunable_forms``), and each law's tuner (:mod:`.tuner`: the interface) makes its
+complete config: the switching PI laws' is :mod:`.switching_tuner` (the design,
+:mod:`.pi_design`), the predictive law's :mod:`.predictive_tuner`. What it reads and whether
+the models are fit to tune: :mod:`.models_check`; the printed table: :mod:`.report`.
 
 Before designing, `tune` reads what `identify` said: models whose fit is below ``--min-fit``
 or that carry identify's warnings are refused (``--force`` goes on with a loud warning). The
@@ -17,7 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from pt326_control.controllers import DEFAULT_FORM
+from pt326_control.controllers import DEFAULT_FORM, ConfigError, tunable_forms, tuner_of
 from pt326_identification.cli_support import (
     EXIT_NOT_MET,
     InputError,
@@ -26,11 +28,7 @@ from pt326_identification.cli_support import (
     run_command,
     write_yaml,
 )
-from pt326_identification.tuning.deployed_config import (
-    DEFAULT_CONFIG,
-    FORMS,
-    switching_pi_parameters,
-)
+from pt326_identification.tuning.deployed_config import DEFAULT_CONFIG
 from pt326_identification.tuning.models_check import (
     DEFAULT_MIN_FIT,
     ModelsFile,
@@ -39,6 +37,7 @@ from pt326_identification.tuning.models_check import (
 )
 from pt326_identification.tuning.pi_design import PlantCheck, Specification, lambda_tuning, tune
 from pt326_identification.tuning.report import fmt_metric, format_report
+from pt326_identification.tuning.tuner import TuneRequest, law_parameters, run_tuner
 from pt326_sim.plant import PlantParams
 
 # what tests and scripts used to find here
@@ -48,7 +47,8 @@ __all__ = ["main", "load_models", "tune", "format_report", "Specification", "lam
 def _parse(argv):
     p = argparse.ArgumentParser(
         prog="tune",
-        description="PI gains per region from the models `identify` wrote, to a "
+        description="A controller law's parameters (PI gains per region, and the law's "
+                    "model where it has one) from the models `identify` wrote, to a "
                     "specification (default: the paper's rise < 4 s, overshoot < 10 %%, "
                     "neighbouring gains close); checked on the discretised linear loop "
                     "(python-control) and in closed loop with actuator saturation, on the "
@@ -70,9 +70,10 @@ def _parse(argv):
                    metavar=("MIN", "MAX"), help="actuator limits, V (default: %(default)s)")
     p.add_argument("--hysteresis", type=float, default=c.hysteresis,
                    help="region switching hysteresis, V (default: %(default)s)")
-    p.add_argument("--form", choices=FORMS, default=DEFAULT_FORM,
-                   help="controller law (default: %(default)s; velocity = the paper's literal "
-                        "eq. 3)")
+    tunable = tunable_forms()
+    p.add_argument("--form", default=DEFAULT_FORM, metavar="{" + ",".join(tunable) + "}",
+                   help="controller law to tune, one of the tunable: " + ", ".join(tunable)
+                        + " (default: %(default)s)")
     p.add_argument("--no-feedforward", action="store_true",
                    help="do not give the controller the steady-state map (temperature -> "
                         "input) from the identified steps")
@@ -123,7 +124,7 @@ def _plant_check(models: ModelsFile, args) -> PlantCheck | None:
 
 
 def _write(args, result, spec, forced: list[str]) -> None:
-    lines = [f"switching_pi gains written by tune from {args.models}",
+    lines = [f"form {result.form}: switching_pi parameters written by tune from {args.models}",
              f"specification: {spec.describe()}"]
     lines += [f"WARNING: tuned with --force despite: {p}" for p in forced]
     for r in result.regions:
@@ -132,7 +133,7 @@ def _write(args, result, spec, forced: list[str]) -> None:
                      + (f"; {result.where} rise {fmt_metric(r.bench.rise_time_s)} s, overshoot "
                         f"{fmt_metric(r.bench.overshoot_pct, '.1f')} %" if r.bench else ""))
     lines.append("Load with: --ros-args --params-file THIS_FILE (node: switching_pi)")
-    path = write_yaml(args.output, switching_pi_parameters(result.config, result.form),
+    path = write_yaml(args.output, law_parameters(result.config, result.form),
                       header="\n".join(lines))
     print(f"wrote {path}")
 
@@ -141,17 +142,20 @@ def main(argv=None) -> int:
     args = _parse(sys.argv[1:] if argv is None else argv)
 
     def body() -> int:
+        try:
+            tuner_of(args.form)  # an unknown or untunable form: refused before any work
+        except ConfigError as exc:
+            raise InputError(str(exc)) from None
         spec = Specification(args.rise_time, args.overshoot, args.max_gain_ratio,
                              args.sample_time)
         models = load_models(args.models)
         _gate(models, args)
         check = _plant_check(models, args)
-        controller = {"output_min": args.output_limits[0], "output_max": args.output_limits[1],
-                      "hysteresis": args.hysteresis, "form": args.form,
-                      "feedforward": not args.no_feedforward}
-        print(f"tune {args.models}: {len(models.regions)} region(s): "
+        request = TuneRequest(models, spec, check, args.form, tuple(args.output_limits),
+                              args.hysteresis, not args.no_feedforward)
+        print(f"tune {args.models} (form {args.form}): {len(models.regions)} region(s): "
               + "; ".join(f"{r.name}: {r.design_model.describe()}" for r in models.regions))
-        result = tune(models.regions, models.bounds, spec, check, controller)
+        result = run_tuner(request)
         print(format_report(models.regions, result, spec, models.output_unit or "output"))
         if not result.met:
             print("the specification cannot be met; no gains written:", file=sys.stderr)

@@ -1,0 +1,14 @@
+"""The tuner of the switching PI laws (forms ``positional`` and ``velocity``): PI gains per
+region to the specification (:mod:`.pi_design`), checked in closed loop with the law itself.
+The :mod:`.tuner` interface; no ROS."""
+
+from __future__ import annotations
+
+from pt326_identification.tuning.pi_design import TuningResult, tune
+from pt326_identification.tuning.tuner import TuneRequest
+
+
+def tune_switching(request: TuneRequest) -> TuningResult:
+    models = request.models
+    return tune(models.regions, models.bounds, request.spec, request.check,
+                request.controller())
