@@ -385,3 +385,24 @@ def test_switching_the_fall_learning_off_mid_fall_forgets_it():
     assert ctrl.fall_time_scale == 1.0
     steps, u = run_profile(ctrl, advance, plant, [(35.0, 300)], u)
     assert plant.sensor == pytest.approx(35.0, abs=0.05) and ctrl.fall_time_scale == 1.0
+
+
+def test_the_integrator_stays_within_the_output_range_when_the_output_is_not_clamped():
+    """The held-out mutant that left the integrator unclamped (``_integral = integral``):
+    with the integrator at the bottom of the range, an error that has just turned positive
+    (e[k] + e[k-1] < 0) pulls the integrator down while the output, Kp e[k] + I, is not
+    clamped; kept below 0 V, that wound-up part would lower every later output."""
+    c = PredictiveConfig(sensor_lag=0.0, transport_delay=0.0, measurement_filter=0.0,
+                         learn_gain=False, learn_fall_time=False)  # predicted = measured
+    law = PredictiveSwitchingPI(c)
+    kp, ki, ts = c.kp[0], c.ki[0], c.sample_time
+    first = law.update(30.0, 30.0)  # at rest, setpoint = ambient: holding input 0 V
+    assert (first.output, first.integral) == (0.0, 0.0)
+    above = law.update(30.0, 32.0)  # clamped at 0 V, error pushing further: held
+    assert (above.output, above.integral) == (0.0, 0.0)
+    turned = law.update(30.0, 29.9)  # e = 0.1 after -2: I would be ki ts/2 (-1.9) < 0
+    assert turned.unsaturated == pytest.approx(kp * 0.1 + ki * ts / 2 * (0.1 - 2.0))
+    assert turned.output == pytest.approx(turned.unsaturated)  # not clamped ...
+    assert turned.integral == 0.0  # ... yet the integrator stops at the bottom of the range
+    after = law.update(30.0, 29.9)
+    assert after.output == pytest.approx(kp * 0.1 + ki * ts / 2 * 0.2)
