@@ -16,6 +16,8 @@ import aiohttp
 import pytest
 from console_rig import ConsoleRig
 
+from pt326_control.console.controls import law_schema
+
 
 @pytest.fixture(scope="module")
 def rig(tmp_path_factory):
@@ -97,6 +99,29 @@ def test_requests_a_page_of_another_site_could_send_are_refused(rig):
     assert err.value.code in (400, 429)
 
 
+def test_the_active_law_s_parameters_through_its_schema(rig):
+    """The rig runs the default law (predictive): the page gets its schema, and sets one of
+    its own parameters, typed as declared, through the controller's validation."""
+    state = rig.wait(lambda: (lambda s: s if s["controller"].get("values", {}).get(
+        "sensor_lag") is not None else None)(rig.state()), timeout=10)
+    form = state["controller"]["form"]
+    assert form == rig.controller.get_parameter("form").value
+    assert [p["name"] for p in state["controller"]["schema"]] == \
+        [p["name"] for p in law_schema(form)]
+    if form != "predictive":
+        pytest.skip(f"the rig runs {form}")
+    status, answer = rig.wait(lambda: (lambda r: r if r[0] != 429 else None)(
+        rig.post("parameters", {"bench": "/", "parameters": {"sensor_lag": 0.25,
+                                                            "learn_gain": False}})))
+    assert answer["ok"], answer
+    assert rig.controller.controller.config.sensor_lag == 0.25
+    assert rig.controller.controller.config.learn_gain is False
+    status, answer = rig.wait(lambda: (lambda r: r if r[0] != 429 else None)(
+        rig.post("parameters", {"bench": "/", "parameters": {"sensor_lag": 20.0}})))
+    assert not answer["ok"] and "sensor_lag" in answer["message"]
+    rig.wait(lambda: rig.state()["controller"]["values"]["sensor_lag"] == 0.25, timeout=5)
+
+
 def test_gains_through_the_controllers_own_validation(rig):
     status, answer = rig.wait(lambda: (lambda r: r if r[0] != 429 else None)(
         rig.post("parameters", {"bench": "/", "parameters": {"kp": [1.2, 1.4, 1.7]}})))
@@ -113,6 +138,12 @@ def test_gains_through_the_controllers_own_validation(rig):
         rig.post("parameters", {"bench": "/", "parameters": {"form": other}})))
     assert answer["ok"] and rig.controller.get_parameter("form").value == other
     rig.wait(lambda: rig.state()["controller"]["form"] == other, timeout=5)
+    # the page is served the new law's schema, and its values (read from the node)
+    rig.wait(lambda: [p["name"] for p in rig.state()["controller"]["schema"]]
+             == [p["name"] for p in law_schema(other)], timeout=5)
+    values = rig.wait(lambda: (lambda c: c["values"] if c["values"].get("hysteresis")
+                               is not None else None)(rig.state()["controller"]), timeout=5)
+    assert values["kp"] == [1.2, 1.4, 1.7]
     status, answer = rig.wait(lambda: (lambda r: r if r[0] != 429 else None)(
         rig.post("parameters", {"bench": "/", "parameters": {"form": "nonsense"}})))
     assert not answer["ok"] and "form must be one of" in answer["message"]

@@ -11,6 +11,7 @@ from pt326_control.console.bench_state import BenchState
 from pt326_control.console.controls import (
     ControlError,
     form_choices,
+    law_schema,
     parse_bench,
     parse_parameters,
     parse_record,
@@ -22,6 +23,8 @@ from pt326_control.console.rate_limit import RateLimiter
 from pt326_control.console.recording_analysis import topic
 from pt326_control.console.runs import describe, latest_run, recording_dir, run_file
 from pt326_control.console.samples import SampleWindow
+from pt326_control.control_loop import node_parameters
+from pt326_control.controllers import controller_class
 
 
 def answered(window, t, value, u=1.0, region=2, now=None):
@@ -125,17 +128,48 @@ def test_bad_setpoint_requests_are_refused_with_the_reason(body, error):
         parse_setpoint(body)
 
 
-def test_parameter_requests_only_for_form_and_gains():
+def test_parameter_requests_only_for_form_and_the_laws_parameters_in_their_types():
     assert parse_parameters({"parameters": {"kp": "1.3, 1.5 1.8", "ki": [1, 2.5]}}) == \
         {"kp": [1.3, 1.5, 1.8], "ki": [1.0, 2.5]}
     assert parse_parameters({"parameters": {"kp": [-1.0]}}) == {"kp": [-1.0]}  # node decides
-    for bad, why in [({"parameters": {"output_limits": [0, 9]}}, "only"),
+    assert parse_parameters({"parameters": {"sensor_lag": 1, "learn_gain": False,
+                                            "gain_limits": "0.6, 1.8"}}) == \
+        {"sensor_lag": 1.0, "learn_gain": False, "gain_limits": [0.6, 1.8]}
+    for bad, why in [({"parameters": {"output_limits": [0, 9]}}, "not \\['output_limits'\\]"),
+                     ({"parameters": {"sample_time": 0.2}}, "not \\['sample_time'\\]"),
                      ({"parameters": {"kp": []}}, "non-empty"),
                      ({"parameters": {"kp": "1, x"}}, "numbers"),
+                     ({"parameters": {"kp": [1.0] * 17}}, "at most 16"),
+                     ({"parameters": {"learn_gain": "yes"}}, "learn_gain must be true or false"),
+                     ({"parameters": {"sensor_lag": "0.3"}}, "sensor_lag must be a number"),
                      ({"parameters": {"form": "rm -rf"}}, "name"),
                      ({"parameters": {}}, "give"), ({"parameters": {"kp": [1e400]}}, "finite")]:
         with pytest.raises(ControlError, match=why):
             parse_parameters(bad)
+
+
+def test_the_page_gets_the_active_law_s_schema():
+    names = [p["name"] for p in law_schema("predictive")]
+    assert names == [n for n in controller_class("predictive").parameters.names
+                     if n not in ("output_limits", "sample_time")]
+    assert "sensor_lag" in names and "sensor_lag" not in [p["name"]
+                                                          for p in law_schema("positional")]
+    lag = next(p for p in law_schema("predictive") if p["name"] == "sensor_lag")
+    assert lag == {"name": "sensor_lag", "type": "double", "default": 0.3,
+                   "description": node_parameters()["sensor_lag"].description,
+                   "constraints": "must be within 0..10", "bounds": [0.0, 10.0],
+                   "choices": None, "size": None}
+    assert law_schema("no_such_law") == [] and law_schema(None) == []
+    state = BenchState("/")
+    state.on_controller_parameters({"form": "positional", "kp": [1.0, 1.1, 1.2],
+                                    "setpoint_limits": [25.0, 70.0]}, ["positional"])
+    view = state.view(0.0)["controller"]
+    assert view["schema"] == law_schema("positional")
+    assert view["values"]["kp"] == [1.0, 1.1, 1.2] and view["values"]["ki"] is None
+    json.dumps(view)  # what the page is sent
+
+
+def test_other_requests_are_checked_too():
     assert parse_record({"on": False}) is False
     with pytest.raises(ControlError):
         parse_record({"on": "yes"})

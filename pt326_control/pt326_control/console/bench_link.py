@@ -18,8 +18,9 @@ from std_srvs.srv import Trigger
 from pt326_control.console.hub import ConsoleHub
 from pt326_driver.ros.node_tools import SAMPLE_QOS
 
-#: The controller parameters the page shows (and, of these, sets form, kp and ki).
-SHOWN_PARAMETERS = ("form", "kp", "ki", "setpoint_limits")
+#: The loop's parameters the page shows (it sets form); the active law's own come from the
+#: law's schema (``controls.law_schema``).
+SHOWN_PARAMETERS = ("form", "setpoint_limits")
 
 
 def no_events(kind=SubscriptionEventCallbacks):

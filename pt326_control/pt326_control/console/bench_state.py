@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+from pt326_control.console.controls import law_schema
 from pt326_control.console.health import HealthBoard, Status, banners
 from pt326_control.console.last_step import LastStepCache
 from pt326_control.console.samples import SampleWindow
@@ -83,11 +84,14 @@ class BenchState:
 
     def on_controller_parameters(self, values: dict, form_choices: list[str]) -> None:
         values = {k: (v if isinstance(v, (str, bool, int, float, type(None))) else list(v))
-                  for k, v in values.items() if k != "known"}  # array.array -> list
-        self.controller = {"known": True, "form": values.get("form"),
-                           "form_choices": form_choices,
-                           "kp": values.get("kp"), "ki": values.get("ki"),
-                           "setpoint_limits": values.get("setpoint_limits")}
+                  for k, v in {**self.controller.get("values", {}), **values}.items()
+                  if k not in ("known", "schema", "values", "form_choices")}  # array -> list
+        form = values.get("form")
+        schema = law_schema(form)
+        self.controller = {"known": True, "form": form, "form_choices": form_choices,
+                           "setpoint_limits": values.get("setpoint_limits"),
+                           "schema": schema,
+                           "values": {p["name"]: values.get(p["name"]) for p in schema}}
         lim = values.get("setpoint_limits")
         if isinstance(lim, (list, tuple)) and len(lim) == 2:
             self.setpoint_limits = (float(lim[0]), float(lim[1]))

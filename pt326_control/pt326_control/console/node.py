@@ -29,6 +29,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from pt326_control.console.bench_link import SHOWN_PARAMETERS, BenchLink, no_events
+from pt326_control.console.controls import settable
 from pt326_control.console.health import Status, namespace_of
 from pt326_control.console.hub import ConsoleHub
 from pt326_control.console.parameter_calls import fetch_parameters, set_parameters
@@ -100,7 +101,9 @@ class ConsoleNode(Node):
             return
         changed = {p.name: parameter_value_to_python(p.value)
                    for p in [*event.new_parameters, *event.changed_parameters]
-                   if p.name in SHOWN_PARAMETERS}
+                   if p.name in SHOWN_PARAMETERS or p.name in settable()}
+        if "form" in changed and link.parameters_known:
+            fetch_parameters(link)  # another law: its own parameters
         if changed:
             self.hub.update(ns, lambda s: s.on_controller_parameters(
                 {**s.controller, **changed},

@@ -167,8 +167,49 @@ function showController(c) {
   if (sel.options.length !== choices.length || [...sel.options].some((o, i) => o.value !== choices[i]))
     sel.replaceChildren(...choices.map((f) => new Option(f, f)));
   sel.value = c.form;
-  $("kp-input").value = (c.kp || []).join(", ");
-  $("ki-input").value = (c.ki || []).join(", ");
+  buildLawControls(c.schema || []);
+  for (const p of c.schema || []) {
+    const el = $(p.name + "-input"), v = (c.values || {})[p.name];
+    if (p.type === "bool") el.checked = !!v;
+    else el.value = v === null || v === undefined ? "" : Array.isArray(v) ? v.join(", ") : String(v);
+  }
+}
+
+// The active law's parameters, built from its schema (served with the state): one control
+// each, typed as declared, its description and constraints as the tooltip.
+function buildLawControls(schema) {
+  const box = $("law-params"), names = schema.map((p) => p.name).join(",");
+  if (box.dataset.names === names) return;
+  box.dataset.names = names;
+  box.replaceChildren(...schema.map((p) => {
+    const label = document.createElement("label");
+    label.title = p.description + (p.constraints ? " (" + p.constraints + ")" : "");
+    let el;
+    if (p.choices) {
+      el = document.createElement("select");
+      el.replaceChildren(...p.choices.map((v) => new Option(v, v)));
+    } else {
+      el = document.createElement("input");
+      if (p.type === "bool") el.type = "checkbox";
+      else el.size = p.type.endsWith("_array") ? 18 : 8;
+    }
+    el.id = p.name + "-input";
+    el.dataset.type = p.type;
+    el.addEventListener("input", () => { page.edited = true; });
+    label.append(p.name + " ", el);
+    return label;
+  }));
+}
+
+// A control's value in its parameter's type (what the API takes; the node judges it).
+function controlValue(p) {
+  const el = $(p.name + "-input");
+  if (p.type === "bool") return el.checked;
+  if (p.type.endsWith("_array")) {
+    const parts = el.value.split(/[\s,]+/).filter((s) => s);
+    return p.type === "string_array" ? parts : parts.map(Number);
+  }
+  return p.type === "string" ? el.value : Number(el.value);
 }
 
 function showRecording(s) {
@@ -250,15 +291,13 @@ async function control(kind, body, resultEl) {
   }
 }
 
-function gains(text) { return text.split(/[\s,]+/).filter((s) => s).map(Number); }
-
 function changedParameters() {
   const c = page.controller || {}, out = {};
   const form = $("form-select").value;
-  if (form && form !== c.form) out.form = form;
-  for (const name of ["kp", "ki"]) {
-    const v = gains($(name + "-input").value);
-    if (JSON.stringify(v) !== JSON.stringify(c[name] || [])) out[name] = v;
+  if (form && form !== c.form) return {form};  // another law: its own parameters follow
+  for (const p of c.schema || []) {
+    const v = controlValue(p);
+    if (JSON.stringify(v) !== JSON.stringify((c.values || {})[p.name])) out[p.name] = v;
   }
   return out;
 }
@@ -266,8 +305,7 @@ function changedParameters() {
 function wireControls() {
   $("setpoint-button").onclick = () =>
     control("setpoint", {value: Number($("setpoint-input").value)}, $("setpoint-result"));
-  for (const id of ["kp-input", "ki-input", "form-select"])
-    $(id).addEventListener("input", () => { page.edited = true; });
+  $("form-select").addEventListener("input", () => { page.edited = true; });
   $("params-button").onclick = async () => {
     const params = changedParameters();
     if (!Object.keys(params).length) { showResult($("params-result"), true, "nothing changed"); return; }
