@@ -78,7 +78,8 @@ def test_a_setpoint_is_taken_and_an_impossible_one_refused_with_the_reason(rig):
 @pytest.mark.parametrize("kind,body,status,words", [
     ("setpoint", {"bench": "/", "value": "hot"}, 400, "must be a number"),
     ("setpoint", {"bench": "/elsewhere", "value": 40.0}, 400, "unknown bench"),
-    ("parameters", {"bench": "/", "parameters": {"output_limits": [0.0, 9.0]}}, 400, "only"),
+    ("parameters", {"bench": "/", "parameters": {"output_limits": [0.0, 9.0]}}, 400,
+     "the laws' own parameters; not ['output_limits']"),
     ("record", {"bench": "/", "on": "yes"}, 400, "true or false"),
 ])
 def test_malformed_controls_are_refused_with_the_reason(rig, kind, body, status, words):
