@@ -5,12 +5,25 @@ import math
 import subprocess
 import sys
 from array import array
+from dataclasses import dataclass
 
 import pytest
 
 from pt326_control.parameter_docs import render
 from pt326_driver.ros.params_files import node_values, read_params_file, shared_value_problems
-from pt326_sim.parameter_schema import Param, ParameterError, Schema
+from pt326_sim.parameter_schema import (
+    Param,
+    ParameterError,
+    Schema,
+    checked_fields,
+    config_values,
+    field_schema,
+    param,
+    parameter_values,
+    part,
+    redeclared,
+    shared,
+)
 
 from conftest import PARAMS, REPO
 
@@ -93,3 +106,58 @@ def test_the_experiment_refuses_a_file_whose_nodes_disagree(tmp_path):
 def test_the_parameter_docs_are_generated_from_the_schemas():
     assert (REPO / "docs" / "parameters.md").read_text() == render(), (
         "docs/parameters.md has drifted from the schemas: run make docs")
+
+
+# ---- a config dataclass as the one declaration ----------------------------------------------
+@dataclass(frozen=True)
+class Settings:
+    gains: tuple = param((1.0, 2.0), "gains", bounds=(0.0, None))
+    low: float = part(0.0, "limits", 0, "limits [low, high]", bounds=(-5.0, 5.0))
+    high: float = part(4.0, "limits", 1, bounds=(-5.0, 5.0))
+    period: float = shared(0.1)
+    table: tuple = param((), "a table", switch="use_table", switch_description="use it",
+                         empty_default=(1.0, 2.0))
+    mode: str = param("a", "mode", choices=("a", "b"))
+
+    def __post_init__(self):
+        reason = checked_fields(self)
+        if reason:
+            raise ValueError(reason)
+
+
+@dataclass(frozen=True)
+class MoreSettings(Settings):
+    table: tuple = redeclared(Settings, "table", (3.0, 4.0))
+
+
+def test_the_fields_give_the_schema_with_each_mapping_declared_once():
+    schema = field_schema(Settings)
+    assert schema.names == ("gains", "limits", "use_table", "table", "mode")
+    assert schema.defaults() == {"gains": [1.0, 2.0], "limits": [0.0, 4.0], "use_table": False,
+                                 "table": [1.0, 2.0], "mode": "a"}
+    assert (schema["limits"].size, schema["limits"].description) == (2, "limits [low, high]")
+    assert field_schema(Settings, shared=True).names == ("period",)  # the loop declares it
+    assert field_schema(MoreSettings).defaults()["use_table"] is True
+    assert field_schema(MoreSettings)["table"].description == "a table"
+
+
+def test_the_fields_map_both_ways_and_check_on_construction():
+    s = Settings(gains=(1, 3), low=-1, table=(5.0,))
+    assert s.gains == (1.0, 3.0) and type(s.low) is float  # typed on construction
+    values = parameter_values(s)
+    assert values == {"gains": [1.0, 3.0], "limits": [-1.0, 4.0], "period": 0.1,
+                      "use_table": True, "table": [5.0], "mode": "a"}
+    assert Settings(**config_values(Settings, values)) == s
+    assert config_values(Settings, {"use_table": False, "table": [9.0]})["table"] == ()
+    assert "table" not in parameter_values(Settings())  # off: left to the node
+    with pytest.raises(ParameterError, match=r"limits must be \[low, high\], got \[1.0\]"):
+        config_values(Settings, {"limits": [1.0]})
+    for bad, why in [({"gains": (1.0, -1.0)}, "gains values must not be negative, got -1.0"),
+                     ({"high": math.nan}, r"high \(limits\[1\]\) must be finite, got nan"),
+                     ({"low": -6.0}, r"low \(limits\[0\]\) must be within -5..5, got -6.0"),
+                     ({"mode": "c"}, "mode must be one of a, b, got 'c'"),
+                     ({"period": math.inf}, "period must be finite"),
+                     ({"gains": "12"}, "gains must be a list of numbers"),
+                     ({"mode": 1}, "mode must be a string")]:
+        with pytest.raises(ValueError, match=why):
+            Settings(**bad)

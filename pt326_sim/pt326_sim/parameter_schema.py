@@ -14,6 +14,12 @@ The small Python equivalent of ros2_controllers' ``generate_parameter_library``
 * the parameter tables in ``docs/parameters.md`` are generated (:meth:`Schema.markdown`; a test
   fails when the docs drift).
 
+A core whose settings are a frozen dataclass declares its parameters in the fields themselves
+(:func:`param`, :func:`part`, :func:`shared`, :func:`redeclared`: the :class:`Param` in the
+field's metadata); :func:`field_schema`, :func:`config_values`, :func:`parameter_values` and
+:func:`checked_fields` derive the schema, both directions of the parameter mapping and the
+checks on construction from them, so the dataclass is the only declaration.
+
 The type of a parameter is the type of its default, as ROS keeps it: ``bool``, ``int``,
 ``float``, ``str``, or a non-empty list of one of those. As on the command line, an integer is
 accepted where a float is expected only here, in files the tools read; rclpy itself refuses
@@ -333,9 +339,8 @@ def redeclared(base, name: str, default: Any) -> Any:
 def part(default: Any, of: str, index: int, description: str = "", *, bounds=None,
          unit: str = "", shared: bool = False) -> Any:
     """A config field that is element ``index`` of the array parameter ``of``."""
-    size = None if shared else 1  # the array's size is the number of its parts (below)
     return field(default=default, metadata={FIELD_KEY: FieldParam(
-        description, bounds, size=size, unit=unit, part_of=of, index=index, shared=shared)})
+        description, bounds, unit=unit, part_of=of, index=index, shared=shared)})
 
 
 def shared(default: Any, name: str | None = None, index: int = 0) -> Any:
@@ -414,6 +419,9 @@ def config_values(cls, values: Mapping[str, Any]) -> dict[str, Any]:
             continue
         if fp.switch is not None and fp.switch in values and not values[fp.switch]:
             out[f.name] = ()
+        elif fp.switch is not None and values.get(fp.switch) and f.name not in values \
+                and _field_default(f) == ():
+            out[f.name] = tuple(fp.empty_default)  # switched on: the node's default table
         elif f.name in values:
             v = values[f.name]
             out[f.name] = tuple(v) if isinstance(v, (list, tuple, array)) else v
