@@ -29,6 +29,7 @@ from pt326_identification.cli_support import (
     write_yaml,
 )
 from pt326_identification.tuning.deployed_config import DEFAULT_CONFIG
+from pt326_identification.tuning.loop_checks import DESIGN_FORM
 from pt326_identification.tuning.models_check import (
     DEFAULT_MIN_FIT,
     ModelsFile,
@@ -71,9 +72,10 @@ def _parse(argv):
     p.add_argument("--hysteresis", type=float, default=c.hysteresis,
                    help="region switching hysteresis, V (default: %(default)s)")
     tunable = tunable_forms()
-    p.add_argument("--form", default=DEFAULT_FORM, metavar="{" + ",".join(tunable) + "}",
+    p.add_argument("--form", default=DESIGN_FORM, metavar="{" + ",".join(tunable) + "}",
                    help="controller law to tune, one of the tunable: " + ", ".join(tunable)
-                        + " (default: %(default)s)")
+                        + f" (default: %(default)s, the switching design's own; the main "
+                          f"job's law is {DEFAULT_FORM})")
     p.add_argument("--no-feedforward", action="store_true",
                    help="do not give the controller the steady-state map (temperature -> "
                         "input) from the identified steps")
