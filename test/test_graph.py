@@ -221,7 +221,10 @@ def test_gains_changed_at_run_time_take_effect(bench):
     assert bench.graph.spin_until(lambda: client.services_are_ready(), timeout=10)
     bench.publish_setpoint(40.0)
     bench.run(30.0)
-    result = bench.call(client.set_parameters([Parameter("kp", value=[0.4, 0.5, 0.6]),
+    # the positional law's P term is Kp e (the default law, predictive, acts on the predicted
+    # temperature)
+    result = bench.call(client.set_parameters([Parameter("form", value="positional"),
+                                               Parameter("kp", value=[0.4, 0.5, 0.6]),
                                                Parameter("ki", value=[0.02, 0.02, 0.02]),
                                                Parameter("derivative_time", value=0.0)]))
     assert all(r.successful for r in result.results)
