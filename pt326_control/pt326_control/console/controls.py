@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 import re
-from functools import cache
 
 from pt326_control.control_loop import loop_parameters, node_parameters
 from pt326_control.controllers import ConfigError, controller_class
@@ -25,10 +24,10 @@ MAX_VALUES = 16
 _FORM_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,39}$")
 
 
-@cache
 def settable() -> Schema:
     """What the page may set: ``form`` and every registered law's own parameters (not the
-    loop's, not read-only ones), declared as the controller node declares them."""
+    loop's, not read-only ones), declared as the controller node declares them (from the
+    registry as it is now: a law registered at run time is included)."""
     loop = set(loop_parameters().names)
     return Schema(tuple(p for p in node_parameters()
                         if (p.name == "form" or p.name not in loop) and not p.read_only),

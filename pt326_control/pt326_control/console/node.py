@@ -99,9 +99,10 @@ class ConsoleNode(Node):
         link = self.links.get(ns)
         if link is None or event.node != link.controller_name:
             return
+        watched = {*SHOWN_PARAMETERS, *settable().names}
         changed = {p.name: parameter_value_to_python(p.value)
                    for p in [*event.new_parameters, *event.changed_parameters]
-                   if p.name in SHOWN_PARAMETERS or p.name in settable()}
+                   if p.name in watched}
         if "form" in changed and link.parameters_known:
             fetch_parameters(link)  # another law: its own parameters
         if changed:
