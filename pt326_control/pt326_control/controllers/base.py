@@ -111,6 +111,10 @@ class Controller(ABC):
     tuner: ClassVar[str | None] = None
     #: what the law is, in a few words (the ``form`` parameter's description lists it)
     summary: ClassVar[str] = ""
+    #: seconds the law needs to run at a steady state before its answer to a setpoint step is
+    #: its own (a model's state, a learnt gain): closed-loop step checks hold their start
+    #: this long before the step
+    settle_time: ClassVar[float] = 0.0
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)

@@ -81,6 +81,9 @@ class PredictiveSwitchingPI(SwitchingLaw):
                "a predictive brake and a learnt gain")
 
     config_type = PredictiveConfig
+    #: its predictor starts at rest and learns the gain from the samples: a step check from a
+    #: held state first runs it there (10 learn_time of 3 s)
+    settle_time = 30.0
     tuner = "pt326_identification.tuning.predictive_tuner:tune_predictive"
     config: PredictiveConfig
 

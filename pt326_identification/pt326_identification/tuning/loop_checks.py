@@ -156,21 +156,24 @@ class BenchStep:
 def bench_step_check(config: SwitchingPIConfig, t_from: float, t_to: float,
                      plant_params: PlantParams | None = None, seed: int = 0,
                      duration_s: float = 40.0, form: str = DESIGN_FORM) -> BenchStep:
-    """The switching controller on the nonlinear simulated bench, setpoint ``t_from`` ->
-    ``t_to`` degC, from rest at ``t_from``, through the one closed-loop simulation."""
+    """The controller law ``form`` on the nonlinear simulated bench, setpoint ``t_from`` ->
+    ``t_to`` degC, from rest at ``t_from`` (held for the law's ``settle_time`` first), through
+    the one closed-loop simulation."""
     params = plant_params or PlantParams()
     probe = PT326Plant(params, seed=seed)
     u0 = steady_input_for(probe, t_from)
     steady_input_for(probe, t_to)  # raises if the bench cannot get there
     plant = PT326Plant(params, seed=seed, initial_temperature=t_from)
     plant.set_input(u0)
-    controller = controller_class(form)(config)
+    law = controller_class(form)
+    controller = law(config)
     controller.reset(output=u0)
     ts = config.sample_time
-    # two samples at t_from, then the step: step_metrics skips a stretch this short and
-    # measures the step from exactly t_from (the loop starts at rest there)
-    n_hold = 2
-    profile = SetpointProfile.from_steps([t_from, t_to], [ts, duration_s])
+    # two samples at t_from (and the law's settle time: a law with a model runs at the start
+    # before the step), then the step: step_metrics measures the step from exactly t_from
+    settle = int(round(law.settle_time / ts))
+    n_hold = 2 + settle
+    profile = SetpointProfile.from_steps([t_from, t_to], [ts * (1 + settle), duration_s])
     run = simulate(SimulatedBackend(plant), controller, profile,
                    duration=(n_hold + int(round(duration_s / ts)) + 1) * ts, sample_time=ts,
                    interlock=InterlockConfig(output_min=config.output_min,

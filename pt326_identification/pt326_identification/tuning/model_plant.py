@@ -134,10 +134,12 @@ def model_step_check(config: SwitchingPIConfig, y_from: float, y_to: float,
     u0 = regional.steady_input(y_from, config.output_min, config.output_max)
     regional.steady_input(y_to, config.output_min, config.output_max)  # reachable?
     plant = IdentifiedPlant(regional, u_rest=u0)
-    controller = controller_class(form)(config)
+    law = controller_class(form)
+    controller = law(config)
     controller.reset(output=u0)
     ts = config.sample_time
-    n_hold = 2  # two samples at y_from, then the step (as the bench check)
+    # two samples at y_from and the law's settle time, then the step (as the bench check)
+    n_hold = 2 + int(round(law.settle_time / ts))
     n = n_hold + int(round(duration_s / ts)) + 1
     t = np.arange(n) * ts
     r = np.where(np.arange(n) < n_hold, y_from, y_to)
