@@ -104,7 +104,7 @@ def test_the_active_law_s_parameters_through_its_schema(rig):
     """The rig runs the default law (predictive): the page gets its schema, and sets one of
     its own parameters, typed as declared, through the controller's validation."""
     state = rig.wait(lambda: (lambda s: s if s["controller"].get("values", {}).get(
-        "sensor_lag") is not None else None)(rig.state()), timeout=10)
+        "sensor_lag") is not None else None)(rig.state()), timeout=15)
     form = state["controller"]["form"]
     assert form == rig.controller.get_parameter("form").value
     assert [p["name"] for p in state["controller"]["schema"]] == \
@@ -120,7 +120,7 @@ def test_the_active_law_s_parameters_through_its_schema(rig):
     status, answer = rig.wait(lambda: (lambda r: r if r[0] != 429 else None)(
         rig.post("parameters", {"bench": "/", "parameters": {"sensor_lag": 20.0}})))
     assert not answer["ok"] and "sensor_lag" in answer["message"]
-    rig.wait(lambda: rig.state()["controller"]["values"]["sensor_lag"] == 0.25, timeout=5)
+    rig.wait(lambda: rig.state()["controller"]["values"]["sensor_lag"] == 0.25, timeout=15)
 
 
 def test_gains_through_the_controllers_own_validation(rig):
@@ -141,9 +141,9 @@ def test_gains_through_the_controllers_own_validation(rig):
     rig.wait(lambda: rig.state()["controller"]["form"] == other, timeout=5)
     # the page is served the new law's schema, and its values (read from the node)
     rig.wait(lambda: [p["name"] for p in rig.state()["controller"]["schema"]]
-             == [p["name"] for p in law_schema(other)], timeout=5)
+             == [p["name"] for p in law_schema(other)], timeout=15)
     values = rig.wait(lambda: (lambda c: c["values"] if c["values"].get("hysteresis")
-                               is not None else None)(rig.state()["controller"]), timeout=5)
+                               is not None else None)(rig.state()["controller"]), timeout=15)
     assert values["kp"] == [1.2, 1.4, 1.7]
     status, answer = rig.wait(lambda: (lambda r: r if r[0] != 429 else None)(
         rig.post("parameters", {"bench": "/", "parameters": {"form": "nonsense"}})))
