@@ -63,8 +63,6 @@ FACT_TUPLES = {facts.REGION_BOUNDS, facts.EQ3_KP, facts.EQ3_KI, facts.STAIRCASE_
                facts.DAQ_OUTPUT_RANGE, facts.EQ1_COEFFICIENTS, facts.TRIP_TEMPERATURE_RANGE,
                facts.STAIRCASE_TEMPERATURES, facts.THROTTLE_RANGE_DEG, *facts.EQ2_MODELS}
 SAMPLE_TIME_NAMES = {"sample_time", "ts"}
-#: Written again where another change of issue 19 moves it to facts (tuning's own defaults).
-OWNED_ELSEWHERE = {"pt326_identification/pt326_identification/tuning/pi_design.py"}
 
 
 def _value(node):
@@ -137,14 +135,8 @@ window = (1, 2)
 def test_no_package_module_but_facts_py_writes_a_fact_again():
     modules = [p for pkg in ("pt326_sim", "pt326_driver", "pt326_control", "pt326_identification")
                for p in sorted((REPO / pkg).rglob("*.py"))
-               if p.name not in ("facts.py", "setup.py") and "build" not in p.parts
-               and str(p.relative_to(REPO)) not in OWNED_ELSEWHERE]
+               if p.name not in ("facts.py", "setup.py") and "build" not in p.parts]
     assert len(modules) > 50
     offenders = {str(p.relative_to(REPO)): found for p in modules
                  if (found := fact_literals(p.read_text()))}
     assert offenders == {}, "take these from pt326_sim.facts (or the plant's PlantParams)"
-
-
-def test_the_modules_left_to_another_change_still_exist():
-    """An entry of OWNED_ELSEWHERE names a real module (a renamed one would hide nothing)."""
-    assert all((REPO / path).is_file() for path in OWNED_ELSEWHERE)

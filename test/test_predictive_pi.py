@@ -2,6 +2,7 @@
 bumpless switching by a decaying transfer term, validation. Behaviour with numbers."""
 
 import math
+import re
 
 import control
 import numpy as np
@@ -266,19 +267,22 @@ def test_output_always_within_limits_and_non_finite_refused():
     (dict(feedforward_temperatures=(), feedforward_inputs=()), "needs a feedforward map"),
     (dict(feedforward_inputs=(0.0, 1.0, 1.0, 3.0)), "strictly increasing"),
     (dict(model_time_constants=(6.5, 15.0, 16.0)), "one time constant per"),
-    (dict(model_time_constants=(5.0, 0.0, 15.0, 16.0)), "positive"),
-    (dict(sensor_lag=-0.1), "negative"),
+    (dict(model_time_constants=(5.0, 0.0, 15.0, 16.0)),
+     "model_time_constants values must be at least 0.01, got 0.0"),
+    (dict(sensor_lag=-0.1), "sensor_lag must be within 0..10, got -0.1"),
+    (dict(sensor_lag=20.0), "sensor_lag must be within 0..10, got 20.0"),
     (dict(measurement_filter=math.nan), "finite"),
     (dict(gain_min=1.2), "gain_limits"),
     (dict(gain_min=0.0), "gain_limits"),
-    (dict(brake_lookahead=-1.0), "negative"),
+    (dict(brake_lookahead=-1.0), "brake_lookahead must be within 0..10, got -1.0"),
+    (dict(learn_gain=1.0), "learn_gain must be true or false, got 1.0"),
     (dict(learn_time=0.0), "learn_time"),
     (dict(heater_input_max=0.0), "heater_input_max"),
     (dict(fall_scale_min=1.1), "fall_scale_limits"),
     (dict(fall_scale_min=0.0), "fall_scale_limits"),
 ])
 def test_bad_predictive_configurations_are_refused(changes, reason):
-    with pytest.raises(ConfigError, match=reason):
+    with pytest.raises(ConfigError, match=re.escape(reason)):
         PredictiveConfig().with_changes(**changes)
 
 
@@ -381,3 +385,24 @@ def test_switching_the_fall_learning_off_mid_fall_forgets_it():
     assert ctrl.fall_time_scale == 1.0
     steps, u = run_profile(ctrl, advance, plant, [(35.0, 300)], u)
     assert plant.sensor == pytest.approx(35.0, abs=0.05) and ctrl.fall_time_scale == 1.0
+
+
+def test_the_integrator_stays_within_the_output_range_when_the_output_is_not_clamped():
+    """The held-out mutant that left the integrator unclamped (``_integral = integral``):
+    with the integrator at the bottom of the range, an error that has just turned positive
+    (e[k] + e[k-1] < 0) pulls the integrator down while the output, Kp e[k] + I, is not
+    clamped; kept below 0 V, that wound-up part would lower every later output."""
+    c = PredictiveConfig(sensor_lag=0.0, transport_delay=0.0, measurement_filter=0.0,
+                         learn_gain=False, learn_fall_time=False)  # predicted = measured
+    law = PredictiveSwitchingPI(c)
+    kp, ki, ts = c.kp[0], c.ki[0], c.sample_time
+    first = law.update(30.0, 30.0)  # at rest, setpoint = ambient: holding input 0 V
+    assert (first.output, first.integral) == (0.0, 0.0)
+    above = law.update(30.0, 32.0)  # clamped at 0 V, error pushing further: held
+    assert (above.output, above.integral) == (0.0, 0.0)
+    turned = law.update(30.0, 29.9)  # e = 0.1 after -2: I would be ki ts/2 (-1.9) < 0
+    assert turned.unsaturated == pytest.approx(kp * 0.1 + ki * ts / 2 * (0.1 - 2.0))
+    assert turned.output == pytest.approx(turned.unsaturated)  # not clamped ...
+    assert turned.integral == 0.0  # ... yet the integrator stops at the bottom of the range
+    after = law.update(30.0, 29.9)
+    assert after.output == pytest.approx(kp * 0.1 + ki * ts / 2 * 0.2)
