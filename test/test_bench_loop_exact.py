@@ -59,7 +59,8 @@ def make(bench=None, lockstep=False, timeout=0.5, arbiter=None, **interlock):
 
 
 FRESH_VALUES = {"samples": 0, "command_V": "0.0000", "output_V": "0.0000", "tripped": False,
-                "temperature_degC": "-", "refused_commands": 0, "command_publishers": "-",
+                "temperature_degC": "-", "published_temperature_degC": "-",
+                "refused_commands": 0, "command_publishers": "-",
                 "ignored_commands": 0, "missed_lockstep_samples": 0, "missed_deadlines": 0,
                 "early_ticks": 0, "sim_time_s": "0.0",
                 "backend": "test"}
@@ -286,14 +287,14 @@ def test_two_commanders_block_and_ignored_commands_are_counted():
     loop.start(0.0)
     loop.command(3.0, 0.0)
     tick = loop.commanders(["/a", "/b"])
-    problem = "2 publishers on actuator_command (/a, /b): obeying none until one is left"
+    problem = "two commanders on actuator_command (/a, /b): obeying none until one is left"
     assert tick.logs == [("error", f"{problem}: heater at 0 V")]
     assert b.writes()[-1] == 0.0 and loop.applied == 0.0 and loop.interlock.commands_blocked
     n = len(b.calls)
     assert loop.command(4.0, 0.1).logs == [] and loop.command(4.0, 0.1).logs == []
     assert len(b.calls) == n and loop.arbiter.ignored == 2
     health = loop.health()
-    assert (health.level, health.message) == (ERROR, f"{problem}; heater held at 0 V")
+    assert (health.level, health.message) == (ERROR, f"holding 0 V: {problem}")
     assert health.values["ignored_commands"] == 2 and health.values[
         "command_publishers"] == "/a, /b"
     assert loop.health().values["ignored_commands"] == 0

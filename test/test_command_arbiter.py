@@ -55,7 +55,7 @@ def test_two_publishers_block_and_every_one_is_named():
 def test_two_publishers_from_nodes_of_the_same_name_still_block():
     arbiter = CommandArbiter()
     arbiter.observe(["/switching_pi", "/switching_pi"])  # two processes, one name
-    assert arbiter.blocked and "2 publishers" in arbiter.problem()
+    assert arbiter.blocked and "two commanders" in arbiter.problem()
 
 
 def test_command_source_refuses_any_other_node_even_alone():
@@ -139,3 +139,30 @@ def test_a_trip_and_a_conflict_together_keep_the_heater_off(lockstep):
     loop.command(3.0, 0.0)
     loop.step(0.1)
     assert loop.backend.writes[-1] == 0.0
+
+
+UNKNOWN = "_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_"
+
+
+def test_the_error_line_waits_for_the_graph_to_name_the_rogue_but_the_block_does_not():
+    arbiter = CommandArbiter()
+    assert arbiter.observe(["/switching_pi", UNKNOWN]) == []  # DDS saw it before the graph
+    assert arbiter.blocked and arbiter.naming_pending
+    assert arbiter.observe(["/switching_pi", UNKNOWN]) == []
+    lines = arbiter.observe(["/_ros2cli_14499", "/switching_pi"])  # named a sample later
+    assert lines == [("error", "two commanders on actuator_command (/_ros2cli_14499, "
+                               "/switching_pi): obeying none until one is left: heater at 0 V")]
+    assert not arbiter.naming_pending
+    assert arbiter.observe(["/_ros2cli_14499", "/switching_pi"]) == []  # said once
+
+
+def test_a_publisher_the_graph_never_names_is_reported_after_the_patience():
+    from pt326_driver.bench.command_arbiter import NAMING_PATIENCE
+    arbiter = CommandArbiter()
+    lines = [arbiter.observe(["/switching_pi", UNKNOWN]) for _ in range(NAMING_PATIENCE)]
+    assert lines[:-1] == [[]] * (NAMING_PATIENCE - 1)
+    assert lines[-1] == [("error", f"two commanders on actuator_command (/switching_pi, "
+                                   f"{UNKNOWN}): obeying none until one is left: heater at 0 V")]
+    # named at last: said again, with the name
+    assert arbiter.observe(["/rogue", "/switching_pi"])[0][1].startswith(
+        "two commanders on actuator_command (/rogue, /switching_pi)")

@@ -59,9 +59,9 @@ def test_over_temperature_trip_latches_until_reset_below_the_margin():
 
 
 def test_trip_uses_the_given_calibration():
-    shifted = Calibration((0.072, -0.3033, 2.2459, 38.1792 + 30.0))
-    il = HeaterInterlock(InterlockConfig(trip_temperature=65.0), shifted)
-    il.observe(COOL_V)  # 40 degC by eq. (1), 70 by the shifted one
+    shifted = Calibration((0.072, -0.3033, 2.2459, 38.1792 + 20.0))
+    il = HeaterInterlock(InterlockConfig(trip_temperature=55.0), shifted)
+    il.observe(COOL_V)  # 40 degC by eq. (1), 60 by the shifted one
     assert il.tripped
 
 

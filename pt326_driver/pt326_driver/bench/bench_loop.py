@@ -27,7 +27,14 @@ nothing does.
 Commanders. The node polls the ROS graph and hands the publishers of ``actuator_command`` to
 :meth:`commanders`; the :class:`~.command_arbiter.CommandArbiter` decides whether their
 commands are obeyed. Not obeyed (two or more publishers, or not ``command_source``): 0 V at
-once, every command ignored, ERROR in :meth:`health`; obeyed again: 0 V until a fresh command.
+once, every command ignored, ERROR in :meth:`health` ("holding 0 V: two commanders ...", the
+cause, not the command watchdog, which is not counting meanwhile); obeyed again: 0 V until a
+fresh command.
+
+Cross-check. The node hands every temperature it receives on ``temperature`` to
+:meth:`temperature`; the interlock compares it with its own conversion of the same samples
+(``interlocks.py``, :class:`~.interlocks.TemperatureCrossCheck`) and trips when they disagree
+for a second.
 """
 
 from __future__ import annotations
@@ -151,6 +158,19 @@ class BenchLoop:
     def reset_trip(self) -> tuple[bool, str]:
         return self.interlock.reset_trip()
 
+    def temperature(self, degc: float) -> Tick:
+        """A temperature from ``temperature`` (the calibration node's): the cross-check; when
+        it fails, 0 V at once and an error line naming both values."""
+        tick = Tick()
+        if self.stopped:
+            return tick
+        was_tripped = self.interlock.tripped
+        self.interlock.observe_published(degc)
+        if self.interlock.tripped and not was_tripped:
+            tick.log("error", self.interlock.trip_reason)
+            self._write(HEATER_OFF, tick)
+        return tick
+
     def commanders(self, command_publishers: list[str], voltage_publishers: list[str] | None
                    = None, me: str = "") -> Tick:
         """What the graph shows now: the nodes publishing ``actuator_command`` (and, when
@@ -178,6 +198,7 @@ class BenchLoop:
         blocked = self.arbiter.blocked
         if blocked != self.interlock.commands_blocked:
             self.interlock.block_commands(blocked)
+            self._watchdog_reported = False  # the block, not the watchdog, holds 0 V now
             if blocked and not self.stopped:
                 self._write(HEATER_OFF, tick)  # at once, not at the next sample
 
@@ -221,7 +242,8 @@ class BenchLoop:
         il = self.interlock
         for _ in range(periods):
             il.sample_passed()
-        if il.watchdog_expired and not self._watchdog_reported and not il.tripped:
+        if (il.watchdog_expired and not self._watchdog_reported and not il.tripped
+                and not il.commands_blocked):
             self._watchdog_reported = True
             tick.log("warn", f"no actuator_command for {il.samples_since_command} samples: "
                              "heater held at 0 V")
@@ -308,7 +330,7 @@ class BenchLoop:
         elif self.fault is not None:
             level, message = ERROR, f"bench unreachable: {self.fault}"
         elif conflict:
-            level, message = ERROR, f"{conflict}; heater held at 0 V"
+            level, message = ERROR, f"holding 0 V: {conflict}"
         elif il.tripped:
             level, message = ERROR, il.trip_reason
         elif not self.started:
@@ -325,6 +347,9 @@ class BenchLoop:
                   "output_V": f"{self.applied:.4f}", "tripped": il.tripped,
                   "temperature_degC": ("-" if il.last_temperature is None
                                        else f"{il.last_temperature:.2f}"),
+                  "published_temperature_degC": (
+                      "-" if il.cross_check.last_published is None
+                      else f"{il.cross_check.last_published:.2f}"),
                   "refused_commands": il.refused,
                   "command_publishers": ", ".join(self.arbiter.publishers) or "-",
                   "ignored_commands": self.arbiter.ignored,

@@ -6,6 +6,10 @@ A non-finite voltage is refused (logged, nothing published). A voltage outside
 ``signal_range`` is converted but flagged (WARN on diagnostics, a log line): the cubic is only
 known over the range it was fitted on. While no voltage arrives (none yet, or none for
 ``voltage_timeout`` seconds) the status is WARN, never OK (``staleness.py``).
+Coefficients that are not a calibration (``calibration.py``: increasing over the whole signal
+range, into a plausible band) are refused with the test that failed; an accepted change is
+logged at WARN with the old and new curves' temperatures at a few voltages (the driver's
+cross-check still compares every published temperature with its own conversion).
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 
-from pt326_driver.bench.calibration import Calibration
+from pt326_driver.bench.calibration import Calibration, change_report
 from pt326_driver.ros.node_help import help_requested, print_usage
 from pt326_driver.ros.node_parameters import NodeParameters
 from pt326_driver.ros.node_tools import (
@@ -56,7 +60,8 @@ def build(values: dict) -> Calibration:
 class CalibrationNode(Node):
     def __init__(self, **node_kwargs) -> None:
         super().__init__("calibration", **node_kwargs)
-        self.params = NodeParameters(self, PARAMETERS, build)
+        self.params = NodeParameters(self, PARAMETERS, build, self._apply)
+        self._shown = self.params.config  # the calibration the last log line announced
         self._refused = 0
         self._out_of_range = 0
         self._published = 0
@@ -74,6 +79,11 @@ class CalibrationNode(Node):
     @property
     def calibration(self) -> Calibration:
         return self.params.config
+
+    def _apply(self, calibration: Calibration, _changed: set[str]) -> None:
+        if calibration.coefficients != self._shown.coefficients:
+            self.get_logger().warn(change_report(self._shown, calibration))
+        self._shown = calibration
 
     def _on_voltage(self, msg: Float64) -> None:
         self._input.seen(time.monotonic())

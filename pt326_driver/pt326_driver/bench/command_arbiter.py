@@ -21,6 +21,13 @@ command still in flight from a publisher that has just left may be taken for the
 one. Node names are not credentials: a node can take any name. This guards against mistakes
 on a shared network (a second controller, a stray ``ros2 topic pub``), not against an attacker.
 
+Names. DDS can tell the driver about a publisher before the ROS graph knows its node: the
+graph then gives ``_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_`` for it for a moment (a
+``ros2 topic pub`` shows a moment later as its hidden node, ``/_ros2cli_14499``). The block
+does not wait for the name (0 V at once), but the ERROR line does: it is said once every
+publisher is named (the node asks the graph again at every sample meanwhile,
+:attr:`CommandArbiter.naming_pending`), or after :data:`NAMING_PATIENCE` looks without.
+
 :func:`other_drivers` is the same idea for ``voltage``: another publisher there is a second
 driver on the same topics (two benches on one namespace and domain), reported as a warning.
 """
@@ -31,6 +38,13 @@ import re
 from collections.abc import Sequence
 
 #: a ROS node name, optionally with its namespace (``switching_pi``, ``/bench2/switching_pi``)
+#: What the ROS graph gives for an endpoint whose node it does not know yet (rmw's words).
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
+#: Looks at the graph (one per sample while names are pending) before the ERROR line is said
+#: with the names it has.
+NAMING_PATIENCE = 20
+_COUNT_WORDS = {2: "two", 3: "three", 4: "four"}
+
 _NODE_NAME = re.compile(r"^/?([A-Za-z_][A-Za-z0-9_]*/)*[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -62,16 +76,30 @@ class CommandArbiter:
         self.publishers: tuple[str, ...] = ()
         self.blocked = False
         self.ignored = 0  # commands ignored while blocked, since the last health report
+        self._reported: tuple[str, ...] | None = None  # the publishers the ERROR line named
+        self._unnamed_looks = 0
+
+    @property
+    def naming_pending(self) -> bool:
+        """The graph does not name every publisher yet: ask it again at the next sample."""
+        return any(UNKNOWN_NODE in p for p in self.publishers)
 
     def observe(self, publishers: Sequence[str]) -> list[tuple[str, str]]:
         """The publishers on ``actuator_command`` now (fully qualified node names, one per
-        publisher); returns the lines to log when the decision changes."""
+        publisher); returns the lines to log when the decision changes, or when the ERROR
+        line can name the publishers it could not name before."""
         self.publishers = tuple(sorted(publishers))
         was = self.blocked
         self.blocked = self.problem() is not None
-        if self.blocked and not was:
-            return [("error", f"{self.problem()}: heater at 0 V")]
-        if was and not self.blocked:
+        if self.blocked:
+            self._unnamed_looks = self._unnamed_looks + 1 if self.naming_pending else 0
+            ready = not self.naming_pending or self._unnamed_looks >= NAMING_PATIENCE
+            if ready and self.publishers != self._reported:
+                self._reported = self.publishers
+                return [("error", f"{self.problem()}: heater at 0 V")]
+            return []
+        self._reported, self._unnamed_looks = None, 0
+        if was:
             who = self.publishers[0] if self.publishers else "none"
             return [("info", f"one commander on actuator_command again ({who}): heater off "
                              "until its next command")]
@@ -81,8 +109,8 @@ class CommandArbiter:
         """Why the commands are not obeyed now, or None."""
         pubs = self.publishers
         if len(pubs) > 1:
-            return (f"{len(pubs)} publishers on actuator_command ({', '.join(pubs)}): "
-                    "obeying none until one is left")
+            return (f"{_COUNT_WORDS.get(len(pubs), len(pubs))} commanders on actuator_command "
+                    f"({', '.join(pubs)}): obeying none until one is left")
         if self.source and pubs and pubs[0] != self.source:
             return (f"actuator_command from {pubs[0]}, not the command_source "
                     f"{self.source}: ignored")

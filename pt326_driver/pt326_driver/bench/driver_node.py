@@ -1,6 +1,7 @@
 """The `driver` node: the bench's analog output and input, once per sample, on ROS topics.
 
-Subscribes ``actuator_command`` (std_msgs/Float64, DAQ output volts); publishes ``voltage``
+Subscribes ``actuator_command`` (std_msgs/Float64, DAQ output volts) and ``temperature``
+(sensor_msgs/Temperature: cross-checked against the driver's own conversion); publishes ``voltage``
 (std_msgs/Float64, measured signal V), ``applied_command`` (std_msgs/Float64, the volts really
 held over the sample that passed), ``/diagnostics`` and, in lock-step, ``/clock``; serves
 its own ``~/reset_trip`` (std_srvs/Trigger; ``/bench2/driver/reset_trip`` in ``/bench2``).
@@ -21,11 +22,13 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from pt326_driver.bench.backends.base import Backend
 from pt326_driver.bench.bench_loop import BenchLoop, Tick
+from pt326_driver.bench.calibration import change_report
 from pt326_driver.bench.command_arbiter import CommandArbiter, node_fqn, qualified
 from pt326_driver.bench.driver_parameters import (
     BACKENDS,
@@ -84,6 +87,7 @@ class DriverNode(Node):
             event_callbacks=SubscriptionEventCallbacks(matched=self._on_commanders_matched))
         self._command_topic, self._voltage_topic = (sub.topic_name,
                                                     self._voltage_pub.topic_name)
+        self.create_subscription(Temperature, "temperature", self._on_temperature, SAMPLE_QOS)
         self._commanders_seen = -1  # publishers of actuator_command at the last poll
         self._commanders_matched = 0  # ... matched with our subscription, as DDS says
         self.create_service(Trigger, "~/reset_trip", self._on_reset_trip)
@@ -136,7 +140,11 @@ class DriverNode(Node):
 
     # ---- messages in and out ------------------------------------------------------------
     def _apply(self, settings, changed: set[str]) -> None:
-        self.loop.interlock.config, self.loop.interlock.calibration = settings
+        config, calibration = settings
+        old = self.loop.interlock.calibration
+        if calibration.coefficients != old.coefficients:
+            self.get_logger().warn(f"trip and cross-check {change_report(old, calibration)}")
+        self.loop.interlock.configure(config, calibration)
         if "lockstep_timeout" in changed:
             self.loop.lockstep_timeout = self.params["lockstep_timeout"]
         if "command_source" in changed:
@@ -166,8 +174,10 @@ class DriverNode(Node):
                                            self.get_fully_qualified_name()))
 
     def _check_commanders(self) -> None:
-        """Once per sample, without a graph query unless DDS and the graph disagree."""
-        if self._commanders_matched != self._commanders_seen:
+        """Once per sample, without a graph query unless DDS and the graph disagree, or the
+        graph does not name a publisher's node yet."""
+        if (self._commanders_matched != self._commanders_seen
+                or self.loop.arbiter.naming_pending):
             self._poll_commanders()
 
     def _publish(self, tick: Tick) -> None:
@@ -192,6 +202,9 @@ class DriverNode(Node):
 
     def _on_command(self, msg: Float64) -> None:
         self._publish(self.loop.command(msg.data, time.monotonic()))
+
+    def _on_temperature(self, msg: Temperature) -> None:
+        self._publish(self.loop.temperature(msg.temperature))
 
     def _on_timer(self) -> None:
         self._publish(self.loop.step(time.monotonic()))

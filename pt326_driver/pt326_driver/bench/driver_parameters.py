@@ -21,6 +21,8 @@ BACKENDS = {"simulated": ("pt326_driver.bench.backends.simulated", "sim."),
             "usb1208fs": ("pt326_driver.bench.backends.usb1208fs", "usb1208fs.")}
 
 _d = InterlockConfig()
+#: How long the temperature cross-check lets the two disagree (s), in samples of sample_time.
+CROSS_CHECK_SECONDS = 1.0
 PARAMETERS = Schema((
     Param("backend", "simulated", "Bench backend", read_only=True, choices=tuple(BACKENDS)),
     Param("sample_time", SAMPLE_TIME, "Sample time (s)", read_only=True, bounds=(1e-3, 10.0)),
@@ -45,6 +47,10 @@ PARAMETERS = Schema((
           "Consecutive implausible readings before the sensor-fault trip", bounds=(1, None)),
     Param("calibration_coefficients", list(EQ1_COEFFICIENTS), "T(V) for the trip, highest "
           "power first: the calibration node's coefficients"),
+    Param("temperature_check_margin", _d.cross_check_margin, "Published temperature and the "
+          "driver's own conversion (calibration_coefficients) more than this apart (degC) "
+          "for a second of samples: heater off, latched (reset_trip once they agree)",
+          bounds=(0.1, 50.0)),
     Param("command_source", "", "The only node obeyed on actuator_command (a name, resolved "
           "in the driver's namespace, or fully qualified); empty: any node while it is the "
           "only publisher. Two or more publishers: none is obeyed, heater at 0 V"),
@@ -55,12 +61,15 @@ def interlock_settings(values: dict) -> tuple[InterlockConfig, Calibration]:
     """The interlock's config and calibration from the whole set (raises with the reason)."""
     lo, hi = values["output_limits"]
     signal = values["sensor_signal_limits"]
+    one_second = max(1, round(CROSS_CHECK_SECONDS / float(values["sample_time"])))
     config = InterlockConfig(output_min=float(lo), output_max=float(hi),
                              command_timeout_samples=int(values["command_timeout_samples"]),
                              trip_temperature=float(values["trip_temperature"]),
                              reset_margin=float(values["trip_reset_margin"]),
                              signal_limits=(float(signal[0]), float(signal[1])),
-                             sensor_fault_samples=int(values["sensor_fault_samples"]))
+                             sensor_fault_samples=int(values["sensor_fault_samples"]),
+                             cross_check_margin=float(values["temperature_check_margin"]),
+                             cross_check_samples=one_second)
     return config, Calibration(tuple(values["calibration_coefficients"]))
 
 

@@ -15,17 +15,31 @@
 * after a reset the heater stays off until the controller sends a fresh command;
 * commands blocked (more than one commander, ``command_arbiter.py``) -> 0 V, and when they
   are obeyed again the heater stays off until a fresh command, as after a reset;
-* an unknown bench state (I/O error, not yet opened) -> 0 V.
+* an unknown bench state (I/O error, not yet opened) -> 0 V;
+* temperature cross-check (:class:`TemperatureCrossCheck`): the ``temperature`` the loop
+  sees, against the driver's own conversion of the same samples; more than
+  ``cross_check_margin`` apart in ``cross_check_samples`` samples in a row (one second) ->
+  0 V, latched like the trip, the reason naming both values. A calibration changed into
+  another curve, or a calibration node started with another params file, would otherwise
+  steer the loop to a temperature it does not have, under the trip. :meth:`reset_trip`
+  clears it only once the two agree again.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 from pt326_driver.bench.calibration import Calibration
 
 HEATER_OFF = 0.0
+#: Samples back a published temperature may belong to: the calibration node converts sample k
+#: after the driver published it, and the answer can arrive after sample k+1 (lock-step) or a
+#: few samples late (a loaded machine). Over 4 samples (0.4 s) the PT326's air moves less than
+#: 1 degC (at most about 2.5 degC/s: eq. (2), 4 V into region III's 10 degC/V over 16 s), well
+#: inside the margin, so the lag never looks like a disagreement.
+CROSS_CHECK_LAG_SAMPLES = 4
 
 
 @dataclass(frozen=True)
@@ -37,6 +51,8 @@ class InterlockConfig:
     reset_margin: float = 5.0
     signal_limits: tuple[float, float] = (-5.0, 9.5)  # eq. (1): about 10 degC .. 82 degC
     sensor_fault_samples: int = 3
+    cross_check_margin: float = 2.0  # degC
+    cross_check_samples: int = 10  # one second at the paper's 0.1 s
 
     def __post_init__(self) -> None:
         reason = self.problem()
@@ -45,7 +61,7 @@ class InterlockConfig:
 
     def problem(self) -> str | None:
         nums = (self.output_min, self.output_max, self.trip_temperature, self.reset_margin,
-                *self.signal_limits)
+                *self.signal_limits, self.cross_check_margin)
         if not all(math.isfinite(v) for v in nums):
             return "interlock limits must be finite"
         if not 0.0 <= self.output_min < self.output_max <= 4.095:
@@ -61,7 +77,72 @@ class InterlockConfig:
             return f"sensor signal limits inverted: {list(self.signal_limits)}"
         if self.sensor_fault_samples < 1:
             return "sensor_fault_samples must be at least 1"
+        if self.cross_check_margin <= 0:
+            return "the temperature cross-check margin must be positive"
+        if self.cross_check_samples < 1:
+            return "cross_check_samples must be at least 1"
         return None
+
+
+class TemperatureCrossCheck:
+    """The temperature the loop sees against the driver's own conversion of the same samples.
+
+    :meth:`sample` takes the driver's conversion of each new sample; :meth:`published` each
+    temperature that arrives on ``temperature``. A published value is compared with the
+    driver's conversions of the last ``CROSS_CHECK_LAG_SAMPLES + 1`` samples, the closest one
+    counting (the one it belongs to is among them, whatever the lag). A sample in which a
+    published value was more than ``margin`` from all of them is a disagreeing sample;
+    ``samples`` of them in a row fail the check. A sample with only agreeing values ends the
+    run; a sample with none (nothing arrived, or not yet) neither counts nor ends it. So the
+    one-sample lag of lock-step never fails it, nor the start (nothing to compare before the
+    first temperature), and a second calibration node beside the right one does (each of its
+    samples brings a disagreeing value)."""
+
+    def __init__(self, margin: float, samples: int) -> None:
+        self.margin, self.samples = margin, samples
+        self.own: deque[float] = deque(maxlen=CROSS_CHECK_LAG_SAMPLES + 1)
+        self.disagreeing_samples = 0  # in a row
+        self._current: bool | None = None  # this sample: None no value, True a disagreement
+        self.last_published: float | None = None
+        self.last_own: float | None = None  # the conversion closest to the last published
+        self.disagrees = False  # the last published value was outside the margin
+
+    def sample(self, own_temperature: float) -> None:
+        """The driver's conversion of a new sample: the previous sample's verdict is in."""
+        if self._current is False:
+            self.disagreeing_samples = 0
+        self._current = None
+        self.own.append(own_temperature)
+
+    def published(self, temperature: float) -> bool:
+        """A temperature from ``temperature``; True when this value fails the check."""
+        if not self.own:
+            return False  # no sample of ours yet: nothing it can belong to
+        self.last_published = temperature
+        if math.isfinite(temperature):
+            self.last_own = min(self.own, key=lambda t: abs(t - temperature))
+            self.disagrees = abs(temperature - self.last_own) > self.margin
+        else:
+            self.last_own, self.disagrees = self.own[-1], True
+        if not self.disagrees:
+            if self._current is None:
+                self._current = False
+            return False
+        if self._current is not True:
+            self._current = True
+            self.disagreeing_samples += 1
+        return self.disagreeing_samples >= self.samples
+
+    def reset(self) -> None:
+        self.disagreeing_samples = 0
+        self._current = None
+
+    def reason(self) -> str:
+        return (f"temperature cross-check: temperature says {self.last_published:.2f} degC, "
+                f"the driver's conversion of the measured signal {self.last_own:.2f} degC, "
+                f"more than {self.margin:g} degC apart for {self.disagreeing_samples} samples "
+                "(calibration's coefficients must equal the driver's "
+                "calibration_coefficients); heater off until reset")
 
 
 class HeaterInterlock:
@@ -78,6 +159,15 @@ class HeaterInterlock:
         self.last_signal: float | None = None
         self.implausible_samples = 0
         self.commands_blocked = False
+        self.cross_check = TemperatureCrossCheck(self.config.cross_check_margin,
+                                                 self.config.cross_check_samples)
+        self.trip_cause = ""  # "temperature", "sensor" or "cross-check" while tripped
+
+    def configure(self, config: InterlockConfig, calibration: Calibration) -> None:
+        """New settings (a parameter set): the cross-check keeps its history."""
+        self.config, self.calibration = config, calibration
+        self.cross_check.margin = config.cross_check_margin
+        self.cross_check.samples = config.cross_check_samples
 
     # ---- inputs ---------------------------------------------------------------------------
     def accept_command(self, volts: float) -> bool:
@@ -101,11 +191,13 @@ class HeaterInterlock:
     def observe(self, measured_signal: float) -> None:
         """A raw reading of the measured signal: check the sensor and the temperature."""
         self.last_signal = measured_signal
+        if math.isfinite(measured_signal):  # what the calibration node converts too
+            self.cross_check.sample(self.calibration.temperature(measured_signal))
         if not self.signal_plausible(measured_signal):
             self.implausible_samples += 1
             if self.implausible_samples >= self.config.sensor_fault_samples and not self.tripped:
                 lo, hi = self.config.signal_limits
-                self.tripped = True
+                self.tripped, self.trip_cause = True, "sensor"
                 self.trip_reason = (f"sensor fault: measured signal {measured_signal!r} V outside "
                                     f"{lo}..{hi} V for {self.implausible_samples} samples; "
                                     "heater off until reset")
@@ -114,15 +206,27 @@ class HeaterInterlock:
         t = self.calibration.temperature(measured_signal)
         self.last_temperature = t
         if t > self.config.trip_temperature and not self.tripped:
-            self.tripped = True
+            self.tripped, self.trip_cause = True, "temperature"
             self.trip_reason = (f"over-temperature trip: {t:.1f} degC above the "
                                 f"{self.config.trip_temperature:.1f} degC limit; heater off "
                                 "until reset")
 
+    def observe_published(self, temperature: float) -> None:
+        """A temperature from the ``temperature`` topic: the cross-check (trips when it fails)."""
+        if self.cross_check.published(temperature) and not self.tripped:
+            self.tripped, self.trip_cause = True, "cross-check"
+            self.trip_reason = self.cross_check.reason()
+
     def reset_trip(self) -> tuple[bool, str]:
-        """Clear a latched trip if the bench has cooled enough; (done, explanation)."""
+        """Clear a latched trip if the bench has cooled enough (and, after a cross-check trip,
+        the published temperature agrees again); (done, explanation)."""
         if not self.tripped:
             return True, "no trip to reset"
+        cc = self.cross_check
+        if self.trip_cause == "cross-check" and cc.disagrees:
+            return False, (f"the published temperature ({cc.last_published:.2f} degC) still "
+                           f"differs from the driver's conversion ({cc.last_own:.2f} degC) by "
+                           f"more than {cc.margin:g} degC: make the calibrations equal first")
         if self.last_signal is None or not self.signal_plausible(self.last_signal):
             return False, (f"the measured signal is still implausible ({self.last_signal!r} V): "
                            "check the sensor")
@@ -132,7 +236,8 @@ class HeaterInterlock:
             now = "unknown" if t is None else f"{t:.1f} degC"
             return False, f"still too hot to reset: {now}, must be below {limit:.1f} degC"
         self.tripped = False
-        self.trip_reason = ""
+        self.trip_reason = self.trip_cause = ""
+        self.cross_check.reset()
         self.command = HEATER_OFF  # off until the controller sends a fresh command
         return True, f"trip reset at {t:.1f} degC; heater off until the next command"
 
@@ -142,6 +247,7 @@ class HeaterInterlock:
         if blocked != self.commands_blocked:
             self.commands_blocked = blocked
             self.command = HEATER_OFF
+            self.samples_since_command = 0  # the watchdog counts from the change
 
     # ---- output ---------------------------------------------------------------------------
     @property
