@@ -168,3 +168,19 @@ def test_a_tick_dispatched_twice_takes_no_second_sample_and_is_counted():
         samples, plant_time, 1)
     assert bench.step(now=5.2).voltage is not None  # the next one is on time, no miss
     assert bench.missed_deadlines == 0 and bench.health().values["early_ticks"] == 1
+
+
+def test_the_first_tick_after_start_is_no_missed_deadline():
+    """The executor dispatches the first tick when it starts spinning, off the timer's grid:
+    0.17 s to the second tick at every driver start (measured) is no missed deadline; the
+    same gap later is one."""
+    bench = BenchLoop(SimulatedBackend(plant=PT326Plant(seed=0)), HeaterInterlock(), 0.1)
+    bench.open()
+    bench.start(100.0)
+    def missed(tick):
+        return [text for _, text in tick.logs if "missed deadlines" in text]
+    assert missed(bench.step(now=100.05)) == []  # the first tick, at the executor's start
+    assert missed(bench.step(now=100.223)) == [] and bench.missed_deadlines == 0
+    assert missed(bench.step(now=100.323)) == []
+    tick = bench.step(now=100.496)  # 0.173 s again, now a period went by unticked
+    assert bench.missed_deadlines == 1 and len(missed(tick)) == 1

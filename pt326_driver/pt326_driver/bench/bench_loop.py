@@ -17,7 +17,10 @@ written as soon as it arrives and held over [t_k, t_k + Ts]; then V[k+1].
   in between are counted as missed deadlines (on diagnostics, a warning), held at the output
   the bench had (the simulated plant is advanced over them, as a real one would be), and
   counted by the command watchdog; a tick less than half a period after the last (dispatched
-  twice) takes no sample and is counted as early.
+  twice) takes no sample and is counted as early. The interval after the first tick is one
+  period whatever its length: the executor dispatches the first tick when it starts spinning,
+  off the timer's grid (measured: 0.17..0.18 s to the second tick, every start), which is no
+  missed deadline.
 
 Faults. A backend error (I/O, unplugged DAQ) -> 0 V attempted, the device closed, no samples
 (nothing made up) until :meth:`reopen_if_faulted` (called once a second) opens it again, 0 V
@@ -85,6 +88,7 @@ class BenchLoop:
         self._waiting_since: float | None = None
         self._watchdog_reported = False
         self._last_tick: float | None = None  # real time: the steady clock at the last tick
+        self._ticks = 0  # real time: ticks that took a sample
         self.missed_deadlines = 0  # real time: sample periods that went by without a tick
         self.early_ticks = 0  # real time: ticks under half a period after the last, ignored
 
@@ -217,6 +221,7 @@ class BenchLoop:
                                  f"({now - self._last_tick:.3f} s "
                                  "since the last): missed deadlines")
             self._last_tick = now
+            self._ticks += 1
             self._advance(tick, now, periods)
         return tick
 
@@ -225,7 +230,10 @@ class BenchLoop:
         than half a period after the last (early: an executor that dispatched it twice)."""
         if self._last_tick is None:
             return 1
-        return max(0, round((now - self._last_tick) / self.sample_time))
+        periods = max(0, round((now - self._last_tick) / self.sample_time))
+        if self._ticks == 1:  # from the first tick: the executor's start, not a deadline
+            return min(periods, 1)
+        return periods
 
     def watch(self, now: float) -> Tick:
         """Lock-step: move on when the answer to the newest sample is overdue."""
