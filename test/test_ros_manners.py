@@ -46,11 +46,53 @@ def test_driver_help_as_a_process_exits_0_and_starts_nothing():
     assert "sim.seed (" in out.stdout and "driver up" not in out.stdout + out.stderr
 
 
-def test_help_is_only_what_comes_before_ros_args():
+def test_help_is_asked_before_ros_args_or_among_them():
     assert help_requested(["driver", "-h"])
     assert help_requested(["driver", "--help", "--ros-args", "-p", "a:=1"])
-    assert not help_requested(["driver", "--ros-args", "--help"])
+    assert help_requested(["driver", "--ros-args", "--help"])  # rcl would refuse it
+    assert help_requested(["driver", "--ros-args", "-p", "a:=1", "-h", "--"])
+    assert not help_requested(["driver", "--ros-args", "-p", "a:=1", "--", "--help"])
+    assert not help_requested(["driver", "--ros-args", "-p", "help:=true"])
     assert not help_requested(["driver"])
+
+
+NOT_YAML = "x: [\n"
+EXECUTABLES = ("driver", "calibration", "switching_pi", "setpoint_profile", "input_staircase",
+               "record", "console")
+
+
+@pytest.mark.parametrize("executable", EXECUTABLES)
+def test_every_executable_says_one_error_line_and_exits_2_for_bad_ros_arguments(
+        executable, tmp_path):
+    """A typo after --ros-args, a params file that is missing or not YAML, a -p without :=:
+    one `error:` line naming it and exit 2, never rclpy's traceback nor rcl's own lines."""
+    exe = Path(sys.executable).with_name(executable)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(NOT_YAML)
+    cases = {
+        ("--param-file", "x.yaml"): "error: unknown ROS argument(s) after --ros-args: "
+                                    "--param-file x.yaml (did you mean --params-file?); see "
+                                    "--help",
+        ("--params-file", str(tmp_path / "none.yaml")):
+            f"error: params file {tmp_path / 'none.yaml'}: no such file",
+        ("--params-file", str(bad)): f"error: params file {bad} is not a ROS params file: ",
+        ("-p", "kp"): "error: bad ROS argument '-p kp': not a valid parameter override rule",
+    }
+    for args, line in cases.items():
+        out = subprocess.run([str(exe), "--ros-args", *args], capture_output=True, text=True,
+                             timeout=60, cwd=tmp_path)
+        assert (out.returncode, out.stdout) == (2, ""), (args, out.stdout, out.stderr)
+        assert len(out.stderr.splitlines()) == 1 and out.stderr.startswith(line), (
+            args, out.stderr)
+
+
+@pytest.mark.parametrize("executable", EXECUTABLES)
+def test_ros_args_help_prints_the_usage(executable):
+    exe = Path(sys.executable).with_name(executable)
+    out = subprocess.run([str(exe), "--ros-args", "--help"], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0 and out.stdout.startswith("usage: "), out.stderr
+    assert "Traceback" not in out.stderr
 
 
 def test_status_names_carry_the_namespace_and_reset_trip_is_the_drivers_own():

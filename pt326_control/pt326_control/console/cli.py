@@ -16,9 +16,10 @@ import sys
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.utilities import remove_ros_args
 
 from pt326_control.console.graph import announce, start_console
+from pt326_driver.ros.node_help import help_requested
+from pt326_driver.ros.node_tools import RosArgumentsError, ros_init, without_ros_args
 
 
 def parse(argv: list[str]) -> argparse.Namespace:
@@ -43,8 +44,12 @@ def parse(argv: list[str]) -> argparse.Namespace:
 
 def main(argv=None) -> int:
     argv = sys.argv if argv is None else argv
-    args = parse(remove_ros_args(argv)[1:])
-    rclpy.init(args=argv)
+    try:
+        args = parse(["--help"] if help_requested(argv) else without_ros_args(argv)[1:])
+        ros_init(argv)
+    except RosArgumentsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     node = None
     try:
         executor = SingleThreadedExecutor()

@@ -19,12 +19,12 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from rclpy.clock import Clock, ClockType
-from rclpy.utilities import remove_ros_args
 
 from pt326_driver.bag.bag_io import GRAPH_TOPICS, STORAGE
 from pt326_driver.bag.progress_line import RecordProgress
 from pt326_driver.bag.recorder_node import BagRecorderNode
-from pt326_driver.ros.node_tools import run_node
+from pt326_driver.ros.node_help import help_requested
+from pt326_driver.ros.node_tools import RosArgumentsError, run_node, without_ros_args
 
 _NAMESPACE = re.compile(r"^/?([A-Za-z_][A-Za-z0-9_]*)(/[A-Za-z_][A-Za-z0-9_]*)*/?$")
 
@@ -70,7 +70,13 @@ def _parse(argv):
 
 def main(args=None) -> int:
     argv = list(sys.argv if args is None else args)
-    options = _parse(remove_ros_args(argv)[1:])
+    if help_requested(argv):
+        _parse(["--help"])  # exits 0 with the usage
+    try:
+        options = _parse(without_ros_args(argv)[1:])
+    except RosArgumentsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     bag = Path(options.output) if options.output else (
         Path("runs") / datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ") / "bag")
     if bag.exists():

@@ -5,8 +5,13 @@ The four packages' nodes all use these, so the conventions live in one place.
 
 from __future__ import annotations
 
+import difflib
+import os
+import re
 import sys
-from collections.abc import Callable
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -14,6 +19,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
 
 from pt326_driver.bench.backends.base import BackendError
 from pt326_driver.ros.executors import make_executor
@@ -59,6 +65,93 @@ def status_name(node: Node) -> str:
     return f"pt326 {node.get_fully_qualified_name()}"
 
 
+class RosArgumentsError(ValueError):
+    """ROS arguments or a params file rcl refused; the message is one line saying which."""
+
+
+#: The arguments rcl takes after --ros-args (rcl/arguments.h), for "did you mean".
+ROS_FLAGS = ("--params-file", "--param", "-p", "--remap", "-r", "--enclave", "-e",
+             "--log-level", "--log-config-file", "--enable-rosout-logs",
+             "--disable-rosout-logs", "--enable-stdout-logs", "--disable-stdout-logs",
+             "--enable-external-lib-logs", "--disable-external-lib-logs")
+_RCL_PARSE = re.compile(r"Couldn't parse (?P<what>[^:']+): '(?P<arg>.*?)'\. Error: "
+                        r"(?P<why>.*?)(?:, at /.*)?$", re.DOTALL)
+
+
+def ros_arguments_problem(exc: Exception) -> str:
+    """rclpy's refusal of the ROS arguments (UnknownROSArgsError, RCLError) as one line."""
+    text = str(exc)
+    if type(exc).__name__ == "UnknownROSArgsError":
+        words = re.findall(r"'((?:[^'\\]|\\.)*)'", text) or [text]
+        hints = [f"did you mean {m[0]}?" for w in words if w.startswith("-")
+                 for m in [difflib.get_close_matches(w, ROS_FLAGS, n=1)] if m]
+        return (f"unknown ROS argument(s) after --ros-args: {' '.join(words)}"
+                f"{' (' + ' '.join(hints) + ')' if hints else ''}; see --help")
+    found = _RCL_PARSE.search(text)
+    if found and found["what"] == "params file":
+        path = found["arg"].removeprefix("--params-file").strip()
+        if not os.path.isfile(path):
+            return f"params file {path}: no such file"
+        why = " ".join(found["why"].split())
+        if why.startswith("Error opening YAML file"):
+            return f"params file {path}: cannot be opened"
+        return f"params file {path} is not a ROS params file: {why}"
+    if found:
+        return (f"bad ROS argument {found['arg']!r}: not a valid {found['what']} "
+                "(-p NAME:=VALUE, -r FROM:=TO)")
+    return " ".join(re.sub(r", at /\S+", "", text).split())
+
+
+@contextmanager
+def _stderr_held() -> Iterator[list[bytes]]:
+    """rcl prints its own lines on stderr when it refuses arguments (``Failed to parse global
+    arguments``): hold what is written to fd 2 meanwhile; the caller decides to replay it."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    held: list[bytes] = []
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield held
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            held.append(tmp.read())
+
+
+def _replay(held: list[bytes]) -> None:
+    if held and held[0]:
+        os.write(2, held[0])
+
+
+def ros_init(args=None, **init_kwargs) -> None:
+    """``rclpy.init``, its refusal of the ROS arguments or a params file raised as
+    :class:`RosArgumentsError` with one line (rcl's own lines are not shown then)."""
+    with _stderr_held() as held:
+        try:
+            rclpy.init(args=args if args is not None else sys.argv, **init_kwargs)
+            problem = None
+        except RuntimeError as exc:  # UnknownROSArgsError, RCLError
+            problem = ros_arguments_problem(exc)
+    if problem is not None:
+        raise RosArgumentsError(problem)
+    _replay(held)
+
+
+def without_ros_args(argv: list[str]) -> list[str]:
+    """``rclpy.utilities.remove_ros_args``, refusals raised as :class:`RosArgumentsError`."""
+    with _stderr_held() as held:
+        try:
+            rest, problem = remove_ros_args(argv), None
+        except RuntimeError as exc:
+            rest, problem = [], ros_arguments_problem(exc)
+    if problem is not None:
+        raise RosArgumentsError(problem)
+    _replay(held)
+    return rest
+
+
 def run_node(make_node: Callable[[], Node], args=None) -> int:
     """Spin one node until Ctrl-C / SIGTERM, then stop it in order (:mod:`.orderly_stop`).
 
@@ -70,14 +163,18 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
     process exits, are ignored. Exit status 0,
     or 1 if a step of the stop failed (said in one line each). Configuration errors raised
     while the node is built are printed as one line, not a traceback, and the process exits
-    with status 2.
+    with status 2; so are ROS arguments rcl refuses (``--param-file``, ``-p x``) and a params
+    file that is missing or not one (:func:`ros_init`).
     """
     stop = StopSignals().install()  # before init: a signal during start-up is a stop request
     node = None
     status = 0
     try:
-        rclpy.init(args=args if args is not None else sys.argv,
-                   signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            ros_init(args, signal_handler_options=SignalHandlerOptions.NO)
+        except RosArgumentsError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         context = rclpy.get_default_context()
         executor = None
         try:
