@@ -24,13 +24,15 @@ def bench_env(offset: int = 0) -> dict:
 class Proc:
     """One executable, its output (stdout and stderr) collected line by line."""
 
-    def __init__(self, exe: str, *args: str, env: dict, cwd: Path | None = None) -> None:
+    def __init__(self, exe: str, *args: str, env: dict, cwd: Path | None = None,
+                 **popen) -> None:
+        """``popen``: more of Popen's arguments (``start_new_session``, ``process_group``)."""
         self.name = exe
         self.lines: list[str] = []
         self._changed = threading.Condition()
         self.proc = subprocess.Popen([str(BIN / exe), *args], env=env, cwd=cwd,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True)
+                                     text=True, **popen)
         threading.Thread(target=self._read, daemon=True).start()
 
     def _read(self) -> None:

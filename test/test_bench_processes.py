@@ -31,7 +31,7 @@ def test_a_namespaced_bench_in_processes_is_recorded_and_reported(tmp_path):
     env = bench_env()
     ros = ["--ros-args", "-r", f"__ns:={ns}", "--params-file", str(PARAMS / "pt326.yaml")]
     bag = tmp_path / "run" / "bag"
-    procs = [Proc("record", "-o", str(bag), *ros, env=env)]
+    procs = [Proc("record", "-o", str(bag), "--progress", "1", *ros, env=env)]
     try:
         procs += [Proc(exe, *ros, env=env) for exe in ("driver", "calibration", "switching_pi")]
         # the loop is closed once the recorder sees samples, their temperatures and answers
@@ -67,7 +67,8 @@ def test_record_stops_on_sigterm_and_closes_a_readable_bag(tmp_path):
 
     bag = tmp_path / "bag"
     env = bench_env(3)
-    record = Proc("record", "-o", str(bag), "--namespace", "bench_t", env=env)
+    record = Proc("record", "-o", str(bag), "--namespace", "bench_t", "--progress", "1",
+                  env=env)
     try:
         record.wait_for(lambda line: line.startswith("record: ") and "messages" in line, 30)
         assert record.stop(signal.SIGTERM) == 0, record.output
@@ -137,8 +138,8 @@ def test_repeated_sigints_stop_the_driver_and_record_cleanly(tmp_path):
 
     env = bench_env(11)
     ns = ["--ros-args", "-r", f"__ns:=/twice_{os.getpid()}"]
-    procs = [Proc("driver", *ns, env=env), Proc("record", "-o", str(tmp_path / "bag"), *ns,
-                                                 env=env)]
+    procs = [Proc("driver", *ns, env=env),
+             Proc("record", "-o", str(tmp_path / "bag"), "--progress", "1", *ns, env=env)]
     try:
         procs[0].wait_for(lambda line: "driver up" in line, 60)
         procs[1].wait_for(lambda line: "messages" in line, 60)

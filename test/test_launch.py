@@ -183,3 +183,21 @@ def test_launch_arguments_outrank_the_params_file(tmp_path):
     out = "".join(lines) + rest
     assert "driver up: backend simulated, Ts 0.1 s, lock-step" in out, out
     assert proc.returncode == 0 and "Traceback" not in out, out
+
+
+def test_the_bench_stops_as_a_whole_when_the_driver_exits(tree):
+    """OnProcessExit on the driver's action -> one line (LogInfo) and Shutdown with the same
+    reason, from orderly_stop.driver_exit_line."""
+    handlers = calls(tree, "OnProcessExit")
+    assert len(handlers) == 1
+    kw = keywords(handlers[0])
+    assert kw["target_action"].id == "driver" and kw["on_exit"].id == "_bench_down"
+    driver = next(n for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                  and getattr(n.targets[0], "id", None) == "driver")
+    assert keywords(driver.value)["executable"].value == "driver"
+    bench_down = next(n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)
+                      and n.name == "_bench_down")
+    assert {c.func.id for c in calls(bench_down, "LogInfo") + calls(bench_down, "Shutdown")} \
+        == {"LogInfo", "Shutdown"}
+    assert calls(bench_down, "driver_exit_line")
+    assert calls(tree, "RegisterEventHandler")

@@ -220,3 +220,43 @@ def test_driver_shutdown_retries_when_0v_could_not_be_confirmed(driver_graph, ca
     driver.shutdown()  # not confirmed yet: tried again
     assert bench.calls[-2:] == [("write", 0.0), ("close",)]
     assert "driver stopped: heater at 0 V" in capfd.readouterr().err
+
+
+def test_the_line_a_bench_says_when_its_driver_exits():
+    from pt326_driver.ros.orderly_stop import driver_exit_line
+    assert driver_exit_line(2) == ("the driver exited with status 2 (its error line above says "
+                                   "why): stopping the whole bench, no node runs on without it")
+    assert driver_exit_line(0) == ("the driver exited with status 0: stopping the whole bench, "
+                                   "no node runs on without it")
+    assert driver_exit_line(-9) == ("the driver was killed by SIGKILL: stopping the whole "
+                                    "bench; it could not write 0 V, so switch the heater off at "
+                                    "the bench")
+
+
+def test_a_node_without_ready_to_stop_does_not_linger_and_one_that_is_never_ready_is_cut():
+    from pt326_driver.ros.orderly_stop import linger
+
+    class Context:
+        def ok(self):
+            return True
+
+    class Executor:
+        spins = 0
+
+        def spin_once(self, timeout_sec):
+            Executor.spins += 1
+
+    class Never:
+        def ready_to_stop(self):
+            return False
+
+    class Soon:
+        calls = 0
+
+        def ready_to_stop(self):
+            Soon.calls += 1
+            return Soon.calls > 3
+
+    assert linger(Executor(), Context(), object()) and Executor.spins == 0
+    assert linger(Executor(), Context(), Soon()) and Executor.spins == 3
+    assert not linger(Executor(), Context(), Never(), timeout=0.05)

@@ -16,17 +16,36 @@ params file, in one namespace.
 * DDS discovery stays on this machine (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) unless
   ``discovery_range`` says otherwise (``SUBNET``, ``SYSTEM_DEFAULT``, ``OFF``).
 
+When the driver exits (no DAQ, a bad parameter, Ctrl-C), the whole bench stops with one line
+saying why (``OnProcessExit`` -> ``Shutdown``): a controller without its driver would run on
+and say nothing. On a stop the recorder closes last, after the driver's final 0 V.
+
 Setpoints: ``ros2 topic pub --times 3 /bench2/setpoint std_msgs/msg/Float64 "{data: 45.0}"``
 (``--once`` reaches only the first subscriber it matches; ``-w 2 --once`` waits for both the
 controller and the recorder).
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
+from launch.actions import (
+    DeclareLaunchArgument,
+    LogInfo,
+    RegisterEventHandler,
+    SetEnvironmentVariable,
+    Shutdown,
+)
 from launch.conditions import IfCondition
+from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
+
+from pt326_driver.ros.orderly_stop import driver_exit_line
+
+
+def _bench_down(event, _context):
+    """The driver exited: one line saying why, and the whole bench stops."""
+    line = driver_exit_line(event.returncode)
+    return [LogInfo(msg=line), Shutdown(reason=line)]
 
 
 def generate_launch_description():
@@ -38,6 +57,10 @@ def generate_launch_description():
     # and rcl applies the sections in the order their keys first appear: the file's /** and
     # /**/driver, then /bench2/driver. (-p in ros_arguments would come before the files.)
     follow = ["-p", ["use_sim_time:=", sim_time]]  # record, console: no params file
+    driver = Node(package="pt326_driver", executable="driver", name="driver",
+                  namespace=namespace, output="screen", parameters=[params, {
+                      "backend": LaunchConfiguration("backend"), "lockstep": sim_time,
+                      "use_sim_time": False}])
     return LaunchDescription([
         DeclareLaunchArgument("backend", default_value="simulated",
                               choices=["simulated", "usb1208fs"],
@@ -59,10 +82,8 @@ def generate_launch_description():
                               description="ROS_AUTOMATIC_DISCOVERY_RANGE of the nodes"),
         SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE",
                                LaunchConfiguration("discovery_range")),
-        Node(package="pt326_driver", executable="driver", name="driver", namespace=namespace,
-             output="screen", parameters=[params, {
-                 "backend": LaunchConfiguration("backend"), "lockstep": sim_time,
-                 "use_sim_time": False}]),
+        driver,
+        RegisterEventHandler(OnProcessExit(target_action=driver, on_exit=_bench_down)),
         Node(package="pt326_driver", executable="calibration", name="calibration",
              namespace=namespace, output="screen",
              parameters=[params, {"use_sim_time": sim_time}]),

@@ -1,4 +1,8 @@
-"""What ``record`` says once a second about the bag it writes. Plain Python; no ROS."""
+"""What ``record`` says about the bag it writes, and how often. Plain Python; no ROS.
+
+A line a second on a terminal; once every 10 s when stdout is not one (``ros2 launch``'s
+screen output, a log file), so it does not bury the nodes' own lines.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +12,14 @@ def short_name(topic: str, namespace: str) -> str:
     prefix = namespace.rstrip("/") + "/"
     return topic[len(prefix):] if topic.startswith(prefix) and prefix != "/" else (
         topic.lstrip("/") if namespace in ("", "/") and topic.count("/") == 1 else topic)
+
+
+#: Seconds between two progress lines: on a terminal, and otherwise.
+TERMINAL_PERIOD_S, PIPE_PERIOD_S = 1.0, 10.0
+
+
+def progress_period(stdout_is_a_terminal: bool) -> float:
+    return TERMINAL_PERIOD_S if stdout_is_a_terminal else PIPE_PERIOD_S
 
 
 class RecordProgress:

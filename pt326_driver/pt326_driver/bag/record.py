@@ -3,10 +3,11 @@
 What a user of the virtual environment runs instead of ``ros2 bag record``: the graph's topics
 (``voltage``, ``temperature``, ``setpoint``, ``actuator_command``, ``applied_command``,
 ``active_region``, resolved in the node's namespace, and ``/diagnostics``) to a new bag, with a
-line a second of what it has written. Namespace aware: ``--namespace /bench2`` or
-``--ros-args -r __ns:=/bench2``. Messages are stamped with the node's clock (``--ros-args -p
-use_sim_time:=true`` for a lock-step bench). ``report BAG`` turns the bag into the figure and
-metrics.
+line a second of what it has written (every 10 s when stdout is not a terminal). Stopped, it
+closes the bag last, after the driver's final 0 V (``recorder_node.py``). Namespace aware:
+``--namespace /bench2`` or ``--ros-args -r __ns:=/bench2``. Messages are stamped with the
+node's clock (``--ros-args -p use_sim_time:=true`` for a lock-step bench). ``report BAG``
+turns the bag into the figure and metrics.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from pathlib import Path
 from rclpy.clock import Clock, ClockType
 
 from pt326_driver.bag.bag_io import GRAPH_TOPICS, STORAGE
-from pt326_driver.bag.progress_line import RecordProgress
+from pt326_driver.bag.progress_line import RecordProgress, progress_period
 from pt326_driver.bag.recorder_node import BagRecorderNode
 from pt326_driver.ros.node_help import help_requested
 from pt326_driver.ros.node_tools import RosArgumentsError, run_node, without_ros_args
@@ -30,13 +31,17 @@ _NAMESPACE = re.compile(r"^/?([A-Za-z_][A-Za-z0-9_]*)(/[A-Za-z_][A-Za-z0-9_]*)*/
 
 
 class RecordNode(BagRecorderNode):
-    """The recorder with a line a second on stdout (its bookkeeping: progress_line.py)."""
+    """The recorder with a line a second on stdout, once every 10 s when stdout is not a
+    terminal (its bookkeeping: progress_line.py)."""
 
-    def __init__(self, path: Path, storage: str = "mcap", **node_kwargs) -> None:
+    def __init__(self, path: Path, storage: str = "mcap", progress_s: float | None = None,
+                 **node_kwargs) -> None:
         super().__init__(path, storage=storage, node_name="record", **node_kwargs)
         self._progress = RecordProgress(self.get_namespace())
         self._began = time.monotonic()
-        self.create_timer(1.0, self._report, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        period = progress_s or progress_period(sys.stdout.isatty())
+        self.create_timer(period, self._report,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         names = ", ".join(self.bag.counts)
         print(f"record: writing {names} to {path} ({storage}); Ctrl-C or SIGTERM to stop",
               flush=True)
@@ -63,6 +68,9 @@ def _parse(argv):
     p.add_argument("--namespace", default=None,
                    help="the bench's namespace, e.g. /bench2 (same as --ros-args -r "
                         "__ns:=/bench2)")
+    p.add_argument("--progress", type=float, default=None, metavar="SECONDS",
+                   help="seconds between two progress lines (default: 1 on a terminal, 10 "
+                        "otherwise)")
     p.add_argument("--storage", choices=tuple(STORAGE), default="mcap",
                    help="bag storage (default: %(default)s)")
     return p.parse_args(argv)
@@ -84,13 +92,17 @@ def main(args=None) -> int:
               file=sys.stderr)
         return 2
     where = {}
+    if options.progress is not None and not 0.1 <= options.progress <= 3600:
+        print(f"error: --progress must be 0.1..3600 s, got {options.progress}",
+              file=sys.stderr)
+        return 2
     if options.namespace is not None:
         if not _NAMESPACE.match(options.namespace):
             print(f"error: --namespace {options.namespace!r} is not a ROS namespace "
                   "(e.g. /bench2)", file=sys.stderr)
             return 2
         where["namespace"] = "/" + options.namespace.strip("/")
-    return run_node(lambda: RecordNode(bag, options.storage, **where), args)
+    return run_node(lambda: RecordNode(bag, options.storage, options.progress, **where), args)
 
 
 if __name__ == "__main__":

@@ -3,11 +3,18 @@
 Messages are taken serialized (``raw=True``) and written as they are, stamped with the node's
 clock (sim time under ``use_sim_time``). ``ros2 bag record`` does the same job on a real ROS 2
 install; this node exists so that a run records itself where ``ros2 bag`` is not installed.
+
+It closes last: stopped by a signal (``ros2 launch`` sends every process its SIGINT at once),
+it goes on recording until no publisher of ``applied_command`` is left (the driver has written
+its final 0 V and its last status and gone) and a moment more for what is in flight, at most
+``orderly_stop.LINGER_S`` (a driver that runs on, or was killed and stays in the graph until
+its DDS lease ends). So a bag ends with the heater at 0 V.
 """
 
 from __future__ import annotations
 
 import importlib
+import time
 from pathlib import Path
 
 from rclpy.node import Node
@@ -22,8 +29,16 @@ def message_class(msgtype: str):
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
 
+#: What the recorder waits for on a stop: no publisher left on these (the driver's).
+CLOSES_AFTER = ("applied_command",)
+#: ... and then this long (s) for the messages in flight: the graph can tell the publisher is
+#: gone before the executor has taken its last messages.
+IN_FLIGHT_S = 0.2
+
+
 class BagRecorderNode(Node):
     shutdown_last = True  # an in-process graph stops it after the others, to keep their last words
+
     def __init__(self, path: str | Path, topics: dict[str, str] | None = None,
                  storage: str = "mcap", node_name: str = "bag_recorder",
                  **node_kwargs) -> None:
@@ -38,6 +53,20 @@ class BagRecorderNode(Node):
         self._resolved = {name: sub.topic_name for name, sub in subs.items()}
         self.bag = BagWriter(path, {self._resolved[n]: t for n, t in topics.items()}, storage)
         self.subscriptions_by_topic = subs
+        self._waited_for = [sub.topic_name for name, sub in subs.items()
+                            if name in CLOSES_AFTER]
+        self._alone_since: float | None = None
+
+    def ready_to_stop(self) -> bool:
+        """After a stop signal (``orderly_stop.linger``): True once the driver's publishers
+        have been gone for IN_FLIGHT_S."""
+        now = time.monotonic()
+        if any(self.count_publishers(t) > 0 for t in self._waited_for):
+            self._alone_since = None
+            return False
+        if self._alone_since is None:
+            self._alone_since = now
+        return now - self._alone_since >= IN_FLIGHT_S
 
     def _on_message(self, name: str, data: bytes) -> None:
         if not self.bag.closed:

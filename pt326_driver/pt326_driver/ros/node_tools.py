@@ -25,6 +25,7 @@ from pt326_driver.bench.backends.base import BackendError
 from pt326_driver.ros.executors import make_executor
 from pt326_driver.ros.orderly_stop import (
     StopSignals,
+    linger,
     report,
     shut_down_ros,
     spin_until_stopped,
@@ -186,6 +187,9 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
                 return 2
             executor.add_node(node)
             spin_until_stopped(executor, context, stop)
+            if stop.requested is not None:
+                stop.stopping = True  # no KeyboardInterrupt in the linger: it is bounded
+                linger(executor, context, node)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass  # a callback stuck past the third signal, or ROS shut down from elsewhere
         finally:

@@ -10,6 +10,8 @@ failed::
 
     signal          -> a stop request (a flag; nothing is torn down in the handler)
     stop spinning   -> the spin loop sees the flag within POLL_S and returns
+    linger          -> a node that closes last (a recorder: ``ready_to_stop()``) spins on
+                       until the nodes it records have stopped, at most LINGER_S
     stop timers     -> every timer of the node cancelled: no callback after this
     node.shutdown() -> the node's own last words: the driver writes 0 V, confirms it and says so
     destroy         -> the node is removed from the executor and destroyed
@@ -27,12 +29,17 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+import time
 
 #: Longest the spin loop waits before it looks at the stop flag again (s).
 POLL_S = 0.1
 #: Signals before a stuck spin loop is interrupted by force.
 FORCE_AFTER = 3
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: Longest a node that closes last waits for the others after a stop signal (s): under
+#: ``ros2 launch`` every process gets the SIGINT at once, and a recorder that closed at once
+#: would miss the driver's final 0 V; launch escalates to SIGTERM after 5 s.
+LINGER_S = 3.0
 
 
 class StopSignals:
@@ -81,6 +88,34 @@ def spin_until_stopped(executor, context, stop: StopSignals) -> None:
     """Spin until a stop signal, or until ROS is shut down from elsewhere."""
     while stop.requested is None and context.ok():
         executor.spin_once(timeout_sec=POLL_S)
+
+
+def linger(executor, context, node, timeout: float = LINGER_S) -> bool:
+    """After a stop signal: keep spinning a node that has ``ready_to_stop()`` (a recorder)
+    until it is ready (the nodes it waits for have stopped) or ``timeout``; True if ready.
+    A node without it stops at once."""
+    ready = getattr(node, "ready_to_stop", None)
+    if ready is None:
+        return True
+    deadline = time.monotonic() + timeout
+    while context.ok() and not ready():
+        if time.monotonic() > deadline:
+            return False
+        executor.spin_once(timeout_sec=POLL_S / 2)
+    return True
+
+
+def driver_exit_line(returncode: int | None) -> str:
+    """The one line a bench says when its driver exits and it stops as a whole (the launch
+    file, and whatever else runs a driver beside other nodes)."""
+    if returncode is not None and returncode < 0:
+        name = signal.Signals(-returncode).name if -returncode in signal.valid_signals() \
+            else f"signal {-returncode}"
+        return (f"the driver was killed by {name}: stopping the whole bench; it could not "
+                "write 0 V, so switch the heater off at the bench")
+    why = "" if returncode in (0, None) else " (its error line above says why)"
+    return (f"the driver exited with status {returncode}{why}: stopping the whole bench, no "
+            "node runs on without it")
 
 
 def stop_node(node, executor=None) -> list[str]:
