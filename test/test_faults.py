@@ -7,6 +7,7 @@ records every value written to the simulated DAQ output.
 import math
 import os
 import random
+import re
 import resource
 import signal
 import subprocess
@@ -222,6 +223,61 @@ def test_a_partly_bad_driver_parameter_set_is_refused_whole(rig_factory):
     assert list(rig.driver.get_parameter("output_limits").value) == [0.0, 4.095]
     result = rig.call(client.set_parameters([Parameter("output_limits", value=[0.0, 3.0])]))
     assert result.results[0].successful and rig.driver.interlock.config.output_max == 3.0
+
+
+def test_a_calibration_changed_into_another_curve_stops_the_heater_within_a_second(
+        rig_factory):
+    """Issue 22: `ros2 param set /calibration coefficients "[1.0, 2.0]"` is refused, naming the
+    test it failed; eq. (1) 5 degC low is a plausible curve, so it is accepted (the loop would
+    heat the bench 5 degC past its setpoint, under the trip), and then
+    the driver's cross-check (its own conversion against the published temperature) writes 0 V
+    within a second of samples, latched, its status naming both values; reset_trip works only
+    once the calibrations agree again."""
+    rig = rig_factory()
+    rig.start({"actuator_command": 1, "setpoint": 1})
+    rig.setpoint(45.0)
+    rig.run(30.0)
+    assert rig.applied[-1] > 0.5 and not rig.driver.interlock.tripped
+    client = AsyncParameterClient(rig.probe, "calibration")
+    assert rig.graph.spin_until(client.services_are_ready, timeout=10)
+    nonsense = rig.call(client.set_parameters([Parameter("coefficients", value=[1.0, 2.0])]))
+    assert not nonsense.results[0].successful
+    assert nonsense.results[0].reason == ("the calibration maps -3.0..8.0 V to -1.0..10.0 degC,"
+                                          " outside the plausible 0..100 degC")
+    offset = [0.072, -0.3033, 2.2459, 38.1792 - 5.0]
+    n = len(rig.applied)
+    result = rig.call(client.set_parameters([Parameter("coefficients", value=offset)]))
+    assert result.results[0].successful
+    rig.run(2.0)
+    after = rig.applied[n:]
+    zero_from = next(i for i, u in enumerate(after) if u == 0.0)
+    assert 9 <= zero_from <= 13  # a second of disagreeing samples (10), and the lag
+    assert all(u == 0.0 for u in after[zero_from:])
+    assert min(rig.commands[-10:]) > 0.5  # while the controller, misled, asks for heat
+    assert rig.driver.interlock.tripped
+    rig.graph.spin_for(1.1)  # a diagnostics period
+    err = rig.status("pt326 /driver")[-1]
+    values = {kv.key: kv.value for kv in err.values}
+    assert err.level == DiagnosticStatus.ERROR
+    said = re.match(r"temperature cross-check: temperature says ([\d.]+) degC, the driver's "
+                    r"conversion of the measured signal ([\d.]+) degC", err.message)
+    # the closest of the driver's last 5 conversions: less than 5 degC apart while heating
+    assert said and float(said[1]) == pytest.approx(float(said[2]) - 5.0, abs=1.0)
+    now = float(values["published_temperature_degC"]), float(values["temperature_degC"])
+    assert now[0] == pytest.approx(now[1] - 5.0, abs=0.3)  # and what they are now
+    reset = rig.probe.create_client(Trigger, "/driver/reset_trip")
+    assert rig.graph.spin_until(reset.service_is_ready, timeout=10)
+    answer = rig.call(reset.call_async(Trigger.Request()))
+    assert not answer.success and "make the calibrations equal" in answer.message
+    result = rig.call(client.set_parameters([Parameter("coefficients",
+                                                       value=[0.072, -0.3033, 2.2459,
+                                                              38.1792])]))
+    assert result.results[0].successful
+    rig.run(0.5)
+    answer = rig.call(reset.call_async(Trigger.Request()))
+    assert answer.success and not rig.driver.interlock.tripped
+    rig.run(10.0)
+    assert max(rig.applied[-50:]) > 0.5  # control resumes
 
 
 def test_runaway_plant_trips_and_stays_tripped_until_reset_when_cool(rig_factory):
