@@ -80,3 +80,50 @@ def test_command_source_obeys_only_the_named_node(rig_factory):  # noqa: F811
     assert rig.backend.writes[-1] == 3.0
     bad = rig.call(client.set_parameters([Parameter("command_source", value="not a node")]))
     assert not bad.results[0].successful and "command_source" in bad.results[0].reason
+
+
+ROGUE = """
+import sys, rclpy
+from rclpy.node import Node
+from std_msgs.msg import Float64
+rclpy.init()
+node = Node(sys.argv[1], namespace=sys.argv[2])  # a hidden name, as `ros2 topic pub` has
+pub = node.create_publisher(Float64, "actuator_command", 10)
+node.create_timer(0.1, lambda: pub.publish(Float64(data=4.0)))
+print("rogue up", flush=True)
+rclpy.spin(node)
+"""
+
+
+def test_a_rogue_in_another_process_is_named_in_the_error_line_and_the_status(tmp_path):
+    """A publisher from another process is known to DDS before the ROS graph names its node
+    (`_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_` for a moment). The driver writes 0 V at
+    once, and its ERROR line and status say who it is, as `ros2 topic pub`'s hidden node
+    (`/_ros2cli_<pid>`) would be named; its status says why it holds 0 V: two commanders."""
+    import os
+    import sys
+
+    from bench_processes import Proc, bench_env
+
+    env = bench_env(31)
+    ns = f"/rogue_{os.getpid()}"
+    rogue_name = f"_ros2cli_{os.getpid()}"
+    script = tmp_path / "rogue.py"
+    script.write_text(ROGUE)
+    ros = ["--ros-args", "-r", f"__ns:={ns}"]
+    procs = [Proc("driver", *ros, env=env), Proc("switching_pi", *ros, env=env)]
+    try:
+        procs[0].wait_for(lambda line: "driver up" in line, 60)
+        procs.append(Proc(os.path.basename(sys.executable), str(script), rogue_name, ns,
+                          env=env))
+        line = procs[0].wait_for(lambda line: "commanders on actuator_command" in line, 60)
+        assert "[ERROR]" in line and f"{ns}/{rogue_name}" in line and f"{ns}/switching_pi" in line
+        assert "UNKNOWN" not in line and line.count("two commanders") == 1
+        for proc in procs:
+            assert proc.stop() in (0, -2), proc.output
+    finally:
+        for proc in procs:
+            proc.kill()
+    driver = procs[0].output
+    after_block = driver[driver.index("two commanders"):]
+    assert "UNKNOWN" not in driver and "no actuator_command for" not in after_block, driver
