@@ -46,6 +46,7 @@ from pt326_driver.bench.backends.base import Backend, BackendError
 from pt326_driver.bench.calibration_node import CalibrationNode
 from pt326_driver.bench.driver_node import DriverNode
 from pt326_driver.ros.in_process_graph import InProcessGraph, wait_for_subscribers
+from pt326_driver.ros.orderly_stop import driver_failure_line, raised_by
 from pt326_driver.ros.params_files import (
     ParamsFileError,
     node_values,
@@ -57,6 +58,10 @@ SAMPLE_TOPICS = ("voltage", "temperature", "actuator_command", "active_region")
 TITLES = {"simulated": "Switching PI control of the PT326 (simulated)",
           "simulated real time": "Switching PI control of the PT326 (simulated, real time)",
           "usb1208fs": "Switching PI control of the PT326 (USB-1208FS)"}
+
+
+class DriverDied(RuntimeError):
+    """The driver died mid-run (a callback of it raised); the graph was stopped, 0 V first."""
 
 
 @dataclass
@@ -112,7 +117,9 @@ def run_closed_loop(output_dir: str | Path, profile: SetpointProfile,
     ``progress(LiveStatus)`` is called every tenth of the profile (lock-step) or every wall
     second (real time). With ``stop_on_signals``, Ctrl-C/SIGTERM end the run early but in
     order: heater to 0 V, every message so far in the bag, and the analysis of what was
-    recorded. A bench that cannot be opened raises BackendError (nothing was heated).
+    recorded. A bench that cannot be opened raises BackendError (nothing was heated); a driver
+    that dies mid-run (a callback of it raises) stops the whole graph, its 0 V first, and
+    raises :class:`DriverDied` with the one line to say.
     ``console``: the options of ``console.graph.add_console`` to watch the run live in a
     browser. ``network``: :class:`InProcessGraph`'s ``discovery`` and ``domain_id`` (default:
     discovery off, nothing outside this process hears the graph or is heard by it).
@@ -128,8 +135,15 @@ def run_closed_loop(output_dir: str | Path, profile: SetpointProfile,
             from pt326_control.console.graph import add_console, announce
             print(announce(add_console(graph, **console)[1]), flush=True)
         run = _lockstep_run if bench.lockstep else _real_time_run
-        samples, sim_s, interrupted = run(graph, bench, bag, profile, params_file, controller,
-                                          progress or (lambda status: None))
+        try:
+            samples, sim_s, interrupted = run(graph, bench, bag, profile, params_file,
+                                              controller, progress or (lambda status: None))
+        except Exception as exc:  # the bench stops as a whole when its driver dies
+            driver = next((n for n in graph.nodes if isinstance(n, DriverNode)), None)
+            if driver is None or not raised_by(exc, driver, driver.loop, driver.loop.backend,
+                                               driver.loop.interlock):
+                raise
+            raise DriverDied(driver_failure_line(exc)) from exc  # leaving: graph.close()
     wall = time.monotonic() - started
     report = write_report(load_run(bag), output_dir, TITLES[bench.kind], extra={
         "profile": {"times_s": profile.times, "setpoints_degC": profile.values,
@@ -373,6 +387,9 @@ def main(argv=None) -> int:
         # refuse, or the console's port taken
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except DriverDied as exc:  # the graph is down, the heater at 0 V; the bag up to here
+        print(f"error: {exc}; the bag up to then: {out / 'bag'}", file=sys.stderr)
+        return 1
     if args.output_dir is None:
         latest = Path("runs") / "latest"
         if latest.is_symlink() or not latest.exists():

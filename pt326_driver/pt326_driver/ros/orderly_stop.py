@@ -118,6 +118,25 @@ def driver_exit_line(returncode: int | None) -> str:
             "node runs on without it")
 
 
+def driver_failure_line(exc: BaseException) -> str:
+    """The one line when a driver that runs inside a process dies of an exception (its
+    callback raised): the process stops its whole graph, the driver's stop first (0 V)."""
+    return (f"the driver failed ({type(exc).__name__}: {exc}): stopping the whole bench, "
+            "the driver's stop first (0 V)")
+
+
+def raised_by(exc: BaseException, *objects) -> bool:
+    """True if ``exc`` was raised inside a method of one of ``objects`` (a frame of its
+    traceback has one of them as ``self``): which node of an in-process graph died."""
+    ids = {id(o) for o in objects}
+    tb = exc.__traceback__
+    while tb is not None:
+        if id(tb.tb_frame.f_locals.get("self")) in ids:
+            return True
+        tb = tb.tb_next
+    return False
+
+
 def stop_node(node, executor=None) -> list[str]:
     """The stop sequence for one node (see the module's docstring); returns one line per step
     that failed (empty: all done). Safe to call twice: done steps are not repeated."""
