@@ -362,6 +362,9 @@ def test_sigint_leaves_the_heater_off_and_the_bag_readable(tmp_path):
     assert len(msgs["/temperature"]) == n and len(msgs["/actuator_command"]) == n
     assert msgs["/applied_command"][-1][1].data == 0.0
     assert max(m.data for _, m in msgs["/applied_command"]) > 1.0  # it was heating
+    t_last, last = [(t, s) for t, m in msgs["/diagnostics"] for s in m.status
+                    if s.hardware_id == "/driver"][-1]
+    assert last.message == "stopped: heater at 0 V" and t_last >= msgs["/applied_command"][-1][0]
 
 
 def rss_mb():

@@ -57,6 +57,19 @@ class BagRecorderNode(Node):
                             if name in CLOSES_AFTER]
         self._alone_since: float | None = None
 
+    def mark(self) -> dict[str, int]:
+        """The counts so far, for :meth:`has_final_words`."""
+        return dict(self.bag.counts)
+
+    def has_final_words(self, mark: dict[str, int]) -> bool:
+        """In one process (``InProcessGraph.close``): True once, since ``mark``, an
+        ``applied_command`` (the driver's final 0 V) and a later ``/diagnostics`` message (its
+        last status) are in the bag; True at once when this recorder records neither."""
+        counts = self.bag.counts
+        applied = [t for t in self._waited_for if t in counts]
+        diagnostics = [t for t in counts if t.endswith("/diagnostics")]
+        return all(counts[t] > mark.get(t, 0) for t in applied + diagnostics)
+
     def ready_to_stop(self) -> bool:
         """After a stop signal (``orderly_stop.linger``): True once the driver's publishers
         have been gone for IN_FLIGHT_S."""

@@ -41,6 +41,9 @@ from pt326_driver.ros.executors import executor_kind, make_executor
 
 #: The hidden node that carries a graph's one /clock subscription.
 CLOCK_NODE = "_pt326_clock"
+#: Longest :meth:`InProcessGraph.close` waits for its recorders to receive the final words of
+#: the nodes stopped before them (s).
+FINAL_WORDS_S = 3.0
 
 
 class InProcessGraph:
@@ -146,7 +149,8 @@ class InProcessGraph:
         """Shut every node down (the driver writes 0 V, a recorder closes its bag), then ROS.
 
         Each node's shutdown runs even if another's fails: drivers first (the heater), then
-        the rest, then, after the messages in flight have arrived, recorders.
+        the rest, then, once the recorders have received the drivers' final 0 V and a status
+        after it (``has_final_words``; at most FINAL_WORDS_S), recorders.
         """
         if self._closed:
             return
@@ -165,11 +169,16 @@ class InProcessGraph:
                 except Exception as exc:
                     errors.append(exc)
 
+        marks = [(r, r.mark()) for r in last if hasattr(r, "mark")]
         shut(first)
         shut(middle)
         if last:
-            try:
-                self.spin_for(0.3)  # let recorders take what is in flight (the final 0 V)
+            try:  # recorders take what is in flight: the drivers' final 0 V and last status
+                deadline = time.monotonic() + FINAL_WORDS_S  # (a stop request or not)
+                while (not all(r.has_final_words(m) for r, m in marks)
+                       and time.monotonic() < deadline):
+                    self.executor.spin_once(timeout_sec=0.01)
+                self.spin_for(0.05)  # and what came with them
             except Exception as exc:
                 errors.append(exc)
         shut(last)
