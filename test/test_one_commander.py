@@ -95,7 +95,7 @@ rclpy.spin(node)
 """
 
 
-def test_a_rogue_in_another_process_is_named_in_the_error_line_and_the_status(tmp_path):
+def test_a_rogue_in_another_process_is_named_in_the_error_line(tmp_path):
     """A publisher from another process is known to DDS before the ROS graph names its node
     (`_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_` for a moment). The driver writes 0 V at
     once, and its ERROR line and status say who it is, as `ros2 topic pub`'s hidden node
