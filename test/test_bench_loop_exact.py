@@ -394,3 +394,26 @@ def test_a_trip_whose_zero_volts_fails_logs_the_fault_in_that_answer():
     b.write_output = write
     tick = loop.step(0.1)
     assert [lvl for lvl, _ in tick.logs] == ["error", "error"] and loop.fault == "write failed"
+
+
+def test_while_two_commanders_block_the_status_says_so_and_the_watchdog_keeps_quiet():
+    """Issue 22: the driver held 0 V for two commanders and said `no actuator_command for 89
+    samples`, though commands arrived the whole time."""
+    b = Bench()
+    loop = make(b)
+    loop.start(0.0)
+    loop.command(3.0, 0.0)
+    loop.commanders(["/rogue", "/switching_pi"])
+    logs = []
+    for k in range(1, 90):
+        loop.command(2.0, 0.1 * k)  # ignored
+        logs += loop.step(0.1 * k).logs
+    assert logs == [] and not loop.interlock.watchdog_expired
+    health = loop.health()
+    assert (health.level, health.message) == (
+        ERROR, "holding 0 V: two commanders on actuator_command (/rogue, /switching_pi): "
+               "obeying none until one is left")
+    loop.commanders(["/switching_pi"])  # the rogue leaves: 0 V until a fresh command ...
+    logs = [line for k in range(90, 93) for line in loop.step(0.1 * k).logs]
+    assert logs == [("warn", "no actuator_command for 3 samples: heater held at 0 V")]
+    assert set(b.writes()[-5:]) == {0.0}  # ... and the watchdog counts from the change

@@ -201,3 +201,29 @@ def test_the_bench_stops_as_a_whole_when_the_driver_exits(tree):
         == {"LogInfo", "Shutdown"}
     assert calls(bench_down, "driver_exit_line")
     assert calls(tree, "RegisterEventHandler")
+
+
+def test_ros2_launch_stops_the_bench_when_the_driver_exits(tmp_path):
+    """Issue 22: `backend:=usb1208fs` with no DAQ attached. The driver says why and exits 2;
+    the launch then stops calibration and switching_pi too, with one line saying why, instead
+    of leaving them running with nothing to say the bench is dead."""
+    ros2 = ros2_launch_or_skip()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(1 + (os.getpid() + 19) % 101),
+               PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([ros2, "launch", "pt326_control", "bench.launch.py",
+                             f"namespace:=/nodaq_{os.getpid()}", "backend:=usb1208fs"],
+                            cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        out, _ = proc.communicate(timeout=90)  # it ends by itself: no signal is sent
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, _ = proc.communicate()
+        raise AssertionError(f"the bench ran on without its driver:\n{out}") from None
+    assert "the driver exited with status 2 (its error line above says why): stopping the "\
+        "whole bench" in out, out
+    assert out.count("stopping the whole bench") == 1, out
+    assert "Traceback" not in out, out
+    for node in ("calibration", "switching_pi"):
+        assert re.search(rf"\[{node}-\d+\]: process has finished cleanly", out) or \
+            re.search(rf"\[INFO\] \[{node}-\d+\]: process has finished", out), out

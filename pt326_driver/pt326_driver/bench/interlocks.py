@@ -181,8 +181,10 @@ class HeaterInterlock:
         return True
 
     def sample_passed(self) -> None:
-        """One sample went by (the watchdog counts these)."""
-        self.samples_since_command += 1
+        """One sample went by (the watchdog counts these, except while commands are blocked:
+        then the block, not a missing command, holds 0 V)."""
+        if not self.commands_blocked:
+            self.samples_since_command += 1
 
     def signal_plausible(self, v: float) -> bool:
         lo, hi = self.config.signal_limits
