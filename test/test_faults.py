@@ -19,6 +19,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -245,9 +246,16 @@ def test_a_calibration_changed_into_another_curve_stops_the_heater_within_a_seco
     assert nonsense.results[0].reason == ("the calibration maps -3.0..8.0 V to -1.0..10.0 degC,"
                                           " outside the plausible 0..100 degC")
     offset = [0.072, -0.3033, 2.2459, 38.1792 - 5.0]
+    logs = []
+    rig.probe.create_subscription(Log, "/rosout", logs.append, 100)
     n = len(rig.applied)
     result = rig.call(client.set_parameters([Parameter("coefficients", value=offset)]))
     assert result.results[0].successful
+    assert rig.graph.spin_until(lambda: any(m.name == "calibration" for m in logs), 5)
+    warned = [m for m in logs if m.name == "calibration"]
+    assert warned[0].level == Log.WARN and warned[0].msg.startswith(
+        "calibration changed from [0.072, -0.3033, 2.2459, 38.1792] to [0.072, -0.3033, "
+        "2.2459, 33.1792]: -3 V 26.8 -> 21.8, 0 V 38.2 -> 33.2")
     rig.run(2.0)
     after = rig.applied[n:]
     zero_from = next(i for i, u in enumerate(after) if u == 0.0)
