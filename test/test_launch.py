@@ -152,6 +152,14 @@ def test_ros2_launch_starts_a_namespaced_bench_that_records_and_stops_cleanly(tm
     assert report_main([str(bags[0])]) == 0
     metrics = json.loads((bags[0].parent / "metrics.json").read_text())
     assert metrics["namespace"] == ns and metrics["steps"][-1]["to_degC"] == 40.0
+    # the bag ends with the heater at 0 V: the recorder closed after the driver's last words
+    from test_bench_stop import bag_in_order
+    messages = bag_in_order(bags[0], {f"{ns}/applied_command", "/diagnostics"})
+    applied = [(t, m.data) for t, topic, m in messages if topic.endswith("applied_command")]
+    assert max(v for _, v in applied) > 0.5 and applied[-1][1] == 0.0, applied[-5:]
+    last_t, last = [(t, st) for t, topic, m in messages if topic == "/diagnostics"
+                    for st in m.status if st.hardware_id == f"{ns}/driver"][-1]
+    assert last.message == "stopped: heater at 0 V" and last_t >= applied[-1][0]
 
 
 def test_launch_arguments_outrank_the_params_file(tmp_path):
@@ -186,8 +194,8 @@ def test_launch_arguments_outrank_the_params_file(tmp_path):
 
 
 def test_the_bench_stops_as_a_whole_when_the_driver_exits(tree):
-    """OnProcessExit on the driver's action -> one line (LogInfo) and Shutdown with the same
-    reason, from orderly_stop.driver_exit_line."""
+    """OnProcessExit on the driver's action -> one line (LogInfo) and the Shutdown event with
+    the same reason, from orderly_stop.driver_exit_line."""
     handlers = calls(tree, "OnProcessExit")
     assert len(handlers) == 1
     kw = keywords(handlers[0])
@@ -197,8 +205,8 @@ def test_the_bench_stops_as_a_whole_when_the_driver_exits(tree):
     assert keywords(driver.value)["executable"].value == "driver"
     bench_down = next(n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)
                       and n.name == "_bench_down")
-    assert {c.func.id for c in calls(bench_down, "LogInfo") + calls(bench_down, "Shutdown")} \
-        == {"LogInfo", "Shutdown"}
+    assert [c.func.id for c in calls(bench_down, "LogInfo") + calls(bench_down, "EmitEvent")
+            + calls(bench_down, "Shutdown")] == ["LogInfo", "EmitEvent", "Shutdown"]
     assert calls(bench_down, "driver_exit_line")
     assert calls(tree, "RegisterEventHandler")
 
@@ -223,6 +231,7 @@ def test_ros2_launch_stops_the_bench_when_the_driver_exits(tmp_path):
     assert "the driver exited with status 2 (its error line above says why): stopping the "\
         "whole bench" in out, out
     assert out.count("stopping the whole bench") == 1, out
+    assert "was required: shutting down" not in out, out  # one line, ours
     assert "Traceback" not in out, out
     for node in ("calibration", "switching_pi"):
         assert re.search(rf"\[{node}-\d+\]: process has finished cleanly", out) or \

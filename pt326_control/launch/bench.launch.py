@@ -17,8 +17,9 @@ params file, in one namespace.
   ``discovery_range`` says otherwise (``SUBNET``, ``SYSTEM_DEFAULT``, ``OFF``).
 
 When the driver exits (no DAQ, a bad parameter, Ctrl-C), the whole bench stops with one line
-saying why (``OnProcessExit`` -> ``Shutdown``): a controller without its driver would run on
-and say nothing. On a stop the recorder closes last, after the driver's final 0 V.
+saying why (``OnProcessExit`` -> the ``Shutdown`` event with that reason): a controller
+without its driver would run on and say nothing. On a stop the recorder closes last, after
+the driver's final 0 V.
 
 Setpoints: ``ros2 topic pub --times 3 /bench2/setpoint std_msgs/msg/Float64 "{data: 45.0}"``
 (``--once`` reaches only the first subscriber it matches; ``-w 2 --once`` waits for both the
@@ -28,13 +29,14 @@ controller and the recorder).
 from launch import LaunchDescription
 from launch.actions import (
     DeclareLaunchArgument,
+    EmitEvent,
     LogInfo,
     RegisterEventHandler,
     SetEnvironmentVariable,
-    Shutdown,
 )
 from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
@@ -45,7 +47,9 @@ from pt326_driver.ros.orderly_stop import driver_exit_line
 def _bench_down(event, _context):
     """The driver exited: one line saying why, and the whole bench stops."""
     line = driver_exit_line(event.returncode)
-    return [LogInfo(msg=line), Shutdown(reason=line)]
+    # the Shutdown event itself: launch's Shutdown action would add a line of its own
+    # ("process[driver-1] was required: shutting down launched system")
+    return [LogInfo(msg=line), EmitEvent(event=Shutdown(reason=line))]
 
 
 def generate_launch_description():
