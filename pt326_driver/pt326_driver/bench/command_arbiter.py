@@ -24,7 +24,10 @@ on a shared network (a second controller, a stray ``ros2 topic pub``), not again
 Names. DDS can tell the driver about a publisher before the ROS graph knows its node: the
 graph then gives ``_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_`` for it for a moment (a
 ``ros2 topic pub`` shows a moment later as its hidden node, ``/_ros2cli_14499``). The block
-does not wait for the name (0 V at once), but the ERROR line does: it is said once every
+does not wait for the name (0 V at once; a publisher DDS has matched with the driver's
+subscription but the graph does not list at all yet counts as one unnamed, measured: 0.9 s
+for a ``ros2 topic pub`` in real time, its 4 V obeyed meanwhile before this), but the ERROR
+line does: it is said once every
 publisher is named (the node asks the graph again at every sample meanwhile,
 :attr:`CommandArbiter.naming_pending`), or after :data:`NAMING_PATIENCE` looks without.
 
@@ -40,6 +43,8 @@ from collections.abc import Sequence
 #: a ROS node name, optionally with its namespace (``switching_pi``, ``/bench2/switching_pi``)
 #: What the ROS graph gives for an endpoint whose node it does not know yet (rmw's words).
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
+#: A publisher DDS has matched but the graph does not list yet, as the graph names the unknown.
+UNNAMED_PUBLISHER = "_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_"
 #: Looks at the graph (one per sample while names are pending) before the ERROR line is said
 #: with the names it has.
 NAMING_PATIENCE = 20
@@ -98,8 +103,8 @@ class CommandArbiter:
                 self._reported = self.publishers
                 return [("error", f"{self.problem()}: heater at 0 V")]
             return []
-        self._reported, self._unnamed_looks = None, 0
-        if was:
+        reported, self._reported, self._unnamed_looks = self._reported, None, 0
+        if was and reported is not None:  # "again" only after the block was said
             who = self.publishers[0] if self.publishers else "none"
             return [("info", f"one commander on actuator_command again ({who}): heater off "
                              "until its next command")]

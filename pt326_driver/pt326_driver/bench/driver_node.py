@@ -29,7 +29,12 @@ from std_srvs.srv import Trigger
 from pt326_driver.bench.backends.base import Backend
 from pt326_driver.bench.bench_loop import BenchLoop, Tick
 from pt326_driver.bench.calibration import change_report
-from pt326_driver.bench.command_arbiter import CommandArbiter, node_fqn, qualified
+from pt326_driver.bench.command_arbiter import (
+    UNNAMED_PUBLISHER,
+    CommandArbiter,
+    node_fqn,
+    qualified,
+)
 from pt326_driver.bench.driver_parameters import (
     BACKENDS,
     PARAMETERS,
@@ -170,6 +175,8 @@ class DriverNode(Node):
         another number of publishers than DDS has matched (it can lag the matching)."""
         commanders = self._publisher_names(self._command_topic)
         self._commanders_seen = len(commanders)
+        # matched by DDS but not in the graph yet: a publisher all the same, name unknown
+        commanders += [UNNAMED_PUBLISHER] * max(0, self._commanders_matched - len(commanders))
         self._publish(self.loop.commanders(commanders, self._publisher_names(self._voltage_topic),
                                            self.get_fully_qualified_name()))
 
