@@ -50,7 +50,7 @@ def _parse(argv):
         prog="tune",
         description="A controller law's parameters (PI gains per region, and the law's "
                     "model where it has one) from the models `identify` wrote, to a "
-                    "specification (default: the paper's rise < 4 s, overshoot < 10 %%, "
+                    "specification (default: the paper's rise < 4 s, overshoot < 10 %, "
                     "neighbouring gains close); checked on the discretised linear loop "
                     "(python-control) and in closed loop with actuator saturation, on the "
                     "simulated PT326 for a PT326 recording, on the identified models "
