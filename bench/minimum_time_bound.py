@@ -68,19 +68,14 @@ from pt326_control.setpoint_profile import SetpointProfile, paper_experiment
 from pt326_control.step_metrics import step_metrics
 from pt326_driver.bench.calibration import Calibration
 from pt326_sim.plant import PT326Plant, plant_with
+from pt326_sim.units import NAMED_UNITS
 
 TS = 0.1
 OVERSHOOT_PCT = 1.0
 RESOLUTION = 0.01
-#: The plants of the comparison: the one everything was tuned on, the mismatched one of issue 13,
-#: and one that no parameter was tuned on.
-PLANTS = {
-    "default plant": {},
-    "mismatched plant (position 3, throttle 60 deg)": {"sensor_position": 3,
-                                                        "throttle_deg": 60.0},
-    "untuned plant (ambient 22 degC, throttle 30 deg, position 2)": {
-        "ambient_temperature": 22.0, "throttle_deg": 30.0, "sensor_position": 2},
-}
+#: The plants of the comparison (pt326_sim.units): the one everything was tuned on, the
+#: mismatched one of issue 13, and one that no parameter was tuned on.
+PLANTS = {unit.label: dict(unit.overrides) for unit in NAMED_UNITS}
 
 
 @dataclass(frozen=True)

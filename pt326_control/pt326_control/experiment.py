@@ -52,6 +52,7 @@ from pt326_driver.ros.params_files import (
     read_params_file,
     shared_value_problems,
 )
+from pt326_sim.plant_file import PlantFileError, read_plant_file
 
 SAMPLE_TOPICS = ("voltage", "temperature", "actuator_command", "active_region")
 TITLES = {"simulated": "Switching PI control of the PT326 (simulated)",
@@ -252,6 +253,10 @@ def _parse(argv):
     p.add_argument("--throttle", type=float, default=None,
                    help="simulated bench: throttle angle, deg, 20..90 (default: the "
                         "parameters', 40)")
+    p.add_argument("--plant-file", default=None, metavar="YAML",
+                   help="simulated bench: the unit to simulate, a plant file (keys: "
+                        "PlantParams fields, e.g. a twin from commission); --sensor-position, "
+                        "--throttle change it")
     p.add_argument("--console", nargs="?", const=8326, type=int, default=None, metavar="PORT",
                    help="watch the run live: the operator console on 127.0.0.1:PORT (8326 "
                         "if no PORT is given) while the run lasts")
@@ -311,6 +316,12 @@ def _plan(args) -> tuple[SetpointProfile, Bench]:
     given = {"seed": args.seed, "sensor_position": args.sensor_position,
              "throttle_deg": args.throttle}
     plant = {k: v for k, v in given.items() if v is not None}  # the rest: the params file
+    if args.plant_file:
+        try:
+            read_plant_file(args.plant_file)  # refused here, before any node starts
+        except PlantFileError as exc:
+            raise UsageError(f"--plant-file {exc}") from None
+        plant["plant_file"] = str(Path(args.plant_file).resolve())
     if plant and backend != "simulated":
         raise UsageError(f"--{next(iter(plant)).replace('_deg', '').replace('_', '-')} is "
                          "for the simulated bench only")

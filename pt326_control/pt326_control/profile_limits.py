@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pt326_control.control_loop import loop_parameters
 from pt326_control.setpoint_profile import SetpointProfile
 from pt326_driver.bench.backends.simulated import PARAMETERS as SIM_PARAMETERS
+from pt326_driver.bench.backends.simulated import plant_params_from_parameters
 from pt326_driver.bench.driver_parameters import PARAMETERS as DRIVER_PARAMETERS
 from pt326_driver.ros.params_files import node_values
 
@@ -56,7 +57,8 @@ def bench_limits(params: dict | None, namespace: str = "", simulated: bool = Tru
     if simulated:
         sim = {k[len("sim."):]: v for k, v in node_values(params, "driver", namespace).items()
                if k.startswith("sim.")}
-        ambient = float(_values(SIM_PARAMETERS, {**sim, **(plant or {})})["ambient_temperature"])
+        unit = plant_params_from_parameters(_values(SIM_PARAMETERS, {**sim, **(plant or {})}))
+        ambient = unit.ambient_temperature  # the plant file's, where there is one
     lo, hi = (float(v) for v in loop["setpoint_limits"])
     return BenchLimits(float(driver["trip_temperature"]), float(driver["trip_reset_margin"]),
                        (lo, hi), ambient)

@@ -35,6 +35,7 @@ from pt326_identification.identification.staircase import (
     Staircase,
     StaircaseError,
 )
+from pt326_sim.plant_file import PlantFileError, read_plant_file
 
 #: What the experiment records (names relative to the bench's namespace).
 RECORDED_TOPICS = {
@@ -159,6 +160,10 @@ def _parse(argv):
                    help="bench backend (default: %(default)s; usb1208fs runs in real time)")
     add_bench_arguments(p)
     p.add_argument("--no-noise", action="store_true", help="simulated bench: no noise")
+    p.add_argument("--plant-file", metavar="YAML",
+                   help="simulated bench: the unit to simulate, a plant file (keys: "
+                        "PlantParams fields); --sensor-position and --throttle other than "
+                        "their defaults change it")
     p.add_argument("--calibration", metavar="YAML",
                    help="--params-file for the calibration node (e.g. from fit_calibration)")
     p.add_argument("-o", "--output", metavar="FILE",
@@ -186,7 +191,15 @@ def main(argv=None) -> int:
                              "overwritten)")
         bench = {"sensor_position": args.sensor_position, "throttle_deg": float(args.throttle),
                  "seed": args.seed, "noise": not args.no_noise}
+        if args.plant_file:
+            try:
+                read_plant_file(args.plant_file)  # refused before any node starts
+            except PlantFileError as exc:
+                raise InputError(f"--plant-file {exc}") from None
+            bench["plant_file"] = str(Path(args.plant_file).resolve())
         if args.backend != "simulated":
+            if args.plant_file:
+                raise InputError("--plant-file is for the simulated bench only")
             bench = {}
         print(f"step test: levels {list(staircase.levels)} V, "
               f"{staircase.end:.0f} s, Ts {args.sample_time} s, {args.backend} bench "

@@ -1,13 +1,22 @@
 """The simulated PT326 (pt326_sim) behind the driver's backend interface, and its parameters
-(declared by the driver as ``sim.*``)."""
+(declared by the driver as ``sim.*``).
+
+``sim.plant_file`` loads a unit (a plant file, ``pt326_sim.plant_file``: the keys are
+``PlantParams`` fields); ``sim.sensor_position``, ``sim.throttle_deg`` and
+``sim.ambient_temperature`` then change that unit only where they differ from their defaults
+(so a params file that spells the defaults out does not undo the plant file), and
+``sim.noise`` off silences its noise.
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from pt326_driver.bench.backends.base import Backend
 from pt326_sim.parameter_schema import Param, Schema
 from pt326_sim.plant import PlantParams, PT326Plant
+from pt326_sim.plant_file import PlantFileError, read_plant_file
 
 _d = PlantParams()
 PARAMETERS = Schema((
@@ -21,17 +30,34 @@ PARAMETERS = Schema((
     Param("seed", 0, "Seed of the measurement noise", read_only=True),
     Param("initial_temperature", math.nan, "Initial temperature (degC); NaN: the ambient "
           "temperature", read_only=True, allow_nan=True),
+    Param("plant_file", "", "A plant file (YAML, keys: PlantParams fields) to simulate "
+          "instead of the paper's bench; the three above change it where they differ from "
+          "their defaults. Empty: the paper's bench", read_only=True),
 ), "simulated bench")
+
+#: the parameters that describe the unit, as PlantParams fields
+_UNIT_PARAMETERS = ("sensor_position", "throttle_deg", "ambient_temperature")
+
+
+def plant_params_from_parameters(values: dict) -> PlantParams:
+    """The unit the ``sim.*`` values (prefix removed) describe; ValueError with the reason
+    for a plant file that cannot be read or used."""
+    base = PlantParams()
+    if values.get("plant_file"):
+        try:
+            base = read_plant_file(values["plant_file"])
+        except PlantFileError as exc:
+            raise ValueError(f"sim.plant_file {exc}") from None
+    defaults = PARAMETERS.defaults()
+    changes = {k: (int if k == "sensor_position" else float)(values[k])
+               for k in _UNIT_PARAMETERS if k in values and values[k] != defaults[k]}
+    if not values.get("noise", True):
+        changes.update(noise_base=0.0, noise_per_degree=0.0)
+    return replace(base, **changes)
 
 
 def backend_from_parameters(values: dict, log=None) -> SimulatedBackend:
-    d = PlantParams()
-    noise = values["noise"]
-    params = PlantParams(sensor_position=int(values["sensor_position"]),
-                         throttle_deg=float(values["throttle_deg"]),
-                         ambient_temperature=float(values["ambient_temperature"]),
-                         noise_base=d.noise_base if noise else 0.0,
-                         noise_per_degree=d.noise_per_degree if noise else 0.0)
+    params = plant_params_from_parameters(values)
     initial = float(values["initial_temperature"])
     plant = PT326Plant(params, seed=int(values["seed"]),
                        initial_temperature=None if math.isnan(initial) else initial)
