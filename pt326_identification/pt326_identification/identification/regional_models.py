@@ -200,7 +200,8 @@ def _region(record, steps: StepRecord, fits, chosen, steady, r, bounds, min_fit)
     if len(mine) > 1:
         region.warnings += _disagreement(record, steps, fits[chosen], mine)
     region.notes += _settling_notes(record, region_steps, fits[chosen].models[r])
-    region.notes.append(f"{chosen}: {region.fits[chosen].whiteness.describe()}")
+    if region.fits[chosen].whiteness.structure_above_noise:  # else it would always fire
+        region.notes.append(f"{chosen}: {region.fits[chosen].whiteness.describe()}")
     return region
 
 

@@ -1,0 +1,1 @@
+"""Commissioning a bench in one command (issue 20): experiment, identification, twin."""

@@ -1,0 +1,87 @@
+"""Commissioning's identification experiment, in two stages. Plain Python; no ROS.
+
+1. **Safe on any unit**: 0 -> 1 -> 2 V (designed on the paper's bench at the ambient
+   measured; no unit of the family gets near the trip limit at 2 V), then a first fit.
+2. **The rest, predicted from the bench itself**: the paper's bench scaled to the first fit
+   (its rise and time constant at 2 V) is the prior of the continuation (3 V, the heater's
+   limit, the fall to 1 V and to 0 V), designed from where stage 1 left the bench with a
+   smaller safety factor (:data:`STAGE2_SAFETY`): the prior is now this bench's.
+
+``run(levels, durations)`` runs a continuation of held inputs on the bench and returns what
+it held and measured (``u_applied``, ``temperature``, one value per sample); the bench keeps
+its state between the calls.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from pt326_identification.identification.experiment_design import (
+    FALLING,
+    ExperimentDesign,
+    design_experiment,
+)
+from pt326_identification.identification.heater_fit import HeaterFit, fit_heater_model
+from pt326_identification.identification.heater_model import HeaterModel, model_of_plant
+
+STAGE1_LEVELS = (1.0, 2.0)
+STAGE1_HOLD = 1.5  # time constants of the prior
+STAGE2_SAFETY = (1.1, 0.85)
+#: a top level held shorter than this many of its time constants is a pulse: its time
+#: constant is tied to the knot below (the pulse fixes the rise)
+PULSE_TIME_CONSTANTS = 0.75
+
+
+@dataclass(frozen=True)
+class IdentificationExperiment:
+    design: ExperimentDesign  # the whole schedule (stage 1 as its prefix)
+    stage1_samples: int
+    u: np.ndarray  # what the bench held
+    y: np.ndarray  # degC
+    fit: HeaterFit
+    first_fit: HeaterFit
+    tied_top: bool
+
+
+def paper_prior(ambient: float) -> HeaterModel:
+    """The paper's bench (the simulated default) at the ambient measured."""
+    from pt326_sim.plant import PlantParams
+    return replace(model_of_plant(PlantParams()), ambient=float(ambient))
+
+
+def scaled_prior(first: HeaterModel, paper: HeaterModel, level: float = 2.0) -> HeaterModel:
+    """The paper's bench with the first fit's ambient, rise and time constant at ``level``."""
+    rise = float(first.steady_rise(level) / paper.steady_rise(level))
+    tau = float(first.time_constant(level) / paper.time_constant(level))
+    return replace(paper.scaled(rise, tau), ambient=first.ambient,
+                   sensor_lag=first.sensor_lag, transport_delay=first.transport_delay)
+
+
+def run_identification_experiment(run: Callable, ambient: float,
+                                  highest_temperature: float = 70.0,
+                                  sample_time: float = 0.1,
+                                  progress: Callable[[str], None] | None = None,
+                                  ) -> IdentificationExperiment:
+    ts = float(sample_time)
+    say = progress or (lambda line: None)
+    paper = paper_prior(ambient)
+    stage1 = design_experiment(paper, highest_temperature, ts, hold=STAGE1_HOLD,
+                               rising=STAGE1_LEVELS, falling=(), require_regions=False)
+    say(f"stage 1: {stage1.describe()}")
+    u1, y1 = run(stage1.levels, stage1.durations)
+    first = fit_heater_model(u1, y1, ts)
+    prior = scaled_prior(first.model, paper)
+    design = design_experiment(prior, highest_temperature, ts, falling=FALLING,
+                               prefix=(stage1.levels, stage1.durations), safety=STAGE2_SAFETY)
+    n1 = len(stage1.levels)
+    say(f"stage 2: {design.describe()}")
+    u2, y2 = run(design.levels[n1:], design.durations[n1:])
+    u, y = np.r_[u1, u2], np.r_[y1, y2]
+    top = max(design.levels)
+    held = design.durations[design.levels.index(top)]
+    tied = held < PULSE_TIME_CONSTANTS * float(prior.time_constant(top))
+    fit = fit_heater_model(u, y, ts, input_max=prior.input_max, tie_top_time_constant=tied)
+    return IdentificationExperiment(design, len(u1), u, y, fit, first, tied)

@@ -1,0 +1,54 @@
+"""The identification experiment on a simulated bench, in one Python loop. Plain Python; no ROS.
+
+What the lock-step graph runs for ``step_test`` with the controller out of the loop: the
+driver's :class:`BenchLoop` with its heater interlock on a backend, the calibration, and a
+schedule of held commands in place of the controller. Sample k: the measured signal V[k] is
+read and converted, then the schedule's command for [t_k, t_k+1) is written (through the
+interlock: a trip holds the heater at 0 V, and the record says so).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pt326_control.setpoint_profile import SetpointProfile
+from pt326_driver.bench.backends.base import Backend
+from pt326_driver.bench.bench_loop import BenchLoop
+from pt326_driver.bench.calibration import Calibration
+from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
+
+
+@dataclass(frozen=True)
+class OpenLoopRecord:
+    t: np.ndarray  # s
+    command: np.ndarray  # the schedule's u[k]
+    applied: np.ndarray  # what the bench held over [t_k, t_k+1) (0 V after a trip)
+    temperature: np.ndarray  # y[k], degC
+    tripped: str | None  # the interlock's reason, if it tripped
+
+
+def run_schedule(backend: Backend, schedule: SetpointProfile, sample_time: float = 0.1,
+                 interlock: InterlockConfig | None = None,
+                 calibration: Calibration | None = None) -> OpenLoopRecord:
+    """Hold ``schedule``'s values (DAQ volts) on the bench for ``schedule.end`` seconds."""
+    calibration = calibration or Calibration()
+    bench = BenchLoop(backend, HeaterInterlock(interlock or InterlockConfig(), calibration),
+                      sample_time, lockstep=True)
+    n = int(round(schedule.end / sample_time))
+    t = np.arange(n) * sample_time
+    command = np.array([schedule.value_at(tk) for tk in t])
+    applied, temperature = np.zeros(n), np.zeros(n)
+    bench.open()
+    tick = bench.start(0.0)
+    try:
+        for k in range(n):
+            temperature[k] = calibration.temperature(tick.voltage)
+            tick = bench.command(float(command[k]), float(k))
+            applied[k] = bench.applied
+    finally:
+        bench.shutdown()
+    interlock_state = bench.interlock
+    return OpenLoopRecord(t, command, applied, temperature,
+                          interlock_state.trip_reason if interlock_state.tripped else None)
