@@ -23,6 +23,7 @@ setup(
             'tune = pt326_identification.tuning.tune:main',
             'step_test = pt326_identification.identification.step_test:main',
             'input_staircase = pt326_identification.identification.staircase_node:main',
+            'commission = pt326_identification.commissioning.commission:main',
         ],
     },
 )

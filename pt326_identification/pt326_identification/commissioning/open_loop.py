@@ -27,12 +27,16 @@ class OpenLoopRecord:
     applied: np.ndarray  # what the bench held over [t_k, t_k+1) (0 V after a trip)
     temperature: np.ndarray  # y[k], degC
     tripped: str | None  # the interlock's reason, if it tripped
+    interrupted: bool = False  # Ctrl-C: the record ends where it came (heater at 0 V)
 
 
 def run_schedule(backend: Backend, schedule: SetpointProfile, sample_time: float = 0.1,
                  interlock: InterlockConfig | None = None,
-                 calibration: Calibration | None = None) -> OpenLoopRecord:
-    """Hold ``schedule``'s values (DAQ volts) on the bench for ``schedule.end`` seconds."""
+                 calibration: Calibration | None = None, on_sample=None,
+                 t0: float = 0.0) -> OpenLoopRecord:
+    """Hold ``schedule``'s values (DAQ volts) on the bench for ``schedule.end`` seconds;
+    ``on_sample(t, u, y)`` after every sample (``t`` from ``t0``: progress lines, pacing).
+    Ctrl-C ends it early: heater at 0 V, the record up to then."""
     calibration = calibration or Calibration()
     bench = BenchLoop(backend, HeaterInterlock(interlock or InterlockConfig(), calibration),
                       sample_time, lockstep=True)
@@ -42,13 +46,20 @@ def run_schedule(backend: Backend, schedule: SetpointProfile, sample_time: float
     applied, temperature = np.zeros(n), np.zeros(n)
     bench.open()
     tick = bench.start(0.0)
+    done, interrupted = n, False
     try:
         for k in range(n):
             temperature[k] = calibration.temperature(tick.voltage)
             tick = bench.command(float(command[k]), float(k))
             applied[k] = bench.applied
+            if on_sample is not None:
+                on_sample(t0 + t[k], applied[k], temperature[k])
+    except KeyboardInterrupt:
+        done, interrupted = k, True
     finally:
         bench.shutdown()
     interlock_state = bench.interlock
-    return OpenLoopRecord(t, command, applied, temperature,
-                          interlock_state.trip_reason if interlock_state.tripped else None)
+    cut = slice(0, done)
+    return OpenLoopRecord(t[cut], command[cut], applied[cut], temperature[cut],
+                          interlock_state.trip_reason if interlock_state.tripped else None,
+                          interrupted)

@@ -1,0 +1,401 @@
+"""`commission`: a new bench commissioned in one command (issue 20), on the simulated bench.
+
+Phases, each with a live progress line (phase, elapsed and remaining time, temperature):
+
+1. **pre-checks**: the bench answers, the sensor signal is plausible, the bench is at rest
+   (temperature steady over :data:`REST_CHECK_S` at 0 V), the trip limit leaves room above
+   the profile;
+2. **experiment**: the designed two-stage identification experiment
+   (:mod:`.experiment`); after its first stage, a bench that cannot reach the profile (a weak
+   heater, a hot room) is told so, with the profile it can reach, and the heater goes off;
+3. **identification**: the heater model with standard errors, eq. (2)'s region models and
+   form ``predictive``'s plant model (:mod:`..identification.heater_derived`);
+4. **twin**: the plant file fitted from the experiment.
+
+Written to ``--output-dir`` (a new directory; nothing is overwritten): ``experiment.csv``
+(t, u, y), ``twin.yaml`` (a plant file: ``closed_loop_experiment --plant-file``),
+``models.yaml`` (the heater model, the region models, the predictive law's model) and
+``commission.json`` (all of it, machine-readable).
+
+Not yet (the issue's phases 5-8): tuning on the twin goes through the controller registry's
+tuner interface (a law says whether it is tunable and with which tuner; being added beside
+this): :func:`tune_on_twin` is the seam, and commission.json says the phase was not run.
+The phases run on the simulated bench's cores in one Python loop (the driver's
+``BenchLoop`` and interlock, the calibration), lock-step or ``--real-time``; the real bench
+(``--backend usb1208fs``, through the ROS graph) is refused in one line until then.
+Ctrl-C at any phase: heater at 0 V, what was recorded is written, exit status 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from pt326_control.setpoint_profile import (
+    PAPER_EXPERIMENT_SETPOINTS,
+    SetpointProfile,
+)
+from pt326_driver.bench.backends.simulated import PARAMETERS as SIM_PARAMETERS
+from pt326_driver.bench.backends.simulated import backend_from_parameters
+from pt326_driver.bench.calibration import Calibration
+from pt326_driver.bench.interlocks import InterlockConfig
+from pt326_driver.ros.params_files import ParamsFileError, node_values, read_params_file
+from pt326_identification.cli_support import InputError, rounded, run_command, write_yaml
+from pt326_identification.commissioning.experiment import (
+    paper_prior,
+    run_identification_experiment,
+    scaled_prior,
+)
+from pt326_identification.commissioning.open_loop import run_schedule
+from pt326_identification.identification.heater_derived import (
+    predictive_parameters,
+    region_models,
+    twin_params,
+)
+from pt326_identification.identification.heater_fit import fit_heater_model
+from pt326_sim.plant_file import PlantFileError, read_plant_file, write_plant_file
+
+TS = 0.1
+REST_CHECK_S = 5.0
+REST_SLOPE = 0.05  # degC/s: steadier than this is at rest
+PLAUSIBLE_REST = (5.0, 45.0)  # degC: a PT326 at rest with the heater off
+REACH_MARGIN = 1.0  # degC above the profile's top the heater must reach
+PHASES = ("pre-checks", "experiment", "identification", "twin")
+
+
+class Interrupted(Exception):
+    """Ctrl-C during a phase (the heater is already at 0 V)."""
+
+
+class Progress:
+    """One line per report: phase, elapsed and remaining, temperature; on a terminal in
+    real time, one line rewritten."""
+
+    def __init__(self, real_time: bool, stream=None) -> None:
+        self.stream = stream or sys.stdout
+        self.live = real_time and self.stream.isatty()
+        self.started = time.monotonic()
+        self.phase, self.end, self.next = "", 0.0, 0.0
+
+    def begin(self, index: int, end_s: float = 0.0) -> None:
+        self.phase = f"[{index + 1}/{len(PHASES)} {PHASES[index]}]"
+        self.end, self.next = end_s, 0.0
+        self.line(0.0, None, force=True)
+
+    def line(self, t: float, temperature: float | None, force: bool = False) -> None:
+        if not force and t + 1e-9 < self.next:
+            return
+        self.next = t + max(self.end / 10, 1.0)
+        left = f"{max(self.end - t, 0.0):5.0f} s left" if self.end else ""
+        temp = "" if temperature is None else f"  {temperature:5.1f} degC"
+        text = (f"{self.phase:<22} bench {t:6.1f} s  {left}{temp}  "
+                f"(wall {time.monotonic() - self.started:5.1f} s)")
+        print(("\r" if self.live else "") + text, end="" if self.live else "\n",
+              file=self.stream, flush=True)
+
+    def say(self, text: str) -> None:
+        if self.live:
+            print(file=self.stream)
+        print(f"  {text}", file=self.stream, flush=True)
+
+
+def tune_on_twin(twin, models: dict, params: dict) -> dict | None:
+    """Phase 5, the seam: tuning on the twin through the controller registry's tuner
+    interface (not yet in the registry). None: not run."""
+    return None
+
+
+# ---- the bench --------------------------------------------------------------------------------
+def _params(path) -> dict:
+    if not path:
+        return {}
+    try:
+        return read_params_file(path)
+    except ParamsFileError as exc:
+        raise InputError(str(exc)) from None
+
+
+def _sim_values(args, data: dict) -> dict:
+    sim = {k[len("sim."):]: v for k, v in node_values(data, "driver").items()
+           if k.startswith("sim.")}
+    given = {"seed": args.seed, "sensor_position": args.sensor_position,
+             "throttle_deg": args.throttle}
+    sim.update({k: v for k, v in given.items() if v is not None})
+    if args.plant_file:
+        try:
+            read_plant_file(args.plant_file)
+        except PlantFileError as exc:
+            raise InputError(f"--plant-file {exc}") from None
+        sim["plant_file"] = str(Path(args.plant_file).resolve())
+    try:
+        return SIM_PARAMETERS.check({**SIM_PARAMETERS.defaults(), **{
+            k: v for k, v in sim.items() if k in SIM_PARAMETERS}})
+    except ValueError as exc:
+        raise InputError(f"the simulated bench: {exc}") from None
+
+
+def _limits(data: dict) -> tuple[InterlockConfig, Calibration, float]:
+    driver = node_values(data, "driver")
+    cal = node_values(data, "calibration")
+    try:
+        interlock = InterlockConfig(trip_temperature=float(driver.get("trip_temperature", 75.0)),
+                                    reset_margin=float(driver.get("trip_reset_margin", 5.0)))
+        calibration = Calibration(tuple(cal["coefficients"])) if "coefficients" in cal \
+            else Calibration()
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"the params file's driver/calibration: {exc}") from None
+    return interlock, calibration, interlock.trip_temperature - interlock.reset_margin
+
+
+class Bench:
+    """The simulated bench's cores, paced in real time if asked; keeps what it recorded."""
+
+    def __init__(self, backend, interlock, calibration, progress: Progress,
+                 real_time: bool) -> None:
+        self.backend, self.interlock, self.calibration = backend, interlock, calibration
+        self.progress, self.real_time = progress, real_time
+        self.t, self.u, self.y = [], [], []
+        self.began = time.monotonic()
+
+    @property
+    def now(self) -> float:
+        return len(self.t) * TS
+
+    def _on_sample(self, t, u, y) -> None:
+        self.t.append(t)
+        self.u.append(u)
+        self.y.append(y)
+        self.progress.line(t - self._t0, y)
+        if self.real_time:
+            time.sleep(max(0.0, self.began + t + TS - time.monotonic()))
+
+    def run(self, levels, durations):
+        self._t0 = self.now if not hasattr(self, "_t0") else self._t0
+        start = self.now
+        r = run_schedule(self.backend, SetpointProfile.from_steps(levels, durations), TS,
+                         self.interlock, self.calibration, self._on_sample, t0=start)
+        if r.interrupted:
+            raise Interrupted()
+        if r.tripped:
+            raise InputError(f"the bench tripped during the experiment: {r.tripped} (heater "
+                             "at 0 V); check the trip limit and the sensor")
+        return r.applied, r.temperature
+
+    def phase(self) -> None:
+        """A new phase: its progress times start at zero."""
+        self._t0 = self.now
+
+    def write_csv(self, path: Path) -> None:
+        with path.open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["t_s", "u_V", "y_degC"])
+            for row in zip(self.t, self.u, self.y):
+                w.writerow([f"{v:.6g}" for v in row])
+
+
+def pre_checks(bench: Bench, limit: float, profile_top: float) -> float:
+    """Phase 1: the ambient (degC) of a bench at rest whose sensor makes sense."""
+    if profile_top > limit:
+        raise InputError(f"the profile's top {profile_top:g} degC is above {limit:g} degC (the "
+                         "trip limit less its reset margin): lower the profile or raise the "
+                         "trip limit")
+    _, y = bench.run((0.0,), (REST_CHECK_S,))
+    lo, hi = PLAUSIBLE_REST
+    if not np.all(np.isfinite(y)) or not lo <= float(np.median(y)) <= hi:
+        raise InputError(f"the sensor reads {float(np.median(y)):.1f} degC at rest with the "
+                         f"heater off, outside {lo:g}..{hi:g} degC: check the sensor and the "
+                         "calibration")
+    slope = float(np.polyfit(np.arange(len(y)) * TS, y, 1)[0])
+    if abs(slope) > REST_SLOPE:
+        raise InputError(f"the bench is not at rest: its temperature moves {slope:+.2f} "
+                         "degC/s with the heater off; wait until it is steady")
+    return float(np.mean(y))
+
+
+def reach_check(first_u, first_y, ambient: float, profile_top: float, limit: float) -> None:
+    """After stage 1: can the heater at its limit reach the profile's top?"""
+    prior = scaled_prior(fit_heater_model(first_u, first_y, TS).model, paper_prior(ambient))
+    highest = float(prior.steady_state(prior.input_max))
+    if highest < profile_top + REACH_MARGIN:
+        top = math.floor(min(highest - REACH_MARGIN, limit))
+        raise InputError(f"this bench reaches about {highest:.1f} degC with the heater at its "
+                         f"limit, short of the profile's {profile_top:g} degC: a profile it "
+                         f"can reach tops at {top} degC (e.g. --setpoints "
+                         f"{' '.join(str(v) for v in _reachable(top, ambient))})")
+
+
+def _reachable(top: float, ambient: float) -> list[int]:
+    lo = math.ceil(ambient + 3)
+    mid = round((lo + top) / 2)
+    return [lo, mid, int(top), mid, lo]
+
+
+# ---- the command --------------------------------------------------------------------------------
+def _parse(argv):
+    p = argparse.ArgumentParser(
+        prog="commission",
+        description="Commission a PT326 bench in one command: pre-checks, a designed "
+                    "identification experiment, identification with standard errors, and a "
+                    "digital twin (a plant file). Simulated bench (lock-step, or "
+                    "--real-time); tuning, verification and deployment follow.")
+    p.add_argument("--output-dir", required=True,
+                   help="a new directory for experiment.csv, twin.yaml, models.yaml, "
+                        "commission.json (never overwritten)")
+    p.add_argument("--params-file", default=None,
+                   help="the bench's ROS parameter YAML (e.g. params/pt326.yaml): its trip "
+                        "limit, calibration and simulated bench")
+    p.add_argument("--backend", choices=("simulated", "usb1208fs"), default="simulated",
+                   help="the bench (default: %(default)s; usb1208fs: not yet)")
+    p.add_argument("--real-time", action="store_true",
+                   help="run the simulated bench in real time, as a rehearsal of a real one")
+    p.add_argument("--setpoints", type=float, nargs="+",
+                   default=list(PAPER_EXPERIMENT_SETPOINTS),
+                   help="the profile the bench must serve, degC (default: %(default)s)")
+    p.add_argument("--plant-file", default=None, metavar="YAML",
+                   help="simulated bench: the unit to simulate (a plant file)")
+    p.add_argument("--sensor-position", type=int, choices=(1, 2, 3), default=None,
+                   help="simulated bench: sensor hole")
+    p.add_argument("--throttle", type=float, default=None,
+                   help="simulated bench: throttle angle, 20..90 deg")
+    p.add_argument("--seed", type=int, default=None, help="simulated bench: noise seed")
+    return p.parse_args(argv)
+
+
+def commission(args, progress: Progress) -> dict:
+    out = Path(args.output_dir)
+    if out.exists() and any(out.iterdir()):
+        raise InputError(f"{out} exists and is not empty; choose another --output-dir "
+                         "(nothing is overwritten)")
+    if args.backend != "simulated":
+        raise InputError("commission drives the simulated bench only for now; on a real "
+                         "bench run step_test and identify (docs/commissioning.md)")
+    data = _params(args.params_file)
+    sim = _sim_values(args, data)
+    interlock, calibration, limit = _limits(data)
+    try:
+        backend = backend_from_parameters(sim)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    unit = backend.plant.params
+    bench = Bench(backend, interlock, calibration, progress, args.real_time)
+    top = max(args.setpoints)
+    result = {"bench": {"backend": "simulated", "real_time": bool(args.real_time),
+                        "plant_file": sim["plant_file"] or None,
+                        "sensor_position": unit.sensor_position,
+                        "throttle_deg": unit.throttle_deg},
+              "limit_degC": limit, "profile_degC": list(args.setpoints), "phases": {}}
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        progress.begin(0, REST_CHECK_S)
+        bench.phase()
+        ambient = pre_checks(bench, limit, top)
+        progress.say(f"at rest at {ambient:.2f} degC; limit {limit:g} degC")
+        result["phases"]["pre-checks"] = {"ambient_degC": ambient, "ok": True}
+
+        progress.begin(1, 0.0)
+        bench.phase()
+        t_start = bench.now
+        stage = [0]
+
+        def run(levels, durations):
+            if stage[0] == 0:
+                progress.end = sum(durations)
+            else:
+                progress.end = bench.now - t_start + sum(durations)
+            u, y = bench.run(levels, durations)
+            if stage[0] == 0:
+                reach_check(u, y, ambient, top, limit)
+            stage[0] += 1
+            return u, y
+
+        e = run_identification_experiment(run, ambient, limit, TS, progress.say)
+        result["phases"]["experiment"] = {**e.design.as_dict(), "tied_top": e.tied_top,
+                                          "peak_degC": float(e.y.max())}
+
+        progress.begin(2)
+        models = {"heater_model": e.fit.as_dict(), "region_models": region_models(e.fit),
+                  "predictive": predictive_parameters(e.fit.model)}
+        for r in models["region_models"]:
+            progress.say(f"region {r['region']}: K {r['K']:.2f} +- {r['K_std_error']:.2f} "
+                         f"degC/V, tau {r['tau']:.2f} +- {r['tau_std_error']:.2f} s (falling "
+                         f"{r['tau_falling']:.2f} s)")
+        progress.say(f"fit {e.fit.fit_percent:.2f} %, {e.fit.whiteness.describe()}")
+        write_yaml(out / "models.yaml", _plain(models),
+                   header="Written by commission: the heater model (with standard errors), "
+                          "eq. (2)'s region models, form predictive's plant model")
+        result["phases"]["identification"] = models
+
+        progress.begin(3)
+        twin = twin_params(e.fit, e.u, e.y, unit.sensor_position, unit.throttle_deg,
+                           calibration.coefficients)
+        write_plant_file(out / "twin.yaml", twin,
+                         header="The digital twin written by commission (a plant file: keys "
+                                "are PlantParams fields)\nclosed_loop_experiment --plant-file "
+                                "this")
+        result["phases"]["twin"] = {"plant_file": str(out / "twin.yaml"),
+                                    "params": _plain(asdict(twin))}
+        tuned = tune_on_twin(twin, models, data)
+        result["phases"]["tuning"] = tuned or {
+            "run": False, "why": "tuning on the twin needs the controller registry's tuner "
+                                 "interface (issue 20, phase 5): not yet"}
+        result["status"] = "identified"
+    except Interrupted:
+        result["status"] = "interrupted"
+        progress.say("interrupted (Ctrl-C): heater at 0 V")
+    except InputError as exc:  # refused mid-way (cannot reach, not at rest, a trip)
+        result["status"] = "refused"
+        result["reason"] = str(exc)
+        raise
+    finally:
+        bench.write_csv(out / "experiment.csv")
+        result["experiment_csv"] = str(out / "experiment.csv")
+        result["bench_time_s"] = bench.now
+        (out / "commission.json").write_text(json.dumps(_plain(result), indent=1) + "\n")
+    return result
+
+
+def _plain(v):
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, (float, np.floating)):
+        return rounded(float(v), 8)
+    if isinstance(v, np.integer):
+        return int(v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
+
+
+def main(argv=None) -> int:
+    args = _parse(sys.argv[1:] if argv is None else argv)
+    if args.throttle is not None and not 20.0 <= args.throttle <= 90.0:
+        print("error: --throttle must be within 20..90 deg", file=sys.stderr)
+        return 2
+    progress = Progress(args.real_time)
+
+    def body() -> int:
+        result = commission(args, progress)
+        out = Path(args.output_dir)
+        if result["status"] == "interrupted":
+            print(f"stopped at {result['bench_time_s']:.1f} s of bench time; recorded: "
+                  f"{out / 'experiment.csv'}, {out / 'commission.json'}")
+            return 130
+        print(f"commissioned in {result['bench_time_s']:.0f} s of bench time: "
+              f"{out / 'twin.yaml'}, {out / 'models.yaml'}, {out / 'commission.json'}")
+        return 0
+
+    return run_command(body)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

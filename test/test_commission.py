@@ -1,0 +1,110 @@
+"""`commission` on the simulated bench: its phases, its files, its refusals, Ctrl-C."""
+
+import csv
+import json
+from dataclasses import replace
+
+import pytest
+
+from pt326_identification.commissioning import commission
+from pt326_sim.plant import PlantParams, PT326Plant
+from pt326_sim.plant_file import read_plant_file, write_plant_file
+from pt326_sim.units import named_unit
+
+
+def _run(tmp_path, *extra, out="c"):
+    return commission.main(["--output-dir", str(tmp_path / out), *extra])
+
+
+def test_it_commissions_the_third_plant_and_leaves_a_twin(tmp_path, capsys):
+    unit = named_unit("third").params
+    plant_file = write_plant_file(tmp_path / "third.yaml", unit)
+    assert _run(tmp_path, "--plant-file", str(plant_file), "--seed", "3") == 0
+    text = capsys.readouterr().out
+    for phase in commission.PHASES:
+        assert phase in text
+    out = tmp_path / "c"
+    report = json.loads((out / "commission.json").read_text())
+    assert report["status"] == "identified"
+    assert report["phases"]["tuning"]["run"] is False  # the seam, said so
+    assert report["bench_time_s"] < 120
+    twin = read_plant_file(out / "twin.yaml")
+    a, b = PT326Plant(unit, seed=None), PT326Plant(twin, seed=None)
+    for u in (0.0, 1.0, 2.0, 3.0):
+        assert b.steady_state_temperature(u) == pytest.approx(a.steady_state_temperature(u),
+                                                              abs=0.3)
+    regions = report["phases"]["identification"]["region_models"]
+    assert [r["region"] for r in regions] == ["I", "II", "III"]
+    assert all(r["K_std_error"] > 0 and r["tau_std_error"] > 0 for r in regions)
+    rows = list(csv.reader((out / "experiment.csv").open()))
+    assert rows[0] == ["t_s", "u_V", "y_degC"] and len(rows) > 500
+
+
+def test_a_weak_heater_is_told_the_profile_it_can_reach(tmp_path, capsys):
+    weak = replace(PlantParams(), rise_points=tuple((u, r * 0.55)
+                                                    for u, r in PlantParams().rise_points))
+    f = write_plant_file(tmp_path / "weak.yaml", weak)
+    assert _run(tmp_path, "--plant-file", str(f)) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: this bench reaches about") and "--setpoints" in err
+    assert len(err.splitlines()) == 1
+    report = json.loads((tmp_path / "c" / "commission.json").read_text())
+    assert report["status"] == "refused"
+    # it stopped after the first stage: the heater never went above 2 V
+    rows = list(csv.reader((tmp_path / "c" / "experiment.csv").open()))[1:]
+    assert max(float(r[1]) for r in rows) <= 2.0
+
+
+def test_a_bench_not_at_rest_is_refused_before_it_heats(tmp_path, capsys):
+    params = tmp_path / "p.yaml"
+    params.write_text("/**/driver:\n  ros__parameters:\n    sim:\n"
+                      "      initial_temperature: 45.0\n")
+    assert _run(tmp_path, "--params-file", str(params)) == 2
+    assert "not at rest" in capsys.readouterr().err
+    rows = list(csv.reader((tmp_path / "c" / "experiment.csv").open()))[1:]
+    assert all(float(r[1]) == 0.0 for r in rows)
+
+
+@pytest.mark.parametrize("args, why", [
+    (["--backend", "usb1208fs"], "simulated bench only"),
+    (["--setpoints", "35", "72"], "above 70 degC"),
+    (["--throttle", "10"], "--throttle must be within"),
+])
+def test_bad_input_is_one_error_line(tmp_path, capsys, args, why):
+    assert _run(tmp_path, *args) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and why in err and len(err.splitlines()) == 1
+
+
+def test_a_bad_plant_file_or_a_used_directory_is_refused(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("sensor_lag: -2\n")
+    assert _run(tmp_path, "--plant-file", str(bad)) == 2
+    assert "sensor_lag: must be > 0" in capsys.readouterr().err
+    (tmp_path / "used").mkdir()
+    (tmp_path / "used" / "twin.yaml").write_text("{}\n")
+    assert _run(tmp_path, out="used") == 2
+    assert "not empty" in capsys.readouterr().err
+    assert (tmp_path / "used" / "twin.yaml").read_text() == "{}\n"  # nothing overwritten
+
+
+def test_ctrl_c_keeps_what_was_recorded(tmp_path, monkeypatch, capsys):
+    original = commission.Bench._on_sample
+
+    def interrupt_at_400(self, t, u, y):
+        original(self, t, u, y)
+        if len(self.t) == 400:
+            raise KeyboardInterrupt
+    monkeypatch.setattr(commission.Bench, "_on_sample", interrupt_at_400)
+    assert _run(tmp_path) == 130
+    assert "heater at 0 V" in capsys.readouterr().out
+    report = json.loads((tmp_path / "c" / "commission.json").read_text())
+    assert report["status"] == "interrupted"
+    rows = list(csv.reader((tmp_path / "c" / "experiment.csv").open()))[1:]
+    assert len(rows) == 400
+
+
+def test_help():
+    with pytest.raises(SystemExit) as exit_:
+        commission.main(["--help"])
+    assert exit_.value.code == 0
