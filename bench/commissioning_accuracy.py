@@ -10,9 +10,10 @@ the unit's row) through the driver's ``BenchLoop`` and interlock
 * **map**: the largest error of the identified steady-state rise over ambient, relative to
   the true rise (at least 1 degC), on 81 inputs from 0 V to the top level whose true steady
   state is at most the limit (70 degC: what the bench can hold); goal 2 %;
-* **tau**: the largest relative error of the time constant at the knots held (a top level the
-  limit cut to a pulse has its time constant tied to the knot below, reported as "pulse");
-  goal 10 %;
+* **tau**: the largest relative error of the time constant at the knots a step ends at (the
+  staircase that only rises never returns to 0 V, so it says nothing of tau(0 V); a top
+  level the limit cut to a pulse has its time constant tied to the knot below, reported as
+  "pulse"); goal 10 %;
 * the sensor lag and the transport delay (s), the experiment's duration and peak, the trip.
 
 Beside it, on the named plants, today's experiment: the paper's staircase (0 1 2 3 V, 60 s
@@ -52,13 +53,21 @@ LIMIT = 70.0
 GOALS = {"map_pct": 2.0, "tau_pct": 10.0}
 
 
-def errors(model, unit, top: float, tied: bool) -> dict:
+def entered(u) -> set[float]:
+    """The levels a step ends at (the knots whose time constant the record shows)."""
+    u = np.asarray(u)
+    return {float(v) for v in u[1:][np.diff(u) != 0]}
+
+
+def errors(model, unit, top: float, tied: bool, u) -> dict:
     truth = model_of_plant(unit, model.knots)
     grid = np.linspace(0.0, top, 81)
     grid = grid[truth.steady_state(grid) <= LIMIT]
     rise = truth.steady_rise(grid)
     map_err = float(np.max(np.abs(model.steady_rise(grid) - rise) / np.maximum(rise, 1.0)))
-    knots = [k for k in model.knots if not (tied and k == model.knots[-1])]
+    seen = entered(u)
+    knots = [k for k in model.knots if not (tied and k == model.knots[-1])
+             and any(abs(k - v) < 1e-6 for v in seen)]
     tau_err = max(abs(float(model.time_constant(k) / truth.time_constant(k)) - 1)
                   for k in knots)
     return {"map_pct": 100 * map_err, "tau_pct": 100 * tau_err,
@@ -78,7 +87,7 @@ def commissioned(unit, seed: int) -> dict:
     t0 = time.perf_counter()
     e = run_identification_experiment(run, unit.ambient_temperature, LIMIT, TS)
     wall = time.perf_counter() - t0
-    row = errors(e.fit.model, unit, max(e.design.levels), e.tied_top)
+    row = errors(e.fit.model, unit, max(e.design.levels), e.tied_top, e.u)
     return {**row, "duration_s": e.design.duration, "peak_degC": float(e.y.max()),
             "trip": next((t for t in trips if t), None), "pulse": e.tied_top,
             "top_V": max(e.design.levels), "fit_percent": e.fit.fit_percent, "wall_s": wall}
@@ -89,7 +98,7 @@ def staircase(unit, seed: int, down: bool) -> dict:
     r = run_schedule(SimulatedBackend(PT326Plant(unit, seed=seed)),
                      SetpointProfile.from_steps(levels, [60.0]), TS)
     fit = fit_heater_model(r.applied, r.temperature, TS)
-    row = errors(fit.model, unit, 3.0, False)
+    row = errors(fit.model, unit, 3.0, False, r.applied)
     record = RecordedData(r.t, r.applied, r.temperature, TS, "sim", plant="pt326")
     truth = PT326Plant(unit, seed=None)
     fopdt = [abs(float(reg.fits["fopdt"].model.tau) / truth.time_constant(b) - 1)

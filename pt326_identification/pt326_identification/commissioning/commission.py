@@ -269,7 +269,44 @@ def _parse(argv):
     return p.parse_args(argv)
 
 
-def commission(args, progress: Progress) -> dict:
+def experiment_phase(bench: Bench, progress: Progress, ambient: float, top: float,
+                     limit: float):
+    """Phase 2: the two-stage experiment, refused after stage 1 if the profile is out of
+    reach."""
+    progress.begin(1, 0.0)
+    bench.phase()
+    t_start, stage = bench.now, [0]
+
+    def run(levels, durations):
+        progress.end = (0.0 if stage[0] == 0 else bench.now - t_start) + sum(durations)
+        u, y = bench.run(levels, durations)
+        if stage[0] == 0:
+            reach_check(u, y, ambient, top, limit)
+        stage[0] += 1
+        return u, y
+
+    return run_identification_experiment(run, ambient, limit, TS, progress.say)
+
+
+def identification_phase(e, progress: Progress, out: Path) -> dict:
+    """Phase 3: the models, written to models.yaml."""
+    progress.begin(2)
+    models = {"heater_model": e.fit.as_dict(), "region_models": region_models(e.fit),
+              "predictive": predictive_parameters(e.fit.model)}
+    for r in models["region_models"]:
+        progress.say(f"region {r['region']}: K {r['K']:.2f} +- {r['K_std_error']:.2f} "
+                     f"degC/V, tau {r['tau']:.2f} +- {r['tau_std_error']:.2f} s (falling "
+                     f"{r['tau_falling']:.2f} s)")
+    progress.say(f"fit {e.fit.fit_percent:.2f} %, {e.fit.whiteness.describe()}")
+    write_yaml(out / "models.yaml", _plain(models),
+               header="Written by commission: the heater model (with standard errors), "
+                      "eq. (2)'s region models, form predictive's plant model")
+    return models
+
+
+def _open(args) -> tuple:
+    """The checked arguments: (params data, sim values, interlock, calibration, limit,
+    backend)."""
     out = Path(args.output_dir)
     if out.exists() and any(out.iterdir()):
         raise InputError(f"{out} exists and is not empty; choose another --output-dir "
@@ -284,6 +321,12 @@ def commission(args, progress: Progress) -> dict:
         backend = backend_from_parameters(sim)
     except ValueError as exc:
         raise InputError(str(exc)) from None
+    return data, sim, interlock, calibration, limit, backend
+
+
+def commission(args, progress: Progress) -> dict:
+    out = Path(args.output_dir)
+    data, sim, interlock, calibration, limit, backend = _open(args)
     unit = backend.plant.params
     bench = Bench(backend, interlock, calibration, progress, args.real_time)
     top = max(args.setpoints)
@@ -300,39 +343,11 @@ def commission(args, progress: Progress) -> dict:
         progress.say(f"at rest at {ambient:.2f} degC; limit {limit:g} degC")
         result["phases"]["pre-checks"] = {"ambient_degC": ambient, "ok": True}
 
-        progress.begin(1, 0.0)
-        bench.phase()
-        t_start = bench.now
-        stage = [0]
-
-        def run(levels, durations):
-            if stage[0] == 0:
-                progress.end = sum(durations)
-            else:
-                progress.end = bench.now - t_start + sum(durations)
-            u, y = bench.run(levels, durations)
-            if stage[0] == 0:
-                reach_check(u, y, ambient, top, limit)
-            stage[0] += 1
-            return u, y
-
-        e = run_identification_experiment(run, ambient, limit, TS, progress.say)
+        e = experiment_phase(bench, progress, ambient, top, limit)
         result["phases"]["experiment"] = {**e.design.as_dict(), "tied_top": e.tied_top,
                                           "peak_degC": float(e.y.max())}
-
-        progress.begin(2)
-        models = {"heater_model": e.fit.as_dict(), "region_models": region_models(e.fit),
-                  "predictive": predictive_parameters(e.fit.model)}
-        for r in models["region_models"]:
-            progress.say(f"region {r['region']}: K {r['K']:.2f} +- {r['K_std_error']:.2f} "
-                         f"degC/V, tau {r['tau']:.2f} +- {r['tau_std_error']:.2f} s (falling "
-                         f"{r['tau_falling']:.2f} s)")
-        progress.say(f"fit {e.fit.fit_percent:.2f} %, {e.fit.whiteness.describe()}")
-        write_yaml(out / "models.yaml", _plain(models),
-                   header="Written by commission: the heater model (with standard errors), "
-                          "eq. (2)'s region models, form predictive's plant model")
+        models = identification_phase(e, progress, out)
         result["phases"]["identification"] = models
-
         progress.begin(3)
         twin = twin_params(e.fit, e.u, e.y, unit.sensor_position, unit.throttle_deg,
                            calibration.coefficients)
@@ -342,8 +357,7 @@ def commission(args, progress: Progress) -> dict:
                                 "this")
         result["phases"]["twin"] = {"plant_file": str(out / "twin.yaml"),
                                     "params": _plain(asdict(twin))}
-        tuned = tune_on_twin(twin, models, data)
-        result["phases"]["tuning"] = tuned or {
+        result["phases"]["tuning"] = tune_on_twin(twin, models, data) or {
             "run": False, "why": "tuning on the twin needs the controller registry's tuner "
                                  "interface (issue 20, phase 5): not yet"}
         result["status"] = "identified"

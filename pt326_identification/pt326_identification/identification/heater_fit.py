@@ -90,6 +90,18 @@ def _start(u, y, knots, input_max, ts) -> HeaterModel:
     return HeaterModel(ambient, knots, tuple(rise), (10.0,) * len(knots), 0.4, 0.1, input_max)
 
 
+def _grid_start(start: HeaterModel, residuals, free, k: int) -> np.ndarray:
+    """The start's vector with every time constant at the best of :data:`TAU_GRID`."""
+    best = None
+    for tau in TAU_GRID:
+        p0 = start.vector()
+        p0[k:2 * k] = tau
+        cost = float(np.sum(residuals(p0[free]) ** 2))
+        if best is None or cost < best[0]:
+            best = (cost, p0)
+    return best[1]
+
+
 def fit_heater_model(u, y, sample_time: float, knots: tuple[float, ...] | None = None,
                      input_max: float = 4.0, noise_std: float | None = None,
                      tie_top_time_constant: bool = False) -> HeaterFit:
@@ -133,16 +145,10 @@ def fit_heater_model(u, y, sample_time: float, knots: tuple[float, ...] | None =
     def residuals(p):
         return predict(p) - y
 
-    best = None
-    for tau in TAU_GRID:  # a common time constant to start from: the best of a short grid
-        p0 = start.with_vector(start.vector()).vector()
-        p0[k:2 * k] = tau
-        cost = float(np.sum(residuals(p0[free]) ** 2))
-        if best is None or cost < best[0]:
-            best = (cost, p0)
+    best = _grid_start(start, residuals, free, k)
     lower, upper = lower[free], upper[free]
     try:
-        sol = least_squares(residuals, np.clip(best[1][free], lower, upper), bounds=(lower, upper),
+        sol = least_squares(residuals, np.clip(best[free], lower, upper), bounds=(lower, upper),
                             x_scale="jac", xtol=1e-10, ftol=1e-10, max_nfev=2000)
     except ValueError as exc:
         raise FitError(f"the heater model's fit diverged: {exc}") from None
