@@ -110,15 +110,12 @@ def _f(v, spec=".2f"):
     return "-" if v is None else format(v, spec)
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--count", type=int, default=20, help="random units (default 20)")
-    p.add_argument("--family-seed", type=int, default=0)
-    p.add_argument("--markdown", type=Path, help="also write the tables here")
-    args = p.parse_args(argv)
+def run(quick: bool = False, count: int = 20, family_seed: int = 0) -> dict:
+    """For bench/run_all.py: the tables (quick: 5 random units, no staircase comparison)."""
     started = time.perf_counter()
+    count = 5 if quick else count
     units = [(u.key, u.params) for u in NAMED_UNITS] + [
-        (f"unit {i + 1}", u) for i, u in enumerate(unit_family(args.count, args.family_seed))]
+        (f"unit {i + 1}", u) for i, u in enumerate(unit_family(count, family_seed))]
     lines = ["| unit | ambient degC | hole | throttle deg | sensor lag s | experiment s | top V "
              "| peak degC | fit % | map err % | tau err % | lag err s | delay err s | wall s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -133,18 +130,26 @@ def main(argv=None) -> int:
                      f"{r['fit_percent']:.2f} | {r['map_pct']:.2f} | {r['tau_pct']:.2f} | "
                      f"{r['lag_err_s']:+.3f} | {r['delay_err_s']:+.3f} | {r['wall_s']:.1f} |")
         print(lines[-1], flush=True)
-    worst_map = max(r["map_pct"] for r in rows)
-    worst_tau = max(r["tau_pct"] for r in rows)
     durations = [r["duration_s"] for r in rows]
-    summary = (f"{len(rows)} units: map error at most {worst_map:.2f} % (goal "
-               f"{GOALS['map_pct']:g} %), time constants at most {worst_tau:.2f} % (goal "
-               f"{GOALS['tau_pct']:g} %); experiment {min(durations):.0f}-{max(durations):.0f} s "
-               f"(mean {np.mean(durations):.0f} s); trips: "
-               f"{sum(1 for r in rows if r['trip'])}; pulses at the top: "
-               f"{sum(1 for r in rows if r['pulse'])}.")
+    summary = (f"{len(rows)} units (the 3 named + {count} of family seed {family_seed}): map "
+               f"error at most {max(r['map_pct'] for r in rows):.2f} % (goal "
+               f"{GOALS['map_pct']:g} %), time constants at most "
+               f"{max(r['tau_pct'] for r in rows):.2f} % (goal {GOALS['tau_pct']:g} %); "
+               f"experiment {min(durations):.0f}-{max(durations):.0f} s (mean "
+               f"{np.mean(durations):.0f} s); trips: {sum(1 for r in rows if r['trip'])}; "
+               f"pulses at the top: {sum(1 for r in rows if r['pulse'])}.")
+    text = ["### Identification accuracy on the family", "", *lines, "", summary, ""]
+    if not quick:
+        text += ["### Against today's staircase (named plants)", "",
+                 *comparison(units[:len(NAMED_UNITS)], rows), ""]
+    text.append(f"Wall time {time.perf_counter() - started:.0f} s.")
+    return {"rows": rows, "markdown": "\n".join(text)}
+
+
+def comparison(units, rows) -> list[str]:
     comp = ["| unit | experiment | s | map err % | tau err % (heater model) | "
             "tau err % (identify, FOPDT per region) |", "|---|---|---|---|---|---|"]
-    for i, (name, unit) in enumerate(units[:len(NAMED_UNITS)]):
+    for i, (name, unit) in enumerate(units):
         r = rows[i]
         comp.append(f"| {name} | designed (commission) | {r['duration_s']:.0f} | "
                     f"{r['map_pct']:.2f} | {r['tau_pct']:.2f} | - |")
@@ -153,9 +158,17 @@ def main(argv=None) -> int:
             comp.append(f"| {name} | staircase{' + down steps' if down else ''} | "
                         f"{s['duration_s']:.0f} | {s['map_pct']:.2f} | {s['tau_pct']:.2f} | "
                         f"{s['fopdt_tau_pct']:.1f} |")
-    text = "\n".join(["### Identification accuracy on the family", "", *lines, "", summary, "",
-                      "### Against today's staircase (named plants)", "", *comp, "",
-                      f"Wall time {time.perf_counter() - started:.0f} s."])
+    return comp
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--count", type=int, default=20, help="random units (default 20)")
+    p.add_argument("--family-seed", type=int, default=0)
+    p.add_argument("--quick", action="store_true", help="5 units, no staircase comparison")
+    p.add_argument("--markdown", type=Path, help="also write the tables here")
+    args = p.parse_args(argv)
+    text = run(args.quick, args.count, args.family_seed)["markdown"]
     print(text)
     if args.markdown:
         args.markdown.write_text("## Commissioning: identification accuracy\n\nCommand: "
