@@ -161,6 +161,9 @@ def test_the_whiteness_note_fires_only_above_the_noise():
     assert "below the noise" in below.describe()
     assert above.structure_above_noise and "structure left behind" in above.describe()
     assert above.noise_std == pytest.approx(0.03, rel=0.1)
+    # above the noise but under half a point of fit % of a 40 degC output: no note either
+    small = whiteness_test(noise + 0.2 * np.sin(t / 5), signal_std=40.0)
+    assert not small.structure_above_noise and "half a point of fit" in small.describe()
     assert above.structure_rms == pytest.approx(0.2 / np.sqrt(2), rel=0.1)
 
 

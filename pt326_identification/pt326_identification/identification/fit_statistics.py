@@ -17,8 +17,10 @@ choice between structures. No ROS.
   sample-to-sample difference (s, slow, hardly moves in a sample), so
   ``noise = std(diff e) / sqrt 2`` and ``structure = sqrt(max(0, var e - noise^2))``.
   The residual is called white when Ljung-Box accepts; when it rejects but the structure is
-  no larger than the noise (:data:`STRUCTURE_TO_NOISE`), it is "coloured, below the noise"
-  and no note is raised; only structure above the noise is "not white", a note that means
+  no larger than the noise (:data:`STRUCTURE_TO_NOISE`), or than half a point of fit % (0.5 %
+  of the output's standard deviation, :data:`STRUCTURE_TO_SIGNAL`: a noise-free record's
+  0.006 degC), it is "coloured, below the noise" and no note is raised; only structure above
+  both is "not white", a note that means
   the model misses something (e.g. one linear model per region on a staircase that comes back
   down: the time constant follows the level). Decimating the residual instead was rejected:
   the decimation factor that whitens the noise-free part depends on the plant's time
@@ -40,8 +42,11 @@ from scipy.stats import chi2
 POINTS_PER_PARAMETER = 1.0
 BASE_PARAMETERS = 3  # FOPDT
 WHITENESS_LEVEL = 0.01
-#: structure in the residual (RMS) above this times the noise's standard deviation is a note
+#: structure in the residual (RMS) above this times the noise's standard deviation ...
 STRUCTURE_TO_NOISE = 1.0
+#: ... and above this fraction of the output's standard deviation (half a point of fit %) is
+#: a note
+STRUCTURE_TO_SIGNAL = 0.005
 
 
 @dataclass(frozen=True)
@@ -53,6 +58,7 @@ class WhitenessTest:
     band: float  # 2.58 / sqrt(N): 99 % band of a white residual's r_k
     noise_std: float = 0.0  # the white part's standard deviation (see the module)
     structure_rms: float = 0.0  # the rest of the residual, RMS
+    signal_std: float = 0.0  # the output's standard deviation (0: not known)
 
     @property
     def white(self) -> bool:
@@ -61,7 +67,8 @@ class WhitenessTest:
     @property
     def structure_above_noise(self) -> bool:
         """The model left structure larger than the measurement noise: worth a note."""
-        return not self.white and self.structure_rms > STRUCTURE_TO_NOISE * self.noise_std
+        return (not self.white and self.structure_rms > STRUCTURE_TO_NOISE * self.noise_std
+                and self.structure_rms > STRUCTURE_TO_SIGNAL * self.signal_std)
 
     def describe(self) -> str:
         if self.white:
@@ -70,7 +77,8 @@ class WhitenessTest:
             verdict = (f"residual not white: structure left behind, RMS {self.structure_rms:.3g}"
                        f" against noise {self.noise_std:.3g}")
         else:
-            verdict = (f"residual coloured but below the noise (structure RMS "
+            verdict = (f"residual coloured but below the noise or half a point of fit "
+                       f"(structure RMS "
                        f"{self.structure_rms:.3g}, noise {self.noise_std:.3g})")
         return (f"{verdict} (Ljung-Box Q {self.statistic:.3g} over lags 1-"
                 f"{self.lags}, p {self.p_value:.2g}; max |r_k| {self.largest_autocorrelation:.2f}"
@@ -81,6 +89,7 @@ class WhitenessTest:
                 "ljung_box_q": float(self.statistic), "p_value": float(self.p_value),
                 "max_abs_autocorrelation": float(self.largest_autocorrelation),
                 "band_99": float(self.band), "noise_std": float(self.noise_std),
+                "signal_std": float(self.signal_std),
                 "structure_rms": float(self.structure_rms),
                 "structure_above_noise": bool(self.structure_above_noise)}
 
@@ -96,7 +105,11 @@ def noise_and_structure(residual, noise_std: float | None = None) -> tuple[float
     return noise, math.sqrt(max(0.0, float(np.mean(e ** 2)) - noise ** 2))
 
 
-def whiteness_test(residual, lags: int = 20, noise_std: float | None = None) -> WhitenessTest:
+def whiteness_test(residual, lags: int = 20, noise_std: float | None = None,
+                   signal_std: float = 0.0) -> WhitenessTest:
+    """Ljung-Box on ``residual``, with its noise and structure (see the module);
+    ``signal_std``: the output's standard deviation (structure below half a point of fit %
+    is no note)."""
     e = np.asarray(residual, dtype=float)
     e = e - e.mean()
     n = len(e)
@@ -104,13 +117,14 @@ def whiteness_test(residual, lags: int = 20, noise_std: float | None = None) -> 
     denom = float(e @ e)
     noise, structure = noise_and_structure(e, noise_std)
     if denom == 0 or n < 10:
-        return WhitenessTest(m, 0.0, 1.0, 0.0, 2.58 / math.sqrt(max(n, 1)), noise, structure)
+        return WhitenessTest(m, 0.0, 1.0, 0.0, 2.58 / math.sqrt(max(n, 1)), noise, structure,
+                             signal_std)
     spectrum = np.fft.rfft(e, 2 * n)
     acf = np.fft.irfft(spectrum * np.conj(spectrum))[:m + 1] / denom
     r = acf[1:m + 1]
     q = float(n * (n + 2) * np.sum(r ** 2 / (n - np.arange(1, m + 1))))
     return WhitenessTest(m, q, float(chi2.sf(q, m)), float(np.max(np.abs(r))),
-                         2.58 / math.sqrt(n), noise, structure)
+                         2.58 / math.sqrt(n), noise, structure, float(signal_std))
 
 
 def covariance(jacobian: np.ndarray, residual: np.ndarray) -> np.ndarray | None:

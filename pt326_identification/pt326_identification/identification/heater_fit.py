@@ -167,4 +167,5 @@ def fit_heater_model(u, y, sample_time: float, knots: tuple[float, ...] | None =
           np.where(np.diag(cov) >= 0, np.sqrt(np.abs(np.diag(cov))), math.inf))
     return HeaterFit(model, {n: float(v) for n, v in zip(names, se)}, cov,
                      fit_percent(y, y_hat), float(np.sqrt(np.mean(residual ** 2))),
-                     whiteness_test(residual, noise_std=noise_std), len(y), y_hat)
+                     whiteness_test(residual, noise_std=noise_std,
+                                    signal_std=float(np.std(y))), len(y), y_hat)

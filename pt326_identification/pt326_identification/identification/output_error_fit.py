@@ -163,7 +163,8 @@ def statistics(params: np.ndarray, problem: Problem, names: list[str]) -> dict:
     return dict(fit_percent=fit_percent(problem.y, y_hat),
                 rms_error=float(np.sqrt(np.mean(residual ** 2))),
                 std_errors={k: float(v) for k, v in zip(names, se)},
-                whiteness=whiteness_test(residual), samples=len(residual))
+                whiteness=whiteness_test(residual, signal_std=float(np.std(problem.y))),
+                samples=len(residual))
 
 
 def canonical_parameters(name: str, model) -> np.ndarray:
