@@ -196,3 +196,18 @@ def test_the_twin_is_the_unit(experiments, tmp_path):
         assert back.sensor_position == unit.sensor_position
         assert back.throttle_deg == pytest.approx(unit.throttle_deg)
         assert back.noise_base == pytest.approx(unit.noise_base, rel=0.3)
+
+
+def test_the_holds_are_as_short_as_the_predicted_errors_allow():
+    prior = paper_prior(29.6)
+    quiet = design_experiment(prior, LIMIT, TS, noise_std=0.01, safety=(1.1, 0.85))
+    noisy = design_experiment(prior, LIMIT, TS, noise_std=0.2, safety=(1.1, 0.85))
+    assert quiet.hold_time_constants == 1.0  # the floor: noise is not the only error
+    assert noisy.hold_time_constants > quiet.hold_time_constants
+    assert noisy.duration > quiet.duration
+    # the chosen hold is the shortest that meets the targets: one step shorter misses them
+    shorter = design_experiment(prior, LIMIT, TS, noise_std=0.2, safety=(1.1, 0.85),
+                                hold=noisy.hold_time_constants - 0.25)
+    assert max(v for k, v in shorter.predicted_std_errors.items() if k.startswith("tau")) \
+        > 0.02 or max(v for k, v in shorter.predicted_std_errors.items()
+                      if k.startswith("rise")) > 0.004
