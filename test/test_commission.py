@@ -108,3 +108,44 @@ def test_help():
     with pytest.raises(SystemExit) as exit_:
         commission.main(["--help"])
     assert exit_.value.code == 0
+
+
+def test_the_identified_model_goes_into_a_params_file_the_main_job_takes(tmp_path):
+    """Only form predictive's model changes; on the third plant it takes the start-up step's
+    overshoot under 1 % where the shipped model overshoots (no gain tuned)."""
+    import numpy as np
+
+    from pt326_control import controllers
+    from pt326_control.closed_loop import simulate
+    from pt326_control.control_loop import loop_parameters
+    from pt326_control.setpoint_profile import SetpointProfile
+    from pt326_control.step_metrics import step_metrics
+    from pt326_driver.bench.backends.simulated import SimulatedBackend
+    from pt326_driver.ros.params_files import node_values, read_params_file
+
+    from conftest import PARAMS
+    main_job = PARAMS / "pt326.yaml"
+    unit = named_unit("third").params
+    plant_file = write_plant_file(tmp_path / "third.yaml", unit)
+    assert _run(tmp_path, "--params-file", str(main_job), "--plant-file", str(plant_file)) == 0
+    shipped = read_params_file(main_job)
+    deployed = read_params_file(tmp_path / "c" / "params_model.yaml")
+    model = {"feedforward_inputs", "feedforward_temperatures", "model_time_constants",
+             "sensor_lag", "transport_delay", "heater_input_max", "use_feedforward"}
+    for node in ("driver", "calibration", "setpoint_profile", "switching_pi"):
+        a, b = node_values(shipped, node), node_values(deployed, node)
+        assert {k: v for k, v in a.items() if k not in model} == \
+            {k: v for k, v in b.items() if k not in model}, node
+    schema = loop_parameters() + controllers.all_parameters()
+
+    def overshoot(data):
+        values = schema.check({k: v for k, v in node_values(data, "switching_pi").items()
+                               if k in schema})
+        profile = SetpointProfile.from_steps([35.0], [40.0])
+        run = simulate(SimulatedBackend(PT326Plant(unit, seed=1)),
+                       controllers.make_controller(values["form"], values), profile)
+        r = np.array([profile.value_at(t) for t in run.t])
+        return step_metrics(run.t[1:], run.temperature[1:], r[1:])[0].overshoot_pct
+
+    before, after = overshoot(shipped), overshoot(deployed)
+    assert after <= 1.0 < before, (before, after)

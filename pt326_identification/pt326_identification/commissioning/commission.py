@@ -14,8 +14,9 @@ Phases, each with a live progress line (phase, elapsed and remaining time, tempe
 
 Written to ``--output-dir`` (a new directory; nothing is overwritten): ``experiment.csv``
 (t, u, y), ``twin.yaml`` (a plant file: ``closed_loop_experiment --plant-file``),
-``models.yaml`` (the heater model, the region models, the predictive law's model) and
-``commission.json`` (all of it, machine-readable).
+``models.yaml`` (the heater model, the region models, the predictive law's model),
+``params_model.yaml`` (the user's params file with that model in the controller's section;
+gains untouched) and ``commission.json`` (all of it, machine-readable).
 
 Not yet (the issue's phases 5-8): tuning on the twin goes through the controller registry's
 tuner interface (a law says whether it is tunable and with which tuner; being added beside
@@ -49,6 +50,7 @@ from pt326_driver.bench.calibration import Calibration
 from pt326_driver.bench.interlocks import InterlockConfig
 from pt326_driver.ros.params_files import ParamsFileError, node_values, read_params_file
 from pt326_identification.cli_support import InputError, rounded, run_command, write_yaml
+from pt326_identification.commissioning.deploy import with_identified_model
 from pt326_identification.commissioning.experiment import (
     paper_prior,
     run_identification_experiment,
@@ -357,6 +359,12 @@ def commission(args, progress: Progress) -> dict:
                                 "this")
         result["phases"]["twin"] = {"plant_file": str(out / "twin.yaml"),
                                     "params": _plain(asdict(twin))}
+        params = with_identified_model(data, models["predictive"])
+        write_yaml(out / "params_model.yaml", _plain(params),
+                   header="The params file with the plant model commission identified (form "
+                          "predictive's map, time constants, lags); gains as they were, not "
+                          "tuned yet\nclosed_loop_experiment --params-file this")
+        result["phases"]["twin"]["params_file"] = str(out / "params_model.yaml")
         result["phases"]["tuning"] = tune_on_twin(twin, models, data) or {
             "run": False, "why": "tuning on the twin needs the controller registry's tuner "
                                  "interface (issue 20, phase 5): not yet"}

@@ -1,0 +1,37 @@
+"""The identified plant model in a params file, for the main job's law. Plain Python; no ROS.
+
+:func:`with_identified_model` copies a params file's data (the user's, or none) and sets,
+in its ``switching_pi`` section, form ``predictive``'s plant model identified by
+commissioning (``heater_derived.predictive_parameters``: the feedforward map,
+``model_time_constants``, ``sensor_lag``, ``transport_delay``, ``heater_input_max``); every
+other parameter (the gains, the driver's, the calibration's) stays as the user had it.
+The gains are not tuned here (commissioning's tuning phase, still to come): this is the
+model alone, which ``bench/commissioning_quality.py`` measures against the shipped one.
+"""
+
+from __future__ import annotations
+
+import copy
+
+from pt326_driver.ros.params_files import node_values
+
+SECTION = "/**/switching_pi"
+
+
+def with_identified_model(data: dict | None, model_values: dict) -> dict:
+    """A new params mapping: ``data`` with ``model_values`` in the controller's section
+    (the ``/**/switching_pi`` section, made if missing, with ``form: predictive`` unless the
+    file chose a form)."""
+    out = copy.deepcopy(data or {})
+    for key in [k for k in out if str(k) in ("switching_pi", "/switching_pi", SECTION)]:
+        section = out[key].setdefault("ros__parameters", {}) if isinstance(out[key], dict) \
+            else None
+        if isinstance(section, dict):
+            section.update(copy.deepcopy(model_values))
+            break
+    else:
+        params = dict(copy.deepcopy(model_values))
+        if "form" not in node_values(out, "switching_pi"):
+            params = {"form": "predictive", **params}
+        out = {SECTION: {"ros__parameters": params}, **out}
+    return out
