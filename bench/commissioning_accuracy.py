@@ -43,6 +43,7 @@ from pt326_identification.identification.heater_fit import fit_heater_model
 from pt326_identification.identification.heater_model import model_of_plant
 from pt326_identification.identification.recorded_data import RecordedData
 from pt326_identification.identification.regional_models import identify_steps
+from pt326_identification.identification.staircase import Staircase
 from pt326_sim.plant import PT326Plant
 from pt326_sim.units import NAMED_UNITS, unit_family
 
@@ -94,16 +95,16 @@ def commissioned(unit, seed: int) -> dict:
 
 
 def staircase(unit, seed: int, down: bool) -> dict:
-    levels = [0, 1, 2, 3, 2, 1, 0] if down else [0, 1, 2, 3]
-    r = run_schedule(SimulatedBackend(PT326Plant(unit, seed=seed)),
-                     SetpointProfile.from_steps(levels, [60.0]), TS)
+    stairs = Staircase.from_levels(down_steps=down)  # step_test's: the paper's, 60 s each
+    levels = stairs.levels
+    r = run_schedule(SimulatedBackend(PT326Plant(unit, seed=seed)), stairs.schedule, TS)
     fit = fit_heater_model(r.applied, r.temperature, TS)
     row = errors(fit.model, unit, 3.0, False, r.applied)
     record = RecordedData(r.t, r.applied, r.temperature, TS, "sim", plant="pt326")
     truth = PT326Plant(unit, seed=None)
     fopdt = [abs(float(reg.fits["fopdt"].model.tau) / truth.time_constant(b) - 1)
              for reg, b in zip(identify_steps(record).regions, (1.0, 2.0, 3.0))]
-    return {**row, "duration_s": len(levels) * 60.0, "fopdt_tau_pct": 100 * max(fopdt)}
+    return {**row, "duration_s": stairs.end, "fopdt_tau_pct": 100 * max(fopdt), "levels": levels}
 
 
 def _f(v, spec=".2f"):
