@@ -90,7 +90,9 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
     (the driver writes 0 V, confirms it and says so), the node is destroyed and ROS shut down,
     each step once, in this order. More signals during the stop, and after it until the
     process exits, are ignored. Exit status 0,
-    or 1 if a step of the stop failed (said in one line each). Configuration errors raised
+    or 1 if a step of the stop failed (said in one line each). A node that ends by itself
+    (``play`` at its bag's end) sets ``node.exit_status``: the spin ends, the same stop runs,
+    and the process exits with that status. Configuration errors raised
     while the node is built are printed as one line, not a traceback, and the process exits
     with status 2.
     """
@@ -110,7 +112,8 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
                 print(f"error: {exc}", file=sys.stderr)
                 return 2
             executor.add_node(node)
-            spin_until_stopped(executor, context, stop)
+            spin_until_stopped(executor, context, stop,
+                               lambda: getattr(node, "exit_status", None) is not None)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass  # a callback stuck past the third signal, or ROS shut down from elsewhere
         finally:
@@ -121,7 +124,7 @@ def run_node(make_node: Callable[[], Node], args=None) -> int:
             except Exception as exc:
                 problems.append(f"ROS shutdown: {type(exc).__name__}: {exc}")
             report(problems, stop)
-            status = 1 if problems else 0
+            status = 1 if problems else getattr(node, "exit_status", None) or 0
     finally:
         stop.ignore_from_now()  # what is left is the interpreter's exit
     return status

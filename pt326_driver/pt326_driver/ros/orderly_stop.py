@@ -77,9 +77,9 @@ class StopSignals:
             raise KeyboardInterrupt  # the spin loop is stuck in a callback: break out of it
 
 
-def spin_until_stopped(executor, context, stop: StopSignals) -> None:
-    """Spin until a stop signal, or until ROS is shut down from elsewhere."""
-    while stop.requested is None and context.ok():
+def spin_until_stopped(executor, context, stop: StopSignals, done=lambda: False) -> None:
+    """Spin until a stop signal, ROS shut down from elsewhere, or ``done()``."""
+    while stop.requested is None and context.ok() and not done():
         executor.spin_once(timeout_sec=POLL_S)
 
 
