@@ -16,7 +16,7 @@ What is never republished:
   replayed (the console draws them as *applied*).
 * ``/clock`` as recorded (``play --clock`` makes its own from the bag's times) and
   ``/parameter_events`` (a replay has no parameters of the recorded nodes to change).
-* another bench's topics (a bag of several benches: choose one with ``--namespace``) and
+* another bench's topics (a bag of several benches: choose one with ``--bench``) and
   topics that are not the graph's, or are the graph's name with another type.
 
 ``/diagnostics`` is republished with the recorded bench's statuses only, each renamed into
@@ -101,7 +101,7 @@ def choose_namespace(bag_topics: dict[str, str], namespace: str | None = None) -
                           f"graph); its topics: {', '.join(sorted(bag_topics)) or 'none'}")
     if len(benches) > 1:
         raise ReplayError(f"the bag holds several benches ({listed}); choose one with "
-                          "--namespace")
+                          "--bench")
     return benches[0]
 
 
