@@ -7,6 +7,7 @@ import pytest
 
 from pt326_driver.bag.replay_schedule import (
     CLOCK_LEAD_S,
+    FIRST_CLOCK_LEAD_S,
     NS,
     Schedule,
     Timing,
@@ -128,7 +129,7 @@ def test_instants_go_out_at_the_recorded_spacing_over_the_rate(rate):
 def test_the_clock_leads_each_instant_by_at_most_half_the_gap():
     out = list(instants(schedule_of(TIMES, rate=20.0), lambda: messages(TIMES)))
     gap = 0.1 / 20.0
-    assert out[0].clock_due_s == pytest.approx(-CLOCK_LEAD_S)  # the first: at once
+    assert out[0].clock_due_s == pytest.approx(-FIRST_CLOCK_LEAD_S)  # before the first data
     for before, now in zip(out, out[1:]):
         lead = now.due_s - now.clock_due_s
         assert 0 < lead <= min(CLOCK_LEAD_S, gap / 2) + 1e-12

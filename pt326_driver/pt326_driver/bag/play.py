@@ -24,6 +24,7 @@ from pathlib import Path
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, KeyValue
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
@@ -31,7 +32,14 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock as ClockMessage
 from std_srvs.srv import Trigger
 
-from pt326_driver.bag.replay_schedule import MAX_RATE, MIN_RATE, NS, Timing, instants
+from pt326_driver.bag.replay_schedule import (
+    CLOCK_ACK_TIMEOUT_S,
+    MAX_RATE,
+    MIN_RATE,
+    NS,
+    Timing,
+    instants,
+)
 from pt326_driver.bag.replay_source import ReplaySource
 from pt326_driver.bag.replay_topics import (
     LIVE_BENCH_TOPICS,
@@ -175,25 +183,29 @@ class PlayNode(Node):
 
     # ---- the playback thread --------------------------------------------------------------
     def _play(self) -> None:
-        began = time.monotonic()
+        began = None  # monotonic s of replay time 0: the first instant's first publication
         published = 0
         try:
             for instant in instants(self.schedule,
                                     lambda: self.source.read_pass(self.schedule)):
+                if began is None:
+                    began = time.monotonic() - min(0.0, instant.clock_due_s
+                                                   if self._clock_pub is not None else 0.0)
                 if self._clock_pub is not None:
-                    if self._stop_event.wait(max(0.0,
-                                           began + instant.clock_due_s - time.monotonic())):
+                    if self._wait_until(began + instant.clock_due_s):
                         return
                     sec, nanosec = divmod(instant.bag_ns, NS)
                     self._clock_pub.publish(ClockMessage(clock=Time(sec=sec, nanosec=nanosec)))
-                if self._stop_event.wait(max(0.0, began + instant.due_s - time.monotonic())):
+                    self._acknowledged([self._clock_pub], began + instant.due_s)
+                if self._wait_until(began + instant.due_s):
                     return
                 if instant.pass_index != self.pass_index:  # a loop: say so before the data
                     self.pass_index = instant.pass_index
                     self.position_s = self.schedule.position_s(instant.bag_ns)
                     self._publish_status()
-                for topic, data in instant.messages:
-                    self._publish(topic, data)
+                used = [self._publish(topic, data) for topic, data in instant.messages]
+                if self._clock_pub is not None:  # delivered before the next /clock
+                    self._acknowledged(used, began + instant.due_s)
                 published += len(instant.messages)
                 self.position_s = self.schedule.position_s(instant.bag_ns)
                 self.instants_published += 1
@@ -208,11 +220,26 @@ class PlayNode(Node):
         self._publish_status()
         self.exit_status = 0
 
-    def _publish(self, topic: str, data: bytes) -> None:
+    def _wait_until(self, moment: float) -> bool:
+        """Sleep until ``moment`` (monotonic s); True if play is stopping."""
+        return self._stop_event.wait(max(0.0, moment - time.monotonic()))
+
+    @staticmethod
+    def _acknowledged(pubs, due: float) -> None:
+        """Wait until every subscriber has what ``pubs`` sent, up to CLOCK_ACK_TIMEOUT_S after
+        ``due`` (replay_schedule.py: DDS keeps no order between topics)."""
+        deadline = due + CLOCK_ACK_TIMEOUT_S
+        for pub in dict.fromkeys(pubs):
+            left = deadline - time.monotonic()
+            if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=round(left * NS))):
+                return
+
+    def _publish(self, topic: str, data: bytes):
+        """Publish one recorded message; the publisher used."""
         pub = self._topic_pubs.get(topic)
         if pub is not None:
             pub.publish(data)  # the recorded bytes, as they are
-            return
+            return pub
         msg = deserialize_message(data, DiagnosticArray)
         kept = []
         for status in msg.status:
@@ -225,6 +252,7 @@ class PlayNode(Node):
         if kept:
             msg.status = kept
             self._diag_pub.publish(msg)
+        return self._diag_pub
 
     # ---- status, and the stop -------------------------------------------------------------
     def status_values(self) -> dict[str, object]:

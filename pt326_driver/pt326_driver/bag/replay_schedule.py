@@ -16,8 +16,15 @@ bag start again (rviz and tf2 reset on a jump back in time).
 
 The clock: with ``--clock``, ``play`` publishes ``/clock`` = an instant's bag time just before
 that instant's messages, :data:`CLOCK_LEAD_S` ahead (at most half the gap since the instant
-before), so a node on sim time that stamps what it receives (a recorder) has the instant's own
-time when its messages arrive, whatever order its executor finds them in.
+before; the first instant :data:`FIRST_CLOCK_LEAD_S` ahead, so nodes on sim time have the
+replay's time before its first data), and every publication waits until each subscriber has
+it (acknowledged, as ``ros2 bag play --wait-for-all-acked`` does; at most
+:data:`CLOCK_ACK_TIMEOUT_S` past the instant's time): the clock before the instant's messages,
+the messages before the next clock. That is all a publisher can do: neither DDS nor an rclpy
+executor keeps the order of two topics, so a node on sim time that stamps what it receives (a
+recorder) can still, on a busy machine, stamp a message with a neighbouring instant's time
+(measured: a few messages in 160 at rate 4, one or two instants off; test_play.py). Stamps
+inside messages (the temperature's header) are the recorded ones, always.
 """
 
 from __future__ import annotations
@@ -31,6 +38,11 @@ from pt326_sim.facts import SAMPLE_TIME
 
 #: Wall seconds by which /clock leads the messages of its instant (at most half the gap).
 CLOCK_LEAD_S = 0.01
+#: ... and the first instant's: nodes on sim time have the replay's time before its first data.
+FIRST_CLOCK_LEAD_S = 0.1
+#: Longest wait (wall s past an instant's time) for the subscribers' acknowledgements with
+#: --clock (a subscriber that is gone or stuck must not stop the replay).
+CLOCK_ACK_TIMEOUT_S = 0.1
 #: The rates play takes: a thousand times slower or faster.
 MIN_RATE, MAX_RATE = 1e-3, 1000.0
 NS = 1_000_000_000
@@ -145,6 +157,6 @@ def instants(schedule: Schedule,
 
 def _instant(schedule: Schedule, pass_index: int, t_ns: int, group, previous_due) -> Instant:
     due = schedule.due_s(pass_index, t_ns)
-    lead = CLOCK_LEAD_S if previous_due is None else min(CLOCK_LEAD_S,
-                                                         (due - previous_due) / 2)
+    lead = FIRST_CLOCK_LEAD_S if previous_due is None else min(CLOCK_LEAD_S,
+                                                               (due - previous_due) / 2)
     return Instant(pass_index, t_ns, due, due - lead, tuple(group))
