@@ -23,8 +23,8 @@ it (acknowledged, as ``ros2 bag play --wait-for-all-acked`` does; at most
 the messages before the next clock. That is all a publisher can do: neither DDS nor an rclpy
 executor keeps the order of two topics, so a node on sim time that stamps what it receives (a
 recorder) can still, on a busy machine, stamp a message with a neighbouring instant's time
-(measured: a few messages in 160 at rate 4, one or two instants off; test_play.py). Stamps
-inside messages (the temperature's header) are the recorded ones, always.
+(``bench/play_stamps.py``: up to 8 of 661 messages per replay at rate 4, at most 2 samples
+off). Stamps inside messages (the temperature's header) are the recorded ones, always.
 """
 
 from __future__ import annotations
