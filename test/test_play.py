@@ -269,6 +269,17 @@ def test_bad_input_is_one_error_line_and_exit_2(args, message, run, tmp_path, ca
     assert message in err and "Traceback" not in err
 
 
+def test_help_names_every_option_and_parameter_and_starts_nothing(capsys):
+    assert play_main(["play", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: play")
+    for option in ("--rate", "--loop", "--start", "--end", "--clock", "--bench",
+                   "--start-paused", "--namespace"):
+        assert option in out
+    assert "rate (double, default 1.0, must be within 0.001..1000, read-only)" in out
+    assert "end (double, default .nan" in out and "actuator_command" in out
+
+
 def test_several_benches_in_one_bag_need_bench(tmp_path, capsys):
     two = tmp_path / "two"
     writer = BagWriter(two, {"/a/temperature": topics.TEMPERATURE.type,

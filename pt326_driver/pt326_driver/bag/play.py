@@ -49,6 +49,7 @@ from pt326_driver.bag.replay_topics import (
     renamed_status,
 )
 from pt326_driver.ros import topics
+from pt326_driver.ros.node_help import usage
 from pt326_driver.ros.node_parameters import NodeParameters
 from pt326_driver.ros.node_tools import (
     ERROR,
@@ -209,8 +210,8 @@ class PlayNode(Node):
                 published += len(instant.messages)
                 self.position_s = self.schedule.position_s(instant.bag_ns)
                 self.instants_published += 1
-        except Exception as exc:  # a bag broken past its start: say it, end with status 1
-            self.problem = f"reading {self.source.path}: {type(exc).__name__}: {exc}"
+        except Exception as exc:  # a bag broken past its start, ...: say it, exit status 1
+            self.problem = f"replay of {self.source.path} failed: {type(exc).__name__}: {exc}"
             print(f"error: {self.problem}", file=sys.stderr, flush=True)
             self.state, self.exit_status = "stopped", 1
             return
@@ -347,7 +348,8 @@ def main(args=None) -> int:
     try:
         options = parser.parse_args(remove_ros_args(argv)[1:])
         if options.help:
-            parser.print_help()
+            text = usage("pt326_driver", "play", __doc__, PARAMETERS)
+            print(parser.format_help() + "\n" + text[text.index("parameters ("):])
             return 0
         overrides = _overrides(options)
         where = {"parameter_overrides": overrides}
