@@ -21,6 +21,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
+from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import String
 from test_report import copy_bag, steps_of
@@ -223,6 +224,16 @@ def test_play_refuses_a_namespace_with_a_live_bench(run):
         assert play.exit_status == 2 and play.state == "stopped"
         assert "/bench2/temperature (/bench2/calibration)" in play.problem
         assert play.instants_published == 0 and not play.resume()
+
+
+def test_play_with_clock_refuses_a_domain_that_has_a_clock(run):
+    with InProcessGraph(namespace="/replay3") as graph:
+        other = graph.add(Node, "lockstep_driver", use_sim_time=False)
+        other.create_publisher(ClockMessage, topics.CLOCK.name, 1)
+        play = graph.add(PlayNode, parameters={"bag": str(run.bag), "clock": True},
+                         use_sim_time=False)
+        assert play.exit_status == 2 and play.instants_published == 0
+        assert "/clock (/replay3/lockstep_driver): one clock per ROS domain" in play.problem
 
 
 # ---- the command line -----------------------------------------------------------------------

@@ -110,8 +110,7 @@ class PlayNode(Node):
                             if row is not topics.DIAGNOSTICS}
         self._diag_pub = publisher(self, topics.DIAGNOSTICS)
         self._clock_pub = publisher(self, topics.CLOCK) if self.with_clock else None
-        self._watched = [self.resolve_topic_name(t.name) for t in LIVE_BENCH_TOPICS
-                         if any(r is t for r in plan.routes.values())]
+        self._watched = [self.resolve_topic_name(t.name) for t in LIVE_BENCH_TOPICS]
         if self._clock_pub is not None:
             self._watched.append(topics.CLOCK.name)
         #: set when play ends by itself: the process's exit status (``run_node``)
@@ -167,11 +166,12 @@ class PlayNode(Node):
         other = self.live_bench()
         if other is None:
             return True
-        self.problem = (f"another node publishes {other}: play does not replay into a live "
+        self.problem = (f"another node publishes {other}: one clock per ROS domain (play "
+                        "without --clock)" if other.startswith(topics.CLOCK.name + " ") else
+                        f"another node publishes {other}: play does not replay into a live "
                         "bench's namespace (choose another: -r __ns:=/replay1)")
         self._stop_event.set()
         self.state = "stopped"
-        self.get_logger().error(self.problem)
         print(f"error: {self.problem}", file=sys.stderr, flush=True)
         self._publish_status()
         self.exit_status = 2
