@@ -2,6 +2,8 @@
 (bag/replay_topics.py) and when each message goes out (bag/replay_schedule.py). No ROS."""
 
 import math
+import subprocess
+import sys
 
 import pytest
 
@@ -22,6 +24,8 @@ from pt326_driver.bag.replay_topics import (
 )
 from pt326_driver.ros import topics
 from pt326_sim.facts import SAMPLE_TIME
+
+from conftest import REPO
 
 GRAPH = topics.types_of(topics.RECORDED)
 
@@ -193,3 +197,13 @@ def test_the_sample_period_is_the_median_spacing():
 def test_bad_timing_is_refused_with_the_option_named(timing, message):
     with pytest.raises(ReplayError, match=message):
         Timing(**timing)
+
+
+def test_the_core_is_plain_python_without_ros():
+    """The plan, the schedule and the bag reading import no rclpy (only play.py does)."""
+    code = ("import sys; import pt326_driver.bag.replay_source, pt326_driver.bag.replay_schedule,"
+            " pt326_driver.bag.replay_topics; print(sorted(m for m in sys.modules"
+            " if m.split('.')[0] in ('rclpy', 'rosidl_runtime_py')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=REPO).stdout
+    assert out.strip() == "[]"

@@ -9,7 +9,7 @@ the pass) and the recorded bench's statuses renamed into play's namespace. ``--l
 again at the end: the stamps (and, with ``--clock``, ``/clock``) go back to the window's start
 and the status's ``pass`` counts up. ``--clock`` publishes ``/clock`` from the bag's times
 for nodes with ``use_sim_time``. Ctrl-C or SIGTERM stop it; without ``--loop`` it ends at the
-bag's end. docs/real_bench.md (Replaying a run).
+bag's end. docs/real_bench.md, section `play`.
 """
 
 from __future__ import annotations
