@@ -20,11 +20,12 @@ before; the first instant :data:`FIRST_CLOCK_LEAD_S` ahead, so nodes on sim time
 replay's time before its first data), and every publication waits until each subscriber has
 it (acknowledged, as ``ros2 bag play --wait-for-all-acked`` does; at most
 :data:`CLOCK_ACK_TIMEOUT_S` past the instant's time): the clock before the instant's messages,
-the messages before the next clock. That is all a publisher can do: neither DDS nor an rclpy
-executor keeps the order of two topics, so a node on sim time that stamps what it receives (a
-recorder) can still, on a busy machine, stamp a message with a neighbouring instant's time
-(``bench/play_stamps.py``: up to 8 of 661 messages per replay at rate 4, at most 2 samples
-off). Stamps inside messages (the temperature's header) are the recorded ones, always.
+the messages before the next clock (acknowledgements come from reliable subscribers only).
+That is all a publisher can do: rclpy's time source takes ``/clock`` best effort, keep-last 1,
+so a node whose executor falls an instant behind takes the newest clock before the previous
+instant's messages and stamps them with it (``bench/play_stamps.py``: up to 8 of 661 messages
+per replay at rate 4, at most 2 samples off). Stamps inside messages (the temperature's
+header) are the recorded ones, always.
 """
 
 from __future__ import annotations
