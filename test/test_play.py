@@ -304,16 +304,29 @@ def test_several_benches_in_one_bag_need_bench(tmp_path, capsys):
 
 
 def test_the_executable_plays_to_the_end_and_stops_clean_on_ctrl_c(run):
+    """As a process: a probe in this one, on the same domain, started first, gets the whole
+    run (--wait-for-subscribers 1); then a looping play stops clean on Ctrl-C."""
     play = REPO / ".venv" / "bin" / "play"
     if not play.exists():
         pytest.skip("play is not installed in the venv (make venv)")
-    env = {**os.environ, "ROS_DOMAIN_ID": str(random.randint(150, 230))}  # none of the others'
-    done = subprocess.run([str(play), str(run.bag), "--rate", "50", "--ros-args", "-r",
-                           "__ns:=/replay_cli"], capture_output=True, text=True, timeout=60,
-                          env=env)
-    assert done.returncode == 0, done.stderr
-    assert "play: finished: 161 instants" in done.stdout and "Traceback" not in done.stderr
-    assert "not replayed: /actuator_command" in done.stdout
+    domain = random.randint(150, 230)  # none of the other tests'
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
+    with InProcessGraph(namespace="/replay_cli", domain_id=domain, isolated=False) as graph:
+        probe = Probe(graph.add(Node, "probe_cli", use_sim_time=False))
+        proc = subprocess.Popen([str(play), str(run.bag), "--rate", "20",
+                                 "--wait-for-subscribers", "1", "--ros-args", "-r",
+                                 "__ns:=/replay_cli"], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env=env)
+        try:
+            got_all = graph.spin_until(lambda: len(probe.temperatures) >= 161, timeout=60)
+            out, err = proc.communicate(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    assert got_all and proc.returncode == 0, err
+    assert [(v, s) for v, s, _ in probe.temperatures] == recorded_temperatures(run.bag)
+    assert "play: finished: 161 instants" in out and "Traceback" not in err
+    assert "not replayed: /actuator_command" in out
     looping = subprocess.Popen([str(play), str(run.bag), "--loop", "--rate", "50",
                                 "--namespace", "/replay_cli"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

@@ -79,7 +79,13 @@ PARAMETERS = Schema((
           "(ROS-wide: one clock publisher per domain)", read_only=True),
     Param("start_paused", False, "Wait for a call of ~/resume (std_srvs/Trigger) before "
           "publishing anything", read_only=True),
+    Param("wait_for_subscribers", 0, "Begin once temperature has this many subscribers "
+          "matched (1: a recorder or console started first gets the run from its start); "
+          "0: at once", read_only=True, bounds=(0, 1000)),
 ), "play")
+
+#: Wall seconds between two looks at the subscriber count while waiting for subscribers.
+WAIT_POLL_S = 0.02
 
 #: Wall seconds between two looks at the graph for a live bench in play's namespace.
 GUARD_PERIOD_S = 1.0
@@ -178,12 +184,14 @@ class PlayNode(Node):
         return False
 
     def _tick(self) -> None:
-        if self.state in ("playing", "paused"):
+        if self.state in ("playing", "paused", "waiting"):
             self._guard()
         self._publish_status()
 
     # ---- the playback thread --------------------------------------------------------------
     def _play(self) -> None:
+        if self._wait_for_subscribers():
+            return
         began = None  # monotonic s of replay time 0: the first instant's first publication
         published = 0
         try:
@@ -220,6 +228,21 @@ class PlayNode(Node):
               f"{self.pass_index + 1} pass(es)", flush=True)
         self._publish_status()
         self.exit_status = 0
+
+    def _wait_for_subscribers(self) -> bool:
+        """Until temperature has ``wait_for_subscribers`` matched (DDS: what is published
+        from then on reaches them); True if play is stopping."""
+        wanted = self.params["wait_for_subscribers"]
+        pub = next((p for recorded, p in self._topic_pubs.items()
+                    if recorded.endswith("/" + topics.TEMPERATURE.name)), None)
+        if not wanted or pub is None:
+            return False
+        self.state = "waiting"
+        while pub.get_subscription_count() < wanted:
+            if self._stop_event.wait(WAIT_POLL_S):
+                return True
+        self.state = "playing"
+        return False
 
     def _wait_until(self, moment: float) -> bool:
         """Sleep until ``moment`` (monotonic s); True if play is stopping."""
@@ -269,7 +292,7 @@ class PlayNode(Node):
     def _publish_status(self) -> None:
         if not self.context.ok():
             return
-        level = ERROR if self.problem else WARN if self.state == "paused" else OK
+        level = ERROR if self.problem else WARN if self.state in ("paused", "waiting") else OK
         message = self.problem or f"replay {self.state}: {self.source.path.name}"
         self._diag_pub.publish(diagnostic_array(self, status_name(self), level, message,
                                                    self.status_values()))
@@ -279,7 +302,7 @@ class PlayNode(Node):
         self._stop_event.set()
         if self._play_thread.is_alive():
             self._play_thread.join()
-        if self.state in ("playing", "paused"):
+        if self.state in ("playing", "paused", "waiting"):
             self.state = "stopped"
         self._publish_status()
         self.source.close()
@@ -293,7 +316,8 @@ class _Parser(argparse.ArgumentParser):
 
 #: option -> parameter, for the options given on the command line
 OPTIONS = {"bag": "bag", "bench": "bench", "rate": "rate", "loop": "loop", "start": "start",
-           "end": "end", "clock": "clock", "start_paused": "start_paused"}
+           "end": "end", "clock": "clock", "start_paused": "start_paused",
+           "wait_for_subscribers": "wait_for_subscribers"}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -325,6 +349,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="the recorded bench when the bag holds several (e.g. /bench2)")
     p.add_argument("--start-paused", dest="start_paused", action="store_true", default=None,
                    help="publish nothing until ~/resume (std_srvs/Trigger) is called")
+    p.add_argument("--wait-for-subscribers", dest="wait_for_subscribers", type=int,
+                   default=None, metavar="N",
+                   help="begin once temperature has N subscribers matched (a recorder or a "
+                        "console started first gets the run from its start)")
     p.add_argument("--namespace", default=None,
                    help="play's own namespace, e.g. /replay1 (same as --ros-args -r "
                         "__ns:=/replay1)")
