@@ -80,8 +80,8 @@ PARAMETERS = Schema((
     Param("start_paused", False, "Wait for a call of ~/resume (std_srvs/Trigger) before "
           "publishing anything", read_only=True),
     Param("wait_for_subscribers", 0, "Begin once temperature has this many subscribers "
-          "matched (1: a recorder or console started first gets the run from its start); "
-          "0: at once", read_only=True, bounds=(0, 1000)),
+          "matched, and /clock one with clock (1: a recorder or console started first gets "
+          "the run from its start); 0: at once", read_only=True, bounds=(0, 1000)),
 ), "play")
 
 #: Wall seconds between two looks at the subscriber count while waiting for subscribers.
@@ -231,14 +231,15 @@ class PlayNode(Node):
 
     def _wait_for_subscribers(self) -> bool:
         """Until temperature has ``wait_for_subscribers`` matched (DDS: what is published
-        from then on reaches them); True if play is stopping."""
+        from then on reaches them), and /clock one with --clock; True if play is stopping."""
         wanted = self.params["wait_for_subscribers"]
         pub = next((p for recorded, p in self._topic_pubs.items()
                     if recorded.endswith("/" + topics.TEMPERATURE.name)), None)
         if not wanted or pub is None:
             return False
         self.state = "waiting"
-        while pub.get_subscription_count() < wanted:
+        while pub.get_subscription_count() < wanted or (
+                self._clock_pub is not None and not self._clock_pub.get_subscription_count()):
             if self._stop_event.wait(WAIT_POLL_S):
                 return True
         self.state = "playing"
