@@ -11,6 +11,7 @@ jump back). play refuses a namespace with a live bench, and bad input is one ``e
 import os
 import random
 import signal
+import socket
 import subprocess
 import time
 
@@ -142,6 +143,7 @@ def test_no_actuator_command_and_the_statuses_renamed_and_marked_replay(run, rep
     assert own and own[-1]["replay"] == "true" and own[-1]["state"] == "finished"
     assert own[-1]["bag"] == str(run.bag) and own[-1]["rate"] == "4"
     assert own[-1]["recorded_namespace"] == "/" and own[-1]["pass"] == "1"
+    assert own[-1]["host"] == socket.gethostname()
     assert float(own[-1]["position_s"]) == pytest.approx(16.0)
     driver = probe.status("pt326 /replay1/driver")
     assert driver and driver[-1]["replay"] == "true" and driver[-1]["samples"] == "161"

@@ -21,6 +21,7 @@ from pt326_driver.bag.replay_topics import (
     ReplayError,
     plan_topics,
     renamed_status,
+    replayed_values,
 )
 from pt326_driver.ros import topics
 from pt326_sim.facts import SAMPLE_TIME
@@ -99,6 +100,13 @@ def test_the_recorded_benchs_statuses_are_renamed_into_plays_namespace_and_no_ot
     assert renamed_status("/bench2/driver", "heater", "", "/r") is None
     assert renamed_status("pt326_box", "heater", "", "/r") is None
     assert renamed_status("/bench2/driver", "heater", "/bench2", "/r") == ("/r/driver", "heater")
+
+
+def test_a_republished_status_says_replay_and_runs_on_plays_host():
+    assert replayed_values([("samples", "161"), ("host", "lab-pc-07")], "classroom") == [
+        ("samples", "161"), ("host", "classroom"), ("recorded_host", "lab-pc-07"),
+        ("replay", "true")]
+    assert replayed_values([("replay", "true")], "h") == [("replay", "true")]  # once
 
 
 # ---- timing ---------------------------------------------------------------------------------

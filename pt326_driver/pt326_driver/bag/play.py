@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import socket
 import sys
 import threading
 import time
@@ -42,11 +43,13 @@ from pt326_driver.bag.replay_schedule import (
 )
 from pt326_driver.bag.replay_source import ReplaySource
 from pt326_driver.bag.replay_topics import (
+    HOST_KEY,
     LIVE_BENCH_TOPICS,
     REPLAY_KEY,
     ReplayError,
     normalised_namespace,
     renamed_status,
+    replayed_values,
 )
 from pt326_driver.ros import topics
 from pt326_driver.ros.node_help import usage
@@ -110,6 +113,7 @@ class PlayNode(Node):
         self.schedule = self.source.schedule(self.params.config)
         self.with_clock = values["clock"]
         self.replay_namespace = normalised_namespace(self.get_namespace())
+        self.host = socket.gethostname()
         plan = self.source.plan
         self._topic_pubs = {recorded: publisher(self, row)
                             for recorded, row in plan.routes.items()
@@ -272,7 +276,8 @@ class PlayNode(Node):
                                      self.source.plan.recorded_namespace, self.replay_namespace)
             if renamed is not None:
                 status.hardware_id, status.name = renamed
-                status.values.append(KeyValue(key=REPLAY_KEY, value="true"))
+                status.values = [KeyValue(key=k, value=v) for k, v in replayed_values(
+                    [(kv.key, kv.value) for kv in status.values], self.host)]
                 kept.append(status)
         if kept:
             msg.status = kept
@@ -282,7 +287,7 @@ class PlayNode(Node):
     # ---- status, and the stop -------------------------------------------------------------
     def status_values(self) -> dict[str, object]:
         timing = self.schedule.timing
-        return {REPLAY_KEY: "true", "bag": str(self.source.path),
+        return {REPLAY_KEY: "true", HOST_KEY: self.host, "bag": str(self.source.path),
                 "recorded_namespace": self.source.plan.recorded_namespace or "/",
                 "state": self.state, "position_s": f"{self.position_s:.3f}",
                 "rate": f"{timing.rate:g}", "loop": str(timing.loop).lower(),

@@ -21,8 +21,9 @@ What is never republished:
 
 ``/diagnostics`` is republished with the recorded bench's statuses only, each renamed into
 the player's namespace (:func:`renamed_status`): ``pt326 /bench2/driver`` becomes
-``pt326 /replay1/driver``, with ``replay: true`` added, so a console shows the replayed bench's
-health under the replay's name and never a past run's status as a live ``/bench2``.
+``pt326 /replay1/driver``, with ``replay: true`` added and a ``host`` made play's own
+(:func:`replayed_values`), so a console shows the replayed bench's health under the replay's
+name and never a past run's status as a live ``/bench2``.
 """
 
 from __future__ import annotations
@@ -61,6 +62,8 @@ NEVER = {
 LIVE_BENCH_TOPICS = (VOLTAGE, TEMPERATURE, APPLIED_COMMAND)
 #: The key play adds to every status it republishes, and sets in its own.
 REPLAY_KEY = "replay"
+#: The key a driver states its host in (the fleet view's ``host``): a replay runs on play's.
+HOST_KEY = "host"
 
 
 def normalised_namespace(namespace: str) -> str:
@@ -149,3 +152,16 @@ def renamed_status(hardware_id: str, name: str, recorded_namespace: str,
         return None
     moved = f"{normalised_namespace(player_namespace)}/{node}"
     return moved, name.replace(hardware_id, moved, 1) if hardware_id in name else name
+
+
+def replayed_values(values: list[tuple[str, str]], host: str) -> list[tuple[str, str]]:
+    """A recorded status's key-values as play republishes them: ``replay: true`` added, and a
+    ``host`` (where the recorded driver ran) made play's host, the recorded one kept as
+    ``recorded_host``."""
+    out = []
+    for key, value in values:
+        if key == HOST_KEY:
+            out += [(HOST_KEY, host), (f"recorded_{HOST_KEY}", value)]
+        elif key != REPLAY_KEY:
+            out.append((key, value))
+    return [*out, (REPLAY_KEY, "true")]
