@@ -155,7 +155,8 @@ def test_a_recording_and_the_links_to_its_figure_and_metrics(rig):
 
 def test_the_console_publishes_only_the_setpoint(rig):
     published = {name for name, _ in rig.console.get_publisher_names_and_types_by_node(
-        "console", "/")}
+        rig.console.get_name(), "/")}
+    assert rig.console.get_name().startswith("console_")
     assert "/setpoint" in published
     assert not {"/actuator_command", "/applied_command", "/voltage"} & published
     assert rig.console.count_publishers("/actuator_command") == 1  # the controller's only

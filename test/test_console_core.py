@@ -114,7 +114,29 @@ def test_a_refused_setpoint_is_reported_with_the_controllers_reason():
     assert s.view(30.0)["setpoint_request"]["state"] == "unanswered"
     s.on_controller_parameters({"setpoint_limits": [25.0, 70.0]}, [])
     s.on_setpoint(500.0)  # would be refused: not plotted as the one in force
-    assert s.setpoint is None
+    assert s.setpoint == 40.0  # the one the controller said it follows
+
+
+def test_the_setpoint_in_force_comes_from_the_controller_when_the_topic_was_missed():
+    s = BenchState("/bench1")  # started after a one-shot setpoint: nothing on the topic
+    assert s.view(0.0)["readouts"]["setpoint"] is None
+    s.on_status(Status("/bench1/switching_pi", "pt326 /bench1/switching_pi", 0,
+                       "controlling, region 2", {"setpoint_degC": "40.0"}, 1.0))
+    assert s.view(1.0)["readouts"]["setpoint"] == 40.0
+    s.on_temperature(5.0, 39.0, 1.1)
+    assert s.window.rows[-1].setpoint == 40.0  # plotted too
+    # a new one on the topic is newer than the controller's status of a moment later...
+    s.on_setpoint(42.0, now=2.0)
+    s.on_status(Status("/bench1/switching_pi", "pt326 /bench1/switching_pi", 0,
+                       "controlling, region 2", {"setpoint_degC": "40.0"}, 2.5))
+    assert s.setpoint == 42.0
+    # ...but the controller's word stands once it has had time to answer
+    s.on_status(Status("/bench1/switching_pi", "pt326 /bench1/switching_pi", 0,
+                       "controlling, region 2", {"setpoint_degC": "40.0"}, 4.0))
+    assert s.setpoint == 40.0
+    s.on_status(Status("/bench1/switching_pi", "pt326 /bench1/switching_pi", 0,
+                       "waiting for a setpoint", {"setpoint_degC": "None"}, 5.0))
+    assert s.setpoint is None  # a restarted controller, waiting for one: none in force
 
 
 @pytest.mark.parametrize("body,error", [

@@ -48,7 +48,7 @@ class BenchLink:
         self.subscriptions = [
             sub(Temperature, absolute(ns, "temperature"), self._on_temperature, SAMPLE_QOS),
             sub(Float64, absolute(ns, "setpoint"),
-                lambda m: self._update(lambda s: s.on_setpoint(m.data)), SAMPLE_QOS),
+                lambda m: self._update(lambda s: s.on_setpoint(m.data, time.time())), SAMPLE_QOS),
             sub(Float64, absolute(ns, "actuator_command"),
                 lambda m: self._update(lambda s: s.on_command(m.data), wake=True), SAMPLE_QOS),
             sub(Float64, absolute(ns, "applied_command"),

@@ -16,6 +16,9 @@ from pt326_control.console.setpoint_check import SetpointCheck
 #: The command must exceed the applied value by this much (V), for this many samples in a
 #: row, before the page says the driver holds the heater off.
 HELD_OFF_MARGIN_V, HELD_OFF_SAMPLES = 0.05, 3
+#: A setpoint heard on the topic this recently (s) is newer than the controller's status
+#: (published once a second), so the status does not overwrite it.
+TOPIC_SETPOINT_FRESH_S = 1.5
 
 
 class BenchState:
@@ -27,6 +30,7 @@ class BenchState:
         self.metrics = LastStepCache()
         self.temperature: float | None = None
         self.setpoint: float | None = None
+        self.setpoint_heard_at: float | None = None  # wall s: the last one on the topic
         self.command: float | None = None
         self.applied: float | None = None
         self.region: int | None = None
@@ -45,7 +49,7 @@ class BenchState:
         self.temperature, self.last_sample_at = value, now
         return True
 
-    def on_setpoint(self, value: float) -> None:
+    def on_setpoint(self, value: float, now: float | None = None) -> None:
         """The setpoint on the topic; one the controller would refuse (outside its
         ``setpoint_limits``, non-finite) is not plotted as the one in force."""
         if not math.isfinite(value):
@@ -53,8 +57,22 @@ class BenchState:
         lim = self.setpoint_limits
         if lim is not None and not lim[0] <= value <= lim[1]:
             return
-        self.setpoint = value
+        self.setpoint, self.setpoint_heard_at = value, now
         self.window.add_setpoint(value)
+
+    def on_controller_setpoint(self, value: float | None, received: float) -> None:
+        """The setpoint the controller says it follows (its status's ``setpoint_degC``): the
+        one in force, also for a console started after a one-shot setpoint (None: the
+        controller waits for one, answering 0 V); a newer one heard on the topic is kept
+        until the controller's next status."""
+        if value is not None and not math.isfinite(value):
+            return
+        heard = self.setpoint_heard_at
+        if value == self.setpoint or (heard is not None and
+                                      received - heard < TOPIC_SETPOINT_FRESH_S):
+            return
+        self.setpoint = value
+        self.window.setpoint = value
 
     def on_command(self, volts: float) -> None:
         if not math.isfinite(volts):
@@ -80,6 +98,8 @@ class BenchState:
         if status is self.health.controller():
             self.setpoint_check.controller_status(status.message, status.values,
                                                   status.received)
+            self.on_controller_setpoint(_number(status.values.get("setpoint_degC")),
+                                        status.received)
 
     def on_controller_parameters(self, values: dict, form_choices: list[str]) -> None:
         values = {k: (v if isinstance(v, (str, bool, int, float, type(None))) else list(v))
@@ -120,3 +140,11 @@ class BenchState:
             "recording": self.recording,
             "last_run": self.last_run,
         }
+
+
+def _number(text: str | None) -> float | None:
+    """A diagnostic value as a float ('None', '-' or absent: None)."""
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return None

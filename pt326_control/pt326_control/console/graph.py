@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import threading
-from pathlib import Path
 
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -14,19 +13,26 @@ from pt326_control.console.node import ConsoleNode
 from pt326_control.console.server import ConsoleServer
 
 
-def start_console(make_node, host: str = "127.0.0.1", port: int = 8326,
-                  token: str | None = None, runs_dir: str | Path = "runs",
-                  namespaces: list[str] | None = None) -> tuple[ConsoleNode, ConsoleServer]:
-    """Build the hub, the node (``make_node(ConsoleNode, hub, ...)``) and the web server;
-    the node's shutdown stops the server. Raises OSError if the address cannot be bound,
-    ValueError for a bad token."""
-    access = AccessPolicy(host, token)
+def start_console(make_node, token: str | None = None, **options
+                  ) -> tuple[ConsoleNode, ConsoleServer]:
+    """Build the hub, the node (``make_node(ConsoleNode, hub, options=...)``) and the web
+    server on the node's ``host`` and ``port``; the node's shutdown stops the server.
+    ``options``: host, port, namespaces, runs_dir; those given (not None) override the node's
+    parameters. Raises OSError if the address cannot be bound, ValueError (ParameterError)
+    for a bad parameter or token; the message names the problem."""
     hub = ConsoleHub()
-    server = ConsoleServer(hub, access, host=host, port=port, runs_dir=runs_dir).start()
+    node = make_node(ConsoleNode, hub, options=options)
     try:
-        node = make_node(ConsoleNode, hub, namespaces=namespaces, runs_dir=runs_dir)
+        opts = node.options
+        access = AccessPolicy(opts["host"], token)
+        try:
+            server = ConsoleServer(hub, access, host=opts["host"], port=opts["port"],
+                                   runs_dir=opts["runs_dir"]).start()
+        except OSError as exc:
+            raise OSError(f"cannot serve the console on {opts['host']}:{opts['port']}: "
+                          f"{exc.strerror or exc}") from None
     except BaseException:
-        server.stop()
+        node.destroy_node()
         raise
     node.shutdown_hooks.append(server.stop)
     return node, server
@@ -36,7 +42,8 @@ def add_console(graph, use_sim_time: bool = True, own_thread: bool = True,
                 **options) -> tuple[ConsoleNode, ConsoleServer]:
     """Add a console node (and its web server) to an ``InProcessGraph``; it shares the
     graph's context and clock (sim time in lock-step: a recording is stamped with it) and
-    stops with the graph. ``options``: those of :func:`start_console`.
+    stops with the graph. ``options``: those of :func:`start_console` (token, host, port,
+    namespaces, runs_dir).
 
     With ``own_thread`` (the default) the console spins on its own executor in a thread, so
     the graph's executor does not wait on the console's entities nor run its callbacks:

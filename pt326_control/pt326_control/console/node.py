@@ -14,7 +14,9 @@ executor (a guard condition wakes it), so every ROS call happens on one thread.
 
 from __future__ import annotations
 
+import os
 import queue
+import secrets
 import time
 from concurrent.futures import Future
 from pathlib import Path
@@ -23,32 +25,66 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import qos_profile_parameter_events
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from pt326_control.console.bench_link import SHOWN_PARAMETERS, BenchLink, no_events
+from pt326_control.console.console_parameters import (
+    CONSOLE_SCHEMA,
+    EVERY_BENCH,
+    build_options,
+)
 from pt326_control.console.health import Status, namespace_of
 from pt326_control.console.hub import ConsoleHub
 from pt326_control.console.parameter_calls import fetch_parameters, set_parameters
 from pt326_control.console.recorder_control import start_recording, stop_recording
 from pt326_control.console.runs import describe, latest_run
+from pt326_driver.ros.node_parameters import NodeParameters
 from pt326_driver.ros.node_tools import DIAGNOSTICS_QOS
 
 TEMPERATURE_TYPE = "sensor_msgs/msg/Temperature"
 
 
+def unique_node_name() -> str:
+    """``console_<pid>_<4 hex digits>``: two consoles on one graph (two hosts booted from one
+    image may share a pid) never share a name. ``-r __node:=NAME`` still renames it."""
+    return f"console_{os.getpid()}_{secrets.token_hex(2)}"
+
+
+def option_overrides(options: dict) -> list[Parameter]:
+    """Options given in code or on the command line (``--port``), as parameter overrides:
+    they win over ``-p`` and params files. None means not given."""
+    out = []
+    for name, value in options.items():
+        if value is None:
+            continue
+        if name == "namespaces":
+            value = [str(n) for n in value] or [EVERY_BENCH]
+        elif name == "runs_dir":
+            value = str(value)
+        out.append(Parameter(name, value=value))
+    return out
+
+
 class ConsoleNode(Node):
-    def __init__(self, hub: ConsoleHub, namespaces: list[str] | None = None,
-                 runs_dir: str | Path = "runs", discovery_period: float = 2.0,
+    """``options``: host, port, namespaces, runs_dir (see :mod:`.console_parameters`); each
+    one given overrides the node's parameter of that name."""
+
+    def __init__(self, hub: ConsoleHub, options: dict | None = None,
+                 node_name: str | None = None, discovery_period: float = 2.0,
                  **node_kwargs) -> None:
-        # no parameter services of its own: six fewer entities to wait on (it has nothing to set)
-        super().__init__("console", start_parameter_services=False, **node_kwargs)
-        self.hub, self.runs_dir = hub, Path(runs_dir)
+        overrides = list(node_kwargs.pop("parameter_overrides", None) or [])
+        overrides += option_overrides(options or {})
+        super().__init__(node_name or unique_node_name(), parameter_overrides=overrides,
+                         **node_kwargs)
+        self.params = NodeParameters(self, CONSOLE_SCHEMA, build_options)
+        self.options = self.params.config
+        self.hub, self.runs_dir = hub, Path(self.options["runs_dir"])
         hub.controls = self
         self.links: dict[str, BenchLink] = {}
-        self.fixed = [self._normalise(n) for n in namespaces or []]
+        self.fixed = list(self.options["namespaces"] or [])
         self.before_shutdown: list = []  # e.g. stop the thread that spins this node
         self.shutdown_hooks: list = []
         self._queue: queue.SimpleQueue = queue.SimpleQueue()

@@ -10,7 +10,9 @@ const page = {
   ws: null, bench: null, benches: [], tokenRequired: false, windowS: 300,
   data: {t: [], T: [], r: [], u: [], reg: [], rx: [], ua: []},
   controller: null, edited: false, renderQueued: false, lastState: null,
+  setpointEdited: false,  // the setpoint input follows the bench's until the user types
 };
+page.bench = new URLSearchParams(location.search).get("bench");  // from the fleet page
 // sample-to-screen latency (s), measured after each frame that drew a new sample
 window.pt326 = {latencies: [], basis: null, frames: 0, lastT: null};
 
@@ -127,6 +129,14 @@ function showResult(el, ok, text) {
   el.className = "result " + (ok === null ? "pending" : ok ? "ok" : "bad");
 }
 
+function followSetpoint(s) {
+  const r = s.readouts, req = s.setpoint_request;
+  if (page.setpointEdited && req && req.state !== "sent" &&
+      req.value === Number($("setpoint-input").value)) page.setpointEdited = false;  // settled
+  if (!page.setpointEdited && r.setpoint !== null && r.setpoint !== undefined &&
+      document.activeElement !== $("setpoint-input")) $("setpoint-input").value = r.setpoint;
+}
+
 function showReadouts(s) {
   const r = s.readouts;
   if (!page.data.t.length) $("temperature").textContent = fmt(r.temperature, 1, " °C");
@@ -190,6 +200,7 @@ function showState(s) {
   page.lastState = s;
   updateBenches(s.benches || page.benches);
   showReadouts(s);
+  followSetpoint(s);
   showHealth(s);
   showController(s.controller || {known: false});
   showRecording(s);
@@ -264,8 +275,14 @@ function changedParameters() {
 }
 
 function wireControls() {
-  $("setpoint-button").onclick = () =>
+  $("setpoint-input").addEventListener("input", () => { page.setpointEdited = true; });
+  $("setpoint-button").onclick = () => {
+    if ($("setpoint-input").value.trim() === "") {
+      showResult($("setpoint-result"), false, "type a setpoint first"); return;
+    }
+    page.setpointEdited = true;  // until the controller's verdict on this value
     control("setpoint", {value: Number($("setpoint-input").value)}, $("setpoint-result"));
+  };
   for (const id of ["kp-input", "ki-input", "form-select"])
     $(id).addEventListener("input", () => { page.edited = true; });
   $("params-button").onclick = async () => {
@@ -279,7 +296,8 @@ function wireControls() {
     control("record", {on: !$("record-button").dataset.on}, $("record-state"));
   $("window-select").onchange = (e) => { page.windowS = Number(e.target.value); queueRender(); };
   $("bench-select").onchange = (e) => {
-    page.bench = e.target.value; clearData();
+    page.bench = e.target.value; clearData(); page.setpointEdited = false;
+    history.replaceState(null, "", "?bench=" + encodeURIComponent(page.bench));
     if (page.ws && page.ws.readyState === 1) page.ws.send(JSON.stringify({type: "bench", bench: page.bench}));
   };
   window.addEventListener("resize", () => {
