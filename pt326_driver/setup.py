@@ -27,6 +27,7 @@ setup(
             'list_daq = pt326_driver.bench.daq_tools:list_daq_main',
             'blink_daq = pt326_driver.bench.daq_tools:blink_daq_main',
             'repair = pt326_driver.bag.repair:main',
+            'discovery_server = pt326_driver.ros.discovery_server:main',
         ],
     },
 )
