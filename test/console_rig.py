@@ -21,22 +21,36 @@ from pt326_driver.ros.in_process_graph import InProcessGraph
 
 
 class ConsoleRig:
+    """One bench (in ``namespace``), or one in each of ``namespaces``, and (unless
+    ``console=False``: then :meth:`start_console`) a console watching them."""
+
     def __init__(self, runs_dir, driver_params=None, host="127.0.0.1", token=None,
-                 namespace=""):
+                 namespace="", namespaces=None, console=True):
         self.graph = g = InProcessGraph(namespace=namespace)
+        self.runs_dir = runs_dir
+        self.drivers, self.controllers = {}, {}
         try:
-            self.driver = g.add(DriverNode, use_sim_time=False,
-                                parameters={"lockstep": False, **(driver_params or {})})
-            g.add(CalibrationNode, use_sim_time=False)
-            self.controller = g.add(ControllerNode, use_sim_time=False)
-            self.console, self.server = add_console(g, use_sim_time=False, host=host, port=0,
-                                                    token=token, runs_dir=runs_dir)
+            for ns in namespaces or [namespace]:
+                g.namespace = ns  # InProcessGraph.add builds each node in graph.namespace
+                self.drivers[ns or "/"] = g.add(DriverNode, use_sim_time=False, parameters={
+                    "lockstep": False, **(driver_params or {})})
+                g.add(CalibrationNode, use_sim_time=False)
+                self.controllers[ns or "/"] = g.add(ControllerNode, use_sim_time=False)
+            g.namespace = namespace
+            self.driver = next(iter(self.drivers.values()))
+            self.controller = next(iter(self.controllers.values()))
+            if console:
+                self.start_console(host=host, token=token)
         except BaseException:
             g.close()
             raise
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
+
+    def start_console(self, host="127.0.0.1", token=None):
+        self.console, self.server = add_console(self.graph, use_sim_time=False, host=host,
+                                                port=0, token=token, runs_dir=self.runs_dir)
 
     def _spin(self) -> None:
         while not self._stop.is_set():

@@ -215,3 +215,87 @@ def test_the_main_job_runs_with_a_console(tmp_path, capsys):
                              console={"port": 0, "runs_dir": tmp_path})
     assert "console: http://127.0.0.1:" in capsys.readouterr().out
     assert result.samples == pytest.approx(100, abs=2) and result.figure.is_file()
+
+
+def test_a_console_started_after_a_one_shot_setpoint_shows_it(tmp_path):
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+
+    from pt326_driver.ros.node_tools import SAMPLE_QOS
+
+    rig = ConsoleRig(tmp_path / "runs", namespace="/bench4", console=False)
+    try:
+        operator = rig.graph.add(Node, "operator", use_sim_time=False)
+        pub = operator.create_publisher(Float64, "/bench4/setpoint", SAMPLE_QOS)
+        rig.wait(lambda: pub.get_subscription_count() >= 1)
+        pub.publish(Float64(data=40.0))  # once, before any console exists
+        rig.wait(lambda: rig.controller.loop.setpoint == 40.0)
+        rig.start_console()
+        rig.wait_for_bench("/bench4")
+        # no setpoint on the topic since: it is the controller's own status that says so
+        assert rig.wait(lambda: rig.state("/bench4")["readouts"]["setpoint"]) == 40.0
+    finally:
+        rig.close()
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    rig = ConsoleRig(tmp_path_factory.mktemp("lab") / "runs",
+                     namespaces=["/bench1", "/bench2", "/bench3"])
+    try:
+        for ns in ("/bench1", "/bench2", "/bench3"):
+            rig.wait_for_bench(ns)
+        yield rig
+    finally:
+        rig.close()
+
+
+def test_the_fleet_lists_every_bench_live_with_its_host(lab):
+    import socket
+
+    def all_live():
+        benches = lab.get("api/fleet")["benches"]
+        return benches if [b["state"] for b in benches] == ["live"] * 3 and \
+            all(b["host"] for b in benches) else None
+
+    benches = lab.wait(all_live)
+    assert [b["namespace"] for b in benches] == ["/bench1", "/bench2", "/bench3"]
+    for b in benches:
+        assert 15.0 < b["temperature_degC"] < 60.0 and b["tripped"] is False
+        assert b["host"] == socket.gethostname()  # the driver's own word, in its status
+        assert b["steering"] == f"{b['namespace']}/switching_pi"
+    status, answer = lab.post("setpoint", {"bench": "/bench2", "value": 36.0})
+    assert status == 200 and answer["ok"]
+    got = lab.wait(lambda: (lambda b: b if b[1]["setpoint_degC"] == 36.0 else None)(
+        lab.get("api/fleet")["benches"]))
+    assert got[0]["setpoint_degC"] is None and got[2]["setpoint_degC"] is None  # only bench2
+
+
+def test_the_front_page_is_the_fleet_with_more_than_one_bench(lab):
+    with urllib.request.urlopen(lab.url, timeout=10) as r:
+        assert 'id="tiles"' in r.read().decode()
+    with urllib.request.urlopen(lab.url + "bench?bench=/bench2", timeout=10) as r:
+        assert 'id="setpoint-input"' in r.read().decode()
+
+
+async def watch_fleet(url: str, frames: int) -> list[dict]:
+    async with aiohttp.ClientSession() as session:
+        async with session.ws_connect(url.replace("http", "ws") + "ws?view=fleet") as ws:
+            out = []
+            async for msg in ws:
+                out.append(json.loads(msg.data))
+                if len(out) >= frames:
+                    return out
+
+
+def test_one_websocket_carries_every_tile_thinned(lab):
+    msgs = asyncio.run(asyncio.wait_for(watch_fleet(lab.url, frames=9), 30))
+    assert msgs[0]["type"] == "hello"
+    frames = [m for m in msgs if m["type"] == "fleet"]
+    assert all(len(f["benches"]) == 3 for f in frames)
+    points = {ns: [p for f in frames for p in f["points"].get(ns, [])]
+              for ns in ("/bench1", "/bench2", "/bench3")}
+    for ns, pts in points.items():
+        ts = [t for t, _ in pts]
+        assert len(pts) > 5 and ts == sorted(ts), ns  # the history, then the new points
+        assert min(b - a for a, b in zip(ts, ts[1:])) >= 0.5 - 1e-6  # 2 Hz, not 10

@@ -219,3 +219,53 @@ def test_runs_the_last_one_and_only_its_two_files(tmp_path):
     assert recording_dir(tmp_path) != first
     assert topic("/", "temperature") == "/temperature"
     assert topic("/bench2", "temperature") == "/bench2/temperature"
+
+
+def fleet_driver_status(ns, received, tripped=False, host="benchpc7", message="sampling"):
+    return Status(f"{ns}/driver", f"pt326 {ns}/driver", 2 if tripped else 0, message,
+                  {"tripped": str(tripped), "host": host,
+                   "command_publishers": f"{ns}/switching_pi"}, received)
+
+
+def test_a_bench_in_the_fleet_is_live_until_its_samples_stop_for_3_s():
+    from pt326_control.console.fleet import fleet, summary
+
+    s = BenchState("/bench2")
+    assert summary(s, 0.0)["state"] == "lost" and summary(s, 0.0)["host"] is None
+    s.on_status(fleet_driver_status("/bench2", 10.0))
+    s.on_temperature(100.0, 41.5, 10.0)
+    s.on_region(2)
+    tile = summary(s, 12.9)
+    assert (tile["state"], tile["temperature_degC"], tile["region"], tile["host"],
+            tile["tripped"], tile["steering"]) == ("live", 41.5, 2, "benchpc7", False,
+                                                   "/bench2/switching_pi")
+    assert summary(s, 13.1)["state"] == "lost"
+    s.on_status(fleet_driver_status("/bench2", 13.5, tripped=True, message="over 70 degC"))
+    tile = summary(s, 13.6)
+    assert tile["tripped"] and tile["trip_reason"] == "over 70 degC"
+    other = BenchState("/bench1")
+    got = fleet([s, other], 13.6)
+    assert [b["namespace"] for b in got["benches"]] == ["/bench1", "/bench2"]
+    json.dumps(got, allow_nan=False)
+
+
+def test_a_tile_gets_one_point_per_half_second_of_its_bench():
+    from pt326_control.console.fleet import thin, tile_points
+
+    rows = [[k * 0.1, 30.0 + k * 0.01] for k in range(50)]  # 5 s at 10 Hz
+    points, last = thin(rows, None)
+    assert [p[0] for p in points] == pytest.approx([0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5,
+                                                    4.0, 4.5])
+    more, last = thin([[4.9, 31.0], [5.0, 31.0], [5.1, 31.0]], last)
+    assert [p[0] for p in more] == [5.0]
+    again, _ = thin([[0.0, 30.0]], last)  # time went back: a new run
+    assert again == [[0.0, 30.0]]
+    w = SampleWindow()
+    for k in range(6000):  # 10 minutes at 10 Hz
+        answered(w, k * 0.1, 30.0)
+    first, seq, last_t = tile_points(w, 0, None, now=1e9, history_s=300.0)
+    assert len(first) == 600 and first[0][0] >= 599.9 - 300.0  # the last 5 minutes only
+    answered(w, 600.0, 31.0)
+    answered(w, 600.1, 31.0)
+    new, seq2, _ = tile_points(w, seq, last_t, now=1e9)
+    assert new == [[600.0, 31.0]] and seq2 == seq + 2

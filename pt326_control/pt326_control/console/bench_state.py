@@ -41,6 +41,7 @@ class BenchState:
         self.results: dict[str, dict] = {}  # the last outcome of each kind of control
         self.recording: dict = {"active": False}
         self.last_run: dict | None = None
+        self.replay = False  # a recorded run played back as a bench (play BAG)
 
     # ---- messages ---------------------------------------------------------------------
     def on_temperature(self, t: float, value: float, now: float) -> bool:

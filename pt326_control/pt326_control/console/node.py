@@ -45,6 +45,8 @@ from pt326_driver.ros.node_parameters import NodeParameters
 from pt326_driver.ros.node_tools import DIAGNOSTICS_QOS
 
 TEMPERATURE_TYPE = "sensor_msgs/msg/Temperature"
+#: A namespace with a node of this name is a bench.
+DRIVER_NODE = "driver"
 
 
 def unique_node_name() -> str:
@@ -108,6 +110,9 @@ class ConsoleNode(Node):
             for name, types in self.get_topic_names_and_types():
                 if name.endswith("/temperature") and TEMPERATURE_TYPE in types:
                     found.add(self._normalise(name[: -len("/temperature")]))
+            for name, namespace in self.get_node_names_and_namespaces():
+                if name == DRIVER_NODE:  # a bench whose calibration is not up (yet)
+                    found.add(self._normalise(namespace))
         for ns in sorted(found - set(self.links)):
             self.links[ns] = BenchLink(self, self.hub, ns)
             self.get_logger().info(f"bench {ns}: watching")

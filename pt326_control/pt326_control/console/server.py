@@ -2,11 +2,20 @@
 
 No rclpy here: it reads the :class:`~.hub.ConsoleHub` and hands controls to it.
 
-    GET  /                      the page (static/index.html; its assets under /static/)
+    GET  /                      the fleet page when more than one bench is found, else the
+                                bench view
+    GET  /bench?bench=/ns       the bench view (static/index.html; assets under /static/)
+    GET  /fleet                 the fleet page (static/fleet.html): a tile per bench
     GET  /ws                    WebSocket: 'hello', then 'rows' (new samples, at most 20
                                 frames/s) and 'state' (readouts, health, ..., twice a second);
                                 send {"type": "bench", "bench": "/ns"} to watch another bench
+    GET  /ws?view=fleet         WebSocket for the fleet page: 'hello', then one 'fleet' frame
+                                per FLEET_PERIOD_S: every bench's summary and its new
+                                sparkline points, thinned ({"/ns": [[t, T], ...]})
     GET  /api/benches           {"benches": [...], "token_required": bool}
+    GET  /api/fleet             {"benches": [{"namespace", "state": "live"|"lost",
+                                "temperature_degC", "setpoint_degC", "region", "tripped",
+                                "host", ...}, ...]} (console/fleet.py)
     GET  /api/state?bench=/ns   the state the page shows
     GET  /api/rows?bench=/ns&after=SEQ   {"rows": [[t, T, r, u, region, received, applied], ...],
                                 "seq"}
@@ -39,6 +48,7 @@ from pt326_control.console.controls import (
     parse_record,
     parse_setpoint,
 )
+from pt326_control.console.fleet import FLEET_PERIOD_S
 from pt326_control.console.hub import ConsoleHub
 from pt326_control.console.rate_limit import RateLimiter
 from pt326_control.console.runs import run_file
@@ -72,10 +82,14 @@ def _error(status: int, message: str, **extra) -> web.Response:
 
 
 class Viewer:
-    """One open WebSocket: the bench it watches and the last row it was sent."""
+    """One open WebSocket: the bench it watches and the last row it was sent; or, for the
+    fleet page, where each bench's sparkline stands (its last row seq and point time)."""
 
-    def __init__(self, ws: web.WebSocketResponse, bench: str | None) -> None:
+    def __init__(self, ws: web.WebSocketResponse, bench: str | None,
+                 fleet: bool = False) -> None:
         self.ws, self.bench, self.seq, self.state_at = ws, bench, 0, 0.0
+        self.fleet = fleet
+        self.tiles: dict[str, tuple[int, float | None]] = {}
 
 
 class ConsoleServer:
@@ -95,9 +109,12 @@ class ConsoleServer:
     def app(self) -> web.Application:
         app = web.Application(middlewares=[self._headers], client_max_size=64 * 1024)
         app.router.add_get("/", self._index)
+        app.router.add_get("/bench", self._page("index.html"))
+        app.router.add_get("/fleet", self._page("fleet.html"))
         app.router.add_static("/static/", STATIC_DIR, show_index=False, follow_symlinks=False)
         app.router.add_get("/ws", self._websocket)
         app.router.add_get("/api/benches", self._benches)
+        app.router.add_get("/api/fleet", self._fleet)
         app.router.add_get("/api/state", self._state)
         app.router.add_get("/api/rows", self._rows)
         for kind in PARSERS:
@@ -117,9 +134,18 @@ class ConsoleServer:
         return response
 
     async def _index(self, request):
-        if not self.access.host_ok(request.host):
-            return _error(403, "this console answers only to this machine's name")
-        return web.FileResponse(STATIC_DIR / "index.html")
+        page = "fleet.html" if len(self.hub.benches()) > 1 else "index.html"
+        return await self._page(page)(request)
+
+    def _page(self, name: str):
+        async def page(request):
+            if not self.access.host_ok(request.host):
+                return _error(403, "this console answers only to this machine's name")
+            return web.FileResponse(STATIC_DIR / name)
+        return page
+
+    async def _fleet(self, request):
+        return web.json_response(self.hub.fleet(), dumps=to_json)
 
     async def _benches(self, request):
         return web.json_response({"benches": self.hub.benches(),
@@ -202,7 +228,7 @@ class ConsoleServer:
         if not self.access.host_ok(request.host):
             return _error(403, "this console answers only to this machine's name")
         await ws.prepare(request)
-        viewer = Viewer(ws, self._bench_arg(request))
+        viewer = Viewer(ws, self._bench_arg(request), request.query.get("view") == "fleet")
         await ws.send_str(to_json({"type": "hello", "benches": self.hub.benches(),
                                    "bench": viewer.bench,
                                    "token_required": self.access.token_required}))
@@ -226,7 +252,25 @@ class ConsoleServer:
             viewer.bench, viewer.seq, viewer.state_at = msg["bench"], 0, 0.0
             self.wake()
 
+    async def _send_fleet(self, viewer: Viewer, now: float) -> None:
+        if now - viewer.state_at < FLEET_PERIOD_S:
+            return
+        viewer.state_at = now
+        points = {}
+        for bench in self.hub.benches():
+            seq, last_t = viewer.tiles.get(bench, (0, None))
+            new, seq, last_t = self.hub.tile_points(bench, seq, last_t)
+            viewer.tiles[bench] = (seq, last_t)
+            if new:
+                points[bench] = new
+        await viewer.ws.send_str(to_json({"type": "fleet", **self.hub.fleet(),
+                                          "points": points,
+                                          "token_required": self.access.token_required}))
+
     async def _send(self, viewer: Viewer, now: float) -> None:
+        if viewer.fleet:
+            await self._send_fleet(viewer, now)
+            return
         if viewer.bench is None:
             benches = self.hub.benches()
             if not benches:

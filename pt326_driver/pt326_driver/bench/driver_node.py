@@ -13,6 +13,7 @@ what it returns.
 
 from __future__ import annotations
 
+import socket
 import sys
 import time
 
@@ -216,7 +217,9 @@ class DriverNode(Node):
         return response
 
     def _publish_diagnostics(self) -> None:
-        self._diag_pub.publish(health_array(self, status_name(self), self.loop.health()))
+        health = self.loop.health()
+        health.values["host"] = socket.gethostname()  # where it runs: the console's fleet view
+        self._diag_pub.publish(health_array(self, status_name(self), health))
 
     def shutdown(self) -> None:
         """Heater to 0 V, confirmed, and the bench released (Ctrl-C / SIGTERM / exit): the

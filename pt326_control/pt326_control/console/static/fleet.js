@@ -1,0 +1,115 @@
+// PT326 fleet page: a tile per bench, fed by one WebSocket (/ws?view=fleet) that carries every
+// bench's summary and its thinned temperature points twice a second. Sparklines are drawn on
+// small canvases, only for the tiles whose data changed, once per animation frame.
+"use strict";
+
+const SPARK_S = 300;              // a sparkline shows the last 5 minutes
+const REGION_NAME = {1: "I", 2: "II", 3: "III"};
+const LEVEL_NAME = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"};
+const $ = (id) => document.getElementById(id);
+
+const fleet = {tiles: new Map(), dirty: new Set(), frameQueued: false};
+window.pt326fleet = {frames: 0, lastFrameAt: null};  // for tests: what the page has had
+
+function fmt(v, digits, unit) {
+  return v === null || v === undefined ? "–" : v.toFixed(digits) + unit;
+}
+
+function tileFor(ns) {
+  let tile = fleet.tiles.get(ns);
+  if (tile) return tile;
+  const el = $("tile-template").content.firstElementChild.cloneNode(true);
+  el.href = "/bench?bench=" + encodeURIComponent(ns);
+  el.dataset.namespace = ns;
+  el.querySelector(".ns").textContent = ns;
+  tile = {el, t: [], T: [], sp: null, ctx: el.querySelector(".spark").getContext("2d")};
+  fleet.tiles.set(ns, tile);
+  const tiles = $("tiles");
+  const after = [...tiles.children].find((c) => c.dataset.namespace > ns);
+  tiles.insertBefore(el, after || null);
+  return tile;
+}
+
+function showBench(b) {
+  const tile = tileFor(b.namespace), el = tile.el, q = (c) => el.querySelector(c);
+  el.classList.toggle("lost", b.state !== "live");
+  el.classList.toggle("tripped", !!b.tripped);
+  q(".state").textContent = b.replay ? b.state + " · replay" : b.state;
+  q(".tile-temp").textContent = fmt(b.temperature_degC, 1, " °C");
+  q(".setpoint").textContent = fmt(b.setpoint_degC, 1, " °C");
+  q(".region").textContent = b.region ? REGION_NAME[b.region] || b.region : "–";
+  q(".health").textContent = b.health;
+  q(".health").className = "health level-" + b.health_level;
+  q(".health").title = LEVEL_NAME[b.health_level] || "";
+  q(".trip").textContent = b.tripped ? "TRIPPED: " + b.trip_reason : "not tripped";
+  q(".steering").textContent = b.steering || "nobody";
+  q(".host").textContent = b.host || "–";
+  if (tile.sp !== b.setpoint_degC) { tile.sp = b.setpoint_degC; fleet.dirty.add(b.namespace); }
+}
+
+function addPoints(ns, points) {
+  const tile = tileFor(ns);
+  for (const [t, T] of points) {
+    if (tile.t.length && t < tile.t[tile.t.length - 1]) { tile.t = []; tile.T = []; }  // new run
+    tile.t.push(t); tile.T.push(T);
+  }
+  const tEnd = tile.t[tile.t.length - 1];
+  let cut = 0;
+  while (cut < tile.t.length && tile.t[cut] < tEnd - SPARK_S) cut++;
+  if (cut) { tile.t.splice(0, cut); tile.T.splice(0, cut); }
+  fleet.dirty.add(ns);
+}
+
+function drawSpark(tile) {
+  const c = tile.ctx, w = c.canvas.width, h = c.canvas.height, n = tile.t.length;
+  c.clearRect(0, 0, w, h);
+  if (n < 2) return;
+  let lo = Infinity, hi = -Infinity;
+  for (const v of tile.T) { if (v < lo) lo = v; if (v > hi) hi = v; }
+  if (tile.sp !== null) { lo = Math.min(lo, tile.sp); hi = Math.max(hi, tile.sp); }
+  if (hi - lo < 1) { const mid = (hi + lo) / 2; lo = mid - 0.5; hi = mid + 0.5; }
+  const t0 = tile.t[n - 1] - SPARK_S, x = (t) => (t - t0) / SPARK_S * w;
+  const y = (v) => h - 2 - (v - lo) / (hi - lo) * (h - 4);
+  if (tile.sp !== null) {
+    c.strokeStyle = "#888"; c.setLineDash([4, 3]); c.lineWidth = 1;
+    c.beginPath(); c.moveTo(0, y(tile.sp)); c.lineTo(w, y(tile.sp)); c.stroke();
+    c.setLineDash([]);
+  }
+  c.strokeStyle = "#c62828"; c.lineWidth = 1.5;
+  c.beginPath();
+  c.moveTo(x(tile.t[0]), y(tile.T[0]));
+  for (let i = 1; i < n; i++) c.lineTo(x(tile.t[i]), y(tile.T[i]));
+  c.stroke();
+}
+
+function drawDirty() {
+  fleet.frameQueued = false;
+  for (const ns of fleet.dirty) { const tile = fleet.tiles.get(ns); if (tile) drawSpark(tile); }
+  fleet.dirty.clear();
+}
+
+function onFleet(m) {
+  for (const b of m.benches) showBench(b);
+  for (const [ns, points] of Object.entries(m.points || {})) addPoints(ns, points);
+  const live = m.benches.filter((b) => b.state === "live").length;
+  $("fleet-count").textContent = `${m.benches.length} benches, ${live} live`;
+  window.pt326fleet.frames++;
+  window.pt326fleet.lastFrameAt = Date.now();
+  if (fleet.dirty.size && !fleet.frameQueued) {
+    fleet.frameQueued = true; requestAnimationFrame(drawDirty);
+  }
+}
+
+function setStatus(level, text) { const el = $("status"); el.className = "level-" + level; el.textContent = text; }
+
+function connect() {
+  const ws = new WebSocket(`ws://${location.host}/ws?view=fleet`);
+  ws.onopen = () => setStatus(0, "live");
+  ws.onclose = () => { setStatus(2, "disconnected: retrying"); setTimeout(connect, 1000); };
+  ws.onmessage = (ev) => {
+    const m = JSON.parse(ev.data);
+    if (m.type === "fleet") onFleet(m);
+  };
+}
+
+connect();
