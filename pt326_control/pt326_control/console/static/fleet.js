@@ -68,7 +68,9 @@ function drawSpark(tile) {
   for (const v of tile.T) { if (v < lo) lo = v; if (v > hi) hi = v; }
   if (tile.sp !== null) { lo = Math.min(lo, tile.sp); hi = Math.max(hi, tile.sp); }
   if (hi - lo < 1) { const mid = (hi + lo) / 2; lo = mid - 0.5; hi = mid + 0.5; }
-  const t0 = tile.t[n - 1] - SPARK_S, x = (t) => (t - t0) / SPARK_S * w;
+  // the last SPARK_S of sample time, or all there is (at least 10 s) while it is shorter
+  const span = Math.max(10, Math.min(SPARK_S, tile.t[n - 1] - tile.t[0]));
+  const t0 = tile.t[n - 1] - span, x = (t) => (t - t0) / span * w;
   const y = (v) => h - 2 - (v - lo) / (hi - lo) * (h - 4);
   if (tile.sp !== null) {
     c.strokeStyle = "#888"; c.setLineDash([4, 3]); c.lineWidth = 1;

@@ -1,0 +1,78 @@
+"""The fleet page in a real headless browser (Debian's chromium): three real-time simulated
+benches, one console. Every bench has its tile, with its temperature as text, a drawn
+sparkline, its setpoint, region, health, trip and who steers it; a setpoint set on one bench
+shows on its tile only; a tile opens that bench's view, whose setpoint input starts at the
+bench's setpoint. Skipped when chromium is not installed (.ci/run installs it)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from cdp_browser import CHROMIUM, HeadlessChromium
+from console_rig import ConsoleRig
+
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed "
+                                "(apt-get install chromium)")
+
+BENCHES = ["/bench1", "/bench2", "/bench3"]
+
+
+@pytest.fixture
+def lab(tmp_path):
+    rig = ConsoleRig(tmp_path / "runs", namespaces=BENCHES)
+    browser = None
+    try:
+        for ns in BENCHES:
+            rig.wait_for_bench(ns)
+        browser = HeadlessChromium(tmp_path / "chromium-profile")
+        yield rig, browser, tmp_path
+    finally:
+        if browser is not None:
+            browser.close()
+        rig.close()
+
+
+def tile(ns: str, part: str) -> str:
+    return (f"document.querySelector('.tile[data-namespace=\"{ns}\"] .{part}')"
+            ".textContent")
+
+
+def test_every_bench_has_its_tile_and_a_tile_opens_its_bench(lab):
+    rig, browser, tmp_path = lab
+    browser.open(rig.url)  # more than one bench: the front page is the fleet
+    browser.wait_for("document.querySelectorAll('.tile').length === 3")
+    names = browser.evaluate("[...document.querySelectorAll('.tile')]"
+                             ".map((t) => t.dataset.namespace)")
+    assert names == BENCHES
+    for ns in BENCHES:
+        browser.wait_for(f"/^\\d+\\.\\d °C$/.test({tile(ns, 'tile-temp')})")
+        browser.wait_for(f"{tile(ns, 'state')} === 'live'")
+        assert browser.evaluate(tile(ns, "steering")) == f"{ns}/switching_pi"
+        assert browser.evaluate(tile(ns, "trip")) == "not tripped"
+        assert browser.evaluate(tile(ns, "host"))  # the driver's host, from its status
+        # the sparkline is drawn: some pixels of the canvas are not blank
+        browser.wait_for(f"""(() => {{
+            const c = document.querySelector('.tile[data-namespace="{ns}"] canvas');
+            const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+            for (let i = 3; i < d.length; i += 4) if (d[i] > 0) return true;
+            return false; }})()""")
+    status, answer = rig.post("setpoint", {"bench": "/bench2", "value": 37.0})
+    assert status == 200 and answer["ok"]
+    browser.wait_for(f"{tile('/bench2', 'setpoint')} === '37.0 °C'", timeout=15)
+    assert browser.evaluate(tile("/bench1", "setpoint")) == "–"
+    browser.screenshot(tmp_path / "fleet.png")
+    # the tile opens today's bench view of that bench; its input starts at 37, not at 45
+    href = browser.evaluate("document.querySelector('.tile[data-namespace=\"/bench2\"]')"
+                            ".getAttribute('href')")
+    assert href == "/bench?bench=%2Fbench2"
+    browser.evaluate("document.querySelector('.tile[data-namespace=\"/bench2\"]').click()")
+    browser.wait_for("location.pathname === '/bench'")
+    browser.wait_for("document.readyState === 'complete'")
+    browser.wait_for("document.getElementById('setpoint-readout').textContent === '37.0 °C'")
+    browser.wait_for("document.getElementById('setpoint-input').value === '37'")
+    assert browser.evaluate("document.getElementById('bench-select').value") == "/bench2"
+    frames = browser.evaluate("JSON.stringify(performance.getEntriesByType('resource')"
+                              ".map((r) => r.name))")
+    assert all(u.startswith(rig.url.rstrip("/")) or u.startswith("ws")
+               for u in json.loads(frames))  # nothing from elsewhere
