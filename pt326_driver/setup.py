@@ -28,6 +28,7 @@ setup(
             'blink_daq = pt326_driver.bench.daq_tools:blink_daq_main',
             'repair = pt326_driver.bag.repair:main',
             'discovery_server = pt326_driver.ros.discovery_server:main',
+            'play = pt326_driver.bag.play:main',
         ],
     },
 )

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from pt326_control.console.health import HealthBoard, Status, banners
+from pt326_control.console.health import HealthBoard, Status, banners, node_of
 from pt326_control.console.last_step import LastStepCache
 from pt326_control.console.samples import SampleWindow
 from pt326_control.console.setpoint_check import SetpointCheck
@@ -16,6 +16,8 @@ from pt326_control.console.setpoint_check import SetpointCheck
 #: The command must exceed the applied value by this much (V), for this many samples in a
 #: row, before the page says the driver holds the heater off.
 HELD_OFF_MARGIN_V, HELD_OFF_SAMPLES = 0.05, 3
+#: The node of ``play BAG``: a namespace it speaks for is a replay, not a live bench.
+PLAYER_NODE = "play"
 #: A setpoint heard on the topic this recently (s) is newer than the controller's status
 #: (published once a second), so the status does not overwrite it.
 TOPIC_SETPOINT_FRESH_S = 1.5
@@ -96,6 +98,8 @@ class BenchState:
 
     def on_status(self, status: Status) -> None:
         self.health.update(status)
+        if node_of(status.hardware_id) == PLAYER_NODE and status.values.get("replay") == "True":
+            self.replay = True  # a recorded run, played back (pt326_driver play)
         if status is self.health.controller():
             self.setpoint_check.controller_status(status.message, status.values,
                                                   status.received)
@@ -125,6 +129,7 @@ class BenchState:
         last = self.window.last
         return {
             "bench": self.namespace,
+            "replay": self.replay,
             "readouts": self.readouts(),
             "sample_time": self.window.sample_time(),
             "last_sample_age_s": (None if self.last_sample_at is None

@@ -32,6 +32,7 @@ def summary(state: BenchState, now: float) -> dict:
     age = None if state.last_sample_at is None else now - state.last_sample_at
     driver = state.health.driver()
     values = driver.values if driver is not None else {}
+    speaker = driver or (state.health.player() if state.replay else None)
     statuses = state.health.view(now)
     worst = max((s["level"] for s in statuses), default=3)
     trip = state.health.trip()
@@ -46,7 +47,7 @@ def summary(state: BenchState, now: float) -> dict:
         "trip_reason": trip["reason"],
         "host": values.get("host"),
         "health_level": worst,
-        "health": driver.message if driver is not None else "no driver status yet",
+        "health": speaker.message if speaker is not None else "no driver status yet",
         "steering": None if steering in ("", "-") else steering,
         "last_sample_age_s": None if age is None else round(age, 2),
         "replay": state.replay,

@@ -57,6 +57,13 @@ class HealthBoard:
                 return s
         return None
 
+    def player(self) -> Status | None:
+        """The status of ``play BAG`` (a replay), if any."""
+        for s in self.statuses.values():
+            if node_of(s.hardware_id) == "play":
+                return s
+        return None
+
     def controller(self) -> Status | None:
         for s in self.statuses.values():
             if node_of(s.hardware_id) == "switching_pi" or s.name.endswith(" switching_pi"):

@@ -200,6 +200,7 @@ function showState(s) {
   page.lastState = s;
   updateBenches(s.benches || page.benches);
   showReadouts(s);
+  $("replay-badge").hidden = !s.replay;  // a recorded run played back, not a live bench
   followSetpoint(s);
   showHealth(s);
   showController(s.controller || {known: false});
