@@ -116,3 +116,18 @@ def test_a_bad_bag_or_rate_is_one_error_line_and_exit_2(recorded, tmp_path, args
     assert player.proc.wait(60) == 2, player.output
     errors = [line for line in player.lines if line.startswith("error:")]
     assert len(errors) == 1 and words in errors[0], player.output
+
+
+def test_it_never_plays_into_the_namespace_of_a_live_driver(recorded, tmp_path):
+    env = {**bench_env(offset=37), "ROS_LOG_DIR": str(tmp_path / "log")}
+    driver = Proc("driver", "--ros-args", "-r", "__ns:=/bench9", "-p", "lockstep:=false",
+                  env=env)
+    try:
+        driver.wait_for(lambda line: "driver up" in line, 60)
+        player = Proc("play", str(recorded), "--loop", "--ros-args", "-r", "__ns:=/bench9",
+                      env=env)
+        assert player.proc.wait(60) == 0, player.output
+        assert "a driver runs in /bench9" in player.output
+        assert "publishing" not in player.output  # not even a publisher was made there
+    finally:
+        driver.stop()

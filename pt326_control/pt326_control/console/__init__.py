@@ -2,7 +2,8 @@
 
 Plain-Python cores (no rclpy): :mod:`.samples` (the plotted window), :mod:`.health`
 (/diagnostics and the banners), :mod:`.last_step` (metrics of the step under way),
-:mod:`.bench_state` (one bench's readouts), :mod:`.controls` (what a control request may
+:mod:`.bench_state` (one bench's readouts), :mod:`.fleet` (every bench's summary, the tiles'
+thinned streams), :mod:`.console_parameters` (the options as ROS parameters), :mod:`.controls` (what a control request may
 say), :mod:`.rate_limit`, :mod:`.access` (loopback, token, origin), :mod:`.runs` (the last
 run's figure and metrics), :mod:`.hub` (the thread-safe meeting point of node and server) and
 :mod:`.server` (aiohttp: the page, its WebSocket and the control API). The ROS side is thin:

@@ -10,7 +10,9 @@ recorded bytes and stamps, paced by the recording's times (``--rate``); and a st
 on ``/diagnostics`` (the node ``play``, its ``replay`` value ``True``), so the console shows
 the namespace as a bench marked *replay*. A class with more students than benches can work on
 real runs. It never publishes on a namespace where a driver runs (that would mix a replay with
-a live bench): it says so and stops. Without ``--loop`` it stops after the last message.
+a live bench, and its actuator_command would reach the heater): it watches the graph for
+:data:`DISCOVERY_GRACE_S` before the first message, and once a second after, and stops with
+the reason when it finds one. Without ``--loop`` it stops after the last message.
 
 A bag that cannot be read or holds no bench, or a bad rate, is one ``error:`` line and exit
 status 2.
@@ -43,6 +45,10 @@ from pt326_driver.ros.node_tools import (
 
 #: Wall seconds between two looks for due messages (a 10 Hz run needs no finer).
 TICK_S = 0.01
+#: Nothing is published until the graph has been watched this long (s) for a driver in the
+#: player's namespace: Fast DDS discovery takes up to about 3 s, and a replayed
+#: actuator_command must never reach a live bench's heater.
+DISCOVERY_GRACE_S = 3.0
 
 
 class PlayerNode(Node):
@@ -52,17 +58,17 @@ class PlayerNode(Node):
         super().__init__("play", **node_kwargs)
         self.bag, self.recorded_ns = Path(bag), recorded_ns
         self.playback = Playback(messages, rate, loop)
-        topics = sorted({m.topic for m in messages})
-        self._pubs = {t: self.create_publisher(message_class(REPLAYED[t]), t, SAMPLE_QOS)
-                      for t in topics}
+        self.topics = sorted({m.topic for m in messages})
+        self._pubs: dict | None = None  # made once no driver is found here (a commander!)
         self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                            DIAGNOSTICS_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._ticks = 0
+        self._began = time.monotonic()
         self.create_timer(TICK_S, self._tick, clock=steady)
         self.done = False
         self.get_logger().info(
-            f"replaying {len(messages)} messages ({', '.join(topics)}) of {bag}, recorded in "
+            f"replaying {len(messages)} messages ({', '.join(self.topics)}) of {bag}, recorded in "
             f"{recorded_ns}, {self.playback.duration_s * rate:.1f} s at {rate:g}x"
             f"{', looping' if loop else ''}")
 
@@ -70,11 +76,18 @@ class PlayerNode(Node):
         now = time.monotonic()
         if self.done:
             return
+        if now - self._began < DISCOVERY_GRACE_S:  # first look who is here
+            if int((now - self._began) / 0.25) != int((now - self._began - TICK_S) / 0.25) \
+                    and self._driver_here():
+                self._refuse()
+            return
+        if self._pubs is None:
+            self._pubs = {t: self.create_publisher(message_class(REPLAYED[t]), t, SAMPLE_QOS)
+                          for t in self.topics}
+            self.get_logger().info(f"no driver in {self.get_namespace()}: publishing")
         if self._ticks % int(1.0 / TICK_S) == 0:  # once a second
             if self._driver_here():
-                self.get_logger().error(f"a driver runs in {self.get_namespace()}: a replay "
-                                        "there would mix with a live bench; stopping")
-                self.done = True
+                self._refuse()
                 return
             self._publish_status(now)
         self._ticks += 1
@@ -84,6 +97,11 @@ class PlayerNode(Node):
             self._publish_status(now)
             self.get_logger().info("the run is over")
             self.done = True
+
+    def _refuse(self) -> None:
+        self.get_logger().error(f"a driver runs in {self.get_namespace()}: a replay there "
+                                "would mix with a live bench (and reach its heater); stopping")
+        self.done = True
 
     def _driver_here(self) -> bool:
         return any(n == "driver" and ns == self.get_namespace()
