@@ -12,6 +12,7 @@ As a script, what runs on a host::
 
     python test/lab_network.py bench /bench2       # one bench, real time, in one process
     python test/lab_network.py probe URL           # GET URL every 0.2 s, print each answer
+    python test/lab_network.py browser URL DIR N   # chromium on URL until N live tiles
 
 The bench prints ``bench {json}`` twice a second (samples, the watchdog, the setpoint, the
 temperature): the test reads the loop of a host it cannot reach over the network.
@@ -206,6 +207,37 @@ def run_probe(url: str) -> int:
     return 0
 
 
+def run_browser(url: str, out_dir: str, tiles: int) -> int:
+    """Open the console's front page in headless chromium (test/cdp_browser.py) on this
+    host, wait for ``tiles`` live tiles with a temperature, print them as ``tiles {json}``
+    and keep a screenshot in ``out_dir``."""
+    sys.path.insert(0, str(HERE))
+    from cdp_browser import HeadlessChromium
+
+    out = Path(out_dir)
+    browser = HeadlessChromium(out / "chromium-profile")
+    try:
+        browser.open(url)
+        seen = browser.wait_for(f"""(() => {{
+            const t = [...document.querySelectorAll('.tile')].map((el) => ({{
+                namespace: el.dataset.namespace,
+                state: el.querySelector('.state').textContent,
+                temperature: el.querySelector('.tile-temp').textContent,
+                host: el.querySelector('.host').textContent}}));
+            return t.length === {tiles} && t.every((x) => x.state === 'live' &&
+                /^\\d+\\.\\d °C$/.test(x.temperature)) && JSON.stringify(t); }})()""",
+                                timeout=60)
+        browser.screenshot(out / "lab-fleet.png")
+        print("tiles " + seen, flush=True)
+    finally:
+        browser.close()
+    return 0
+
+
 if __name__ == "__main__":
-    kind, arg = sys.argv[1], sys.argv[2]
-    raise SystemExit(run_bench(arg) if kind == "bench" else run_probe(arg))
+    kind = sys.argv[1]
+    if kind == "bench":
+        raise SystemExit(run_bench(sys.argv[2]))
+    if kind == "browser":
+        raise SystemExit(run_browser(sys.argv[2], sys.argv[3], int(sys.argv[4])))
+    raise SystemExit(run_probe(sys.argv[2]))

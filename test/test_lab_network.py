@@ -7,7 +7,8 @@ test's namespaces only; nothing is sent anywhere else). The console, a super cli
 itself, lists all three in ``/api/fleet`` with the host each driver says it runs on; a cut
 cable turns that bench ``"lost"`` within 5 s and ``"live"`` again within 15 s of its
 return, and while it is cut the bench goes on controlling (its loop is local: no watchdog,
-the commands keep coming). Skipped without root or ``ip netns``.
+the commands keep coming). Chromium on the console's host sees every tile (where chromium is
+installed). Skipped without root or ``ip netns``.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import sys
 import time
 
 import pytest
+from cdp_browser import CHROMIUM
 from lab_network import HERE, LabNetwork, netns_available
 
 from bench_processes import BIN
@@ -78,8 +80,17 @@ def test_three_benches_on_three_hosts_one_console_and_a_cut_cable(lab):
 
     index, _, line = probe.wait_for(all_live, timeout=120)
     fleet = fleet_answer(line)
-    assert {ns: fleet[ns]["host"] for ns in BENCHES.values()} == {
-        ns: f"lab-{host}" for host, ns in BENCHES.items()}
+    hosts = {ns: f"lab-{host}" for host, ns in BENCHES.items()}
+    assert {ns: fleet[ns]["host"] for ns in BENCHES.values()} == hosts
+
+    # a real browser on the console's host sees every tile (when chromium is installed)
+    if CHROMIUM is not None:
+        browser = net.run("console", [sys.executable, str(HERE / "lab_network.py"), "browser",
+                                      "http://127.0.0.1:8326/", str(tmp_path), "3"], env)
+        _, _, line = browser.wait_for(lambda line: line.startswith("tiles "), timeout=90)
+        tiles = json.loads(line[len("tiles "):])
+        assert {t["namespace"]: t["host"] for t in tiles} == hosts
+        assert browser.proc.wait(30) == 0, browser.output
 
     # the cable of h2 is cut: its bench is "lost" within 5 s, the others stay live
     cut_at = time.monotonic()
