@@ -289,10 +289,12 @@ async def watch_fleet(url: str, frames: int) -> list[dict]:
 
 
 def test_one_websocket_carries_every_tile_thinned(lab):
-    msgs = asyncio.run(asyncio.wait_for(watch_fleet(lab.url, frames=9), 30))
+    msgs = asyncio.run(asyncio.wait_for(watch_fleet(lab.url, frames=16), 30))
     assert msgs[0]["type"] == "hello"
     frames = [m for m in msgs if m["type"] == "fleet"]
-    assert all(len(f["benches"]) == 3 for f in frames)
+    summaries = [f for f in frames if "benches" in f]
+    assert summaries and all(len(f["benches"]) == 3 for f in summaries)
+    assert len(summaries) < len(frames)  # points more often than the summaries
     points = {ns: [p for f in frames for p in f["points"].get(ns, [])]
               for ns in ("/bench1", "/bench2", "/bench3")}
     for ns, pts in points.items():

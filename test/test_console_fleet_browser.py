@@ -2,11 +2,13 @@
 benches, one console. Every bench has its tile, with its temperature as text, a drawn
 sparkline, its setpoint, region, health, trip and who steers it; a setpoint set on one bench
 shows on its tile only; a tile opens that bench's view, whose setpoint input starts at the
-bench's setpoint. Skipped when chromium is not installed (.ci/run installs it)."""
+bench's setpoint. The sample-to-tile latency the page measured is printed; the test does not
+depend on it. Skipped when chromium is not installed (.ci/run installs it)."""
 
 from __future__ import annotations
 
 import json
+import statistics
 
 import pytest
 from cdp_browser import CHROMIUM, HeadlessChromium
@@ -62,6 +64,11 @@ def test_every_bench_has_its_tile_and_a_tile_opens_its_bench(lab):
     browser.wait_for(f"{tile('/bench2', 'setpoint')} === '37.0 °C'", timeout=15)
     assert browser.evaluate(tile("/bench1", "setpoint")) == "–"
     browser.screenshot(tmp_path / "fleet.png")
+    lat = sorted(browser.wait_for("window.pt326fleet.latencies.length > 5 && "
+                                  "window.pt326fleet.latencies"))
+    print(f"\nsample-to-tile latency ({len(lat)} tiles drawn): median "
+          f"{statistics.median(lat) * 1e3:.0f} ms, p95 {lat[int(0.95 * (len(lat) - 1))] * 1e3:.0f}"
+          f" ms, max {lat[-1] * 1e3:.0f} ms (points thinned to one per 0.5 s)")
     # the tile opens today's bench view of that bench; its input starts at 37, not at 45
     href = browser.evaluate("document.querySelector('.tile[data-namespace=\"/bench2\"]')"
                             ".getAttribute('href')")

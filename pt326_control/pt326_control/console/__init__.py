@@ -2,11 +2,12 @@
 
 Plain-Python cores (no rclpy): :mod:`.samples` (the plotted window), :mod:`.health`
 (/diagnostics and the banners), :mod:`.last_step` (metrics of the step under way),
-:mod:`.bench_state` (one bench's readouts), :mod:`.fleet` (every bench's summary, the tiles'
-thinned streams), :mod:`.console_parameters` (the options as ROS parameters), :mod:`.controls` (what a control request may
-say), :mod:`.rate_limit`, :mod:`.access` (loopback, token, origin), :mod:`.runs` (the last
-run's figure and metrics), :mod:`.hub` (the thread-safe meeting point of node and server) and
-:mod:`.server` (aiohttp: the page, its WebSocket and the control API). The ROS side is thin:
-:mod:`.node` moves messages and service calls, :mod:`.cli` is the ``console`` executable,
-:mod:`.graph` adds a console to an in-process graph. See docs/console.md.
+:mod:`.bench_state` (one bench's readouts), :mod:`.fleet` (every bench's summary, the
+tiles' thinned streams), :mod:`.console_parameters` (the options as ROS parameters),
+:mod:`.controls` (what a control request may say), :mod:`.rate_limit`, :mod:`.access`
+(loopback, token, origin), :mod:`.runs` (the last run's figure and metrics), :mod:`.hub`
+(the thread-safe meeting point of node and server) and :mod:`.server` (aiohttp: the pages,
+their WebSockets and the control API). The ROS side is thin: :mod:`.node` moves messages and
+service calls, :mod:`.cli` is the ``console`` executable, :mod:`.graph` adds a console to an
+in-process graph. See docs/console.md.
 """

@@ -9,7 +9,8 @@ the driver runs on (from the driver's own status, its ``host`` value).
 
 A tile's sparkline needs far fewer points than the bench view's plot: :func:`thin` keeps one
 sample per :data:`TILE_POINT_S` of sample time, so 30 benches at 10 Hz cost the page 60 points
-a second, not 300, in one WebSocket frame per :data:`FLEET_PERIOD_S`.
+a second, not 300, in one WebSocket frame per :data:`FLEET_PERIOD_S` (the summaries in one
+frame per :data:`SUMMARY_PERIOD_S`).
 """
 
 from __future__ import annotations
@@ -21,8 +22,11 @@ from pt326_control.console.samples import SampleWindow
 LIVE_WITHIN_S = 3.0
 #: Sample time (s) between two points of a tile's sparkline.
 TILE_POINT_S = 0.5
-#: Wall seconds between two fleet frames to a fleet page.
-FLEET_PERIOD_S = 0.5
+#: Wall seconds between two fleet frames to a fleet page (new sparkline points): a point
+#: waits at most this long for its frame, so a sample reaches its tile within about 0.25 s.
+FLEET_PERIOD_S = 0.2
+#: Wall seconds between two sets of the benches' summaries (in every other frame or so).
+SUMMARY_PERIOD_S = 0.5
 #: How much history (sample time, s) a new fleet page gets for each sparkline.
 TILE_HISTORY_S = 300.0
 

@@ -9,9 +9,10 @@ No rclpy here: it reads the :class:`~.hub.ConsoleHub` and hands controls to it.
     GET  /ws                    WebSocket: 'hello', then 'rows' (new samples, at most 20
                                 frames/s) and 'state' (readouts, health, ..., twice a second);
                                 send {"type": "bench", "bench": "/ns"} to watch another bench
-    GET  /ws?view=fleet         WebSocket for the fleet page: 'hello', then one 'fleet' frame
-                                per FLEET_PERIOD_S: every bench's summary and its new
-                                sparkline points, thinned ({"/ns": [[t, T], ...]})
+    GET  /ws?view=fleet         WebSocket for the fleet page: 'hello', then 'fleet' frames:
+                                each bench's new sparkline points, thinned ({"/ns": [[t, T],
+                                ...]}), at most one frame per FLEET_PERIOD_S, and every
+                                bench's summary ("benches") every SUMMARY_PERIOD_S
     GET  /api/benches           {"benches": [...], "token_required": bool}
     GET  /api/fleet             {"benches": [{"namespace", "state": "live"|"lost",
                                 "temperature_degC", "setpoint_degC", "region", "tripped",
@@ -48,7 +49,7 @@ from pt326_control.console.controls import (
     parse_record,
     parse_setpoint,
 )
-from pt326_control.console.fleet import FLEET_PERIOD_S
+from pt326_control.console.fleet import FLEET_PERIOD_S, SUMMARY_PERIOD_S
 from pt326_control.console.hub import ConsoleHub
 from pt326_control.console.rate_limit import RateLimiter
 from pt326_control.console.runs import run_file
@@ -88,7 +89,7 @@ class Viewer:
     def __init__(self, ws: web.WebSocketResponse, bench: str | None,
                  fleet: bool = False) -> None:
         self.ws, self.bench, self.seq, self.state_at = ws, bench, 0, 0.0
-        self.fleet = fleet
+        self.fleet, self.summary_at = fleet, 0.0
         self.tiles: dict[str, tuple[int, float | None]] = {}
 
 
@@ -263,9 +264,13 @@ class ConsoleServer:
             viewer.tiles[bench] = (seq, last_t)
             if new:
                 points[bench] = new
-        await viewer.ws.send_str(to_json({"type": "fleet", **self.hub.fleet(),
-                                          "points": points,
-                                          "token_required": self.access.token_required}))
+        frame = {"type": "fleet", "points": points}
+        if now - viewer.summary_at >= SUMMARY_PERIOD_S:
+            viewer.summary_at = now
+            frame.update(self.hub.fleet(), token_required=self.access.token_required)
+        elif not points:
+            return
+        await viewer.ws.send_str(to_json(frame))
 
     async def _send(self, viewer: Viewer, now: float) -> None:
         if viewer.fleet:

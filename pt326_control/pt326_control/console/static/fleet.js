@@ -1,5 +1,6 @@
-// PT326 fleet page: a tile per bench, fed by one WebSocket (/ws?view=fleet) that carries every
-// bench's summary and its thinned temperature points twice a second. Sparklines are drawn on
+// PT326 fleet page: a tile per bench, fed by one WebSocket (/ws?view=fleet) that carries each
+// bench's thinned temperature points (frames at most 5 a second) and every bench's summary
+// (twice a second). Sparklines are drawn on
 // small canvases, only for the tiles whose data changed, once per animation frame.
 "use strict";
 
@@ -9,7 +10,9 @@ const LEVEL_NAME = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"};
 const $ = (id) => document.getElementById(id);
 
 const fleet = {tiles: new Map(), dirty: new Set(), frameQueued: false};
-window.pt326fleet = {frames: 0, lastFrameAt: null};  // for tests: what the page has had
+// for tests and benchmarks: frames had, and sample-to-tile latency (s: the newest point's
+// stamp, wall time on a real-time bench, to the animation frame after the one that drew it)
+window.pt326fleet = {frames: 0, lastFrameAt: null, latencies: []};
 
 function fmt(v, digits, unit) {
   return v === null || v === undefined ? "–" : v.toFixed(digits) + unit;
@@ -86,15 +89,32 @@ function drawSpark(tile) {
 
 function drawDirty() {
   fleet.frameQueued = false;
-  for (const ns of fleet.dirty) { const tile = fleet.tiles.get(ns); if (tile) drawSpark(tile); }
+  const drawn = [];
+  for (const ns of fleet.dirty) {
+    const tile = fleet.tiles.get(ns);
+    if (!tile) continue;
+    drawSpark(tile);
+    const newest = tile.t.length ? tile.t[tile.t.length - 1] : undefined;
+    if (newest !== tile.measured) {
+      if (tile.measured !== undefined) drawn.push(newest);  // not the history of a new page
+      tile.measured = newest;
+    }
+  }
   fleet.dirty.clear();
+  requestAnimationFrame(() => {
+    const now = Date.now() / 1000, lat = window.pt326fleet.latencies;
+    for (const t of drawn) if (Math.abs(now - t) < 600) lat.push(now - t);  // wall stamps only
+    if (lat.length > 5000) lat.splice(0, 2000);
+  });
 }
 
 function onFleet(m) {
-  for (const b of m.benches) showBench(b);
+  if (m.benches) {  // the summaries come in every other frame or so; points in every one
+    for (const b of m.benches) showBench(b);
+    const live = m.benches.filter((b) => b.state === "live").length;
+    $("fleet-count").textContent = `${m.benches.length} benches, ${live} live`;
+  }
   for (const [ns, points] of Object.entries(m.points || {})) addPoints(ns, points);
-  const live = m.benches.filter((b) => b.state === "live").length;
-  $("fleet-count").textContent = `${m.benches.length} benches, ${live} live`;
   window.pt326fleet.frames++;
   window.pt326fleet.lastFrameAt = Date.now();
   if (fleet.dirty.size && !fleet.frameQueued) {
