@@ -25,12 +25,13 @@ import sys
 from collections.abc import MutableMapping
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from pt326_control.console.console_parameters import CONSOLE_SCHEMA
 from pt326_control.console.graph import announce, start_console
+from pt326_driver.ros.executors import make_executor
 from pt326_driver.ros.orderly_stop import (
     StopSignals,
     report,
@@ -95,7 +96,7 @@ def main(argv=None) -> int:
     try:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         context = rclpy.get_default_context()
-        executor = SingleThreadedExecutor(context=context)
+        executor = make_executor(context)  # $PT326_EXECUTOR, else the EventsExecutor
         try:
             try:
                 node, server = start_console(lambda cls, hub, **kw: cls(hub, **kw),

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import threading
 
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from pt326_control.console.access import AccessPolicy
 from pt326_control.console.hub import ConsoleHub
 from pt326_control.console.node import ConsoleNode
 from pt326_control.console.server import ConsoleServer
+from pt326_driver.ros.executors import make_executor
 
 
 def start_console(make_node, token: str | None = None, **options
@@ -59,7 +59,7 @@ def add_console(graph, use_sim_time: bool = True, own_thread: bool = True,
                    parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)], **kw)
 
     node, server = start_console(make, **options)
-    executor = SingleThreadedExecutor(context=graph.context)
+    executor = make_executor(graph.context, graph.executor_kind)
     executor.add_node(node)
     stop = threading.Event()
 

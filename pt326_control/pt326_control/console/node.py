@@ -9,7 +9,7 @@ services (``<ns>/switching_pi``: its own validation decides) and the driver's
 ``actuator_command``.
 
 Controls arrive from the web server's thread; they are queued and run on this node's
-executor (a guard condition wakes it), so every ROS call happens on one thread.
+executor (a timer looks at the queue every 50 ms), so every ROS call happens on one thread.
 """
 
 from __future__ import annotations
@@ -45,6 +45,8 @@ from pt326_driver.ros.node_parameters import NodeParameters
 from pt326_driver.ros.node_tools import DIAGNOSTICS_QOS
 
 TEMPERATURE_TYPE = "sensor_msgs/msg/Temperature"
+#: Wall seconds between two looks at the queue of controls from the web server.
+CONTROL_POLL_S = 0.05
 #: A namespace with a node of this name is a bench.
 DRIVER_NODE = "driver"
 
@@ -90,12 +92,14 @@ class ConsoleNode(Node):
         self.before_shutdown: list = []  # e.g. stop the thread that spins this node
         self.shutdown_hooks: list = []
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
-        self._guard = self.create_guard_condition(self._run_queued)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # the queue is looked at every CONTROL_POLL_S: a timer, not a guard condition, so the
+        # console runs on the EventsExecutor too (it has no guard conditions)
+        self.create_timer(CONTROL_POLL_S, self._run_queued, clock=steady)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
                                  DIAGNOSTICS_QOS, event_callbacks=no_events())
         self.create_subscription(ParameterEvent, "/parameter_events", self._on_parameter_event,
                                  qos_profile_parameter_events, event_callbacks=no_events())
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery_period, self._discover, clock=steady)
         self._discover()
 
@@ -151,7 +155,6 @@ class ConsoleNode(Node):
     def submit(self, kind: str, bench: str, value) -> Future:
         future: Future = Future()
         self._queue.put((kind, bench, value, future))
-        self._guard.trigger()
         return future
 
     def _run_queued(self) -> None:
