@@ -301,3 +301,35 @@ def test_one_websocket_carries_every_tile_thinned(lab):
         ts = [t for t, _ in pts]
         assert len(pts) > 5 and ts == sorted(ts), ns  # the history, then the new points
         assert min(b - a for a, b in zip(ts, ts[1:])) >= 0.5 - 1e-6  # 2 Hz, not 10
+
+
+def test_a_larger_lab_takes_the_temperature_alone_until_a_bench_is_opened(tmp_path):
+    benches = [f"/bench{k}" for k in range(1, 6)]  # more than FULL_WATCH_BENCHES
+    rig = ConsoleRig(tmp_path / "runs", namespaces=benches)
+    try:
+        def all_live():
+            got = rig.get("api/fleet")["benches"]
+            return got if len(got) == 5 and all(
+                b["state"] == "live" and b["region"] in (1, 2, 3) for b in got) else None
+
+        rig.wait(all_live, timeout=40)
+        assert not any(link.full for link in rig.console.links.values())
+        status, answer = rig.post("setpoint", {"bench": "/bench3", "value": 36.0})
+        assert status == 200 and answer["ok"]  # the tile has it from the controller's status
+        rig.wait(lambda: rig.get("api/fleet")["benches"][2]["setpoint_degC"] == 36.0)
+
+        async def open_bench(bench):
+            async with aiohttp.ClientSession() as session:
+                url = rig.url.replace("http", "ws") + f"ws?bench={bench}"
+                async with session.ws_connect(url) as ws:
+                    async for msg in ws:
+                        m = json.loads(msg.data)
+                        rows = m.get("rows", []) if m["type"] == "rows" else []
+                        if any(r[3] is not None for r in rows):  # answered: a command
+                            return rig.console.links[bench].full
+
+        assert asyncio.run(asyncio.wait_for(open_bench("/bench3"), 30)) is True
+        rig.wait(lambda: not rig.console.links["/bench3"].full, timeout=10)  # closed again
+        assert not any(link.full for link in rig.console.links.values())
+    finally:
+        rig.close()

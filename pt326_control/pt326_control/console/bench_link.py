@@ -41,21 +41,10 @@ class BenchLink:
                                                   event_callbacks=no_events(
                                                       PublisherEventCallbacks))
 
-        def sub(msg_type, topic, callback, qos):
-            return node.create_subscription(msg_type, topic, callback, qos,
-                                            event_callbacks=no_events())
-
-        self.subscriptions = [
-            sub(Temperature, absolute(ns, "temperature"), self._on_temperature, SAMPLE_QOS),
-            sub(Float64, absolute(ns, "setpoint"),
-                lambda m: self._update(lambda s: s.on_setpoint(m.data, time.time())), SAMPLE_QOS),
-            sub(Float64, absolute(ns, "actuator_command"),
-                lambda m: self._update(lambda s: s.on_command(m.data), wake=True), SAMPLE_QOS),
-            sub(Float64, absolute(ns, "applied_command"),
-                lambda m: self._update(lambda s: s.on_applied(m.data)), SAMPLE_QOS),
-            sub(UInt8, absolute(ns, "active_region"),
-                lambda m: self._update(lambda s: s.on_region(m.data), wake=True), SAMPLE_QOS),
-        ]
+        self.subscriptions = [self._sub(Temperature, "temperature", self._on_temperature)]
+        self.full = False  # the four topics of the bench view, beside the temperature
+        self._view_subscriptions: list = []
+        self.set_full(True)
         self.parameters = AsyncParameterClient(node, self.controller_name)
         # the driver's service is becoming private (<ns>/driver/reset_trip): prefer that one
         self.reset_clients = [node.create_client(Trigger, absolute(ns, "driver/reset_trip")),
@@ -65,6 +54,35 @@ class BenchLink:
         self.recorder = None
         self.recording_dir = None
         self.recording_setpoint: float | None = None
+
+    def _sub(self, msg_type, name, callback):
+        return self.node.create_subscription(msg_type, absolute(self.namespace, name), callback,
+                                             SAMPLE_QOS, event_callbacks=no_events())
+
+    def set_full(self, on: bool) -> None:
+        """Subscribe (or not) to what only the bench view needs: setpoint, actuator_command,
+        applied_command, active_region. A tile needs the temperature alone (the setpoint and
+        region in force come with the controller's status), so a console that watches a whole
+        lab takes one topic per bench, not five, until someone opens the bench."""
+        if on == self.full:
+            return
+        self.full = on
+        if not on:
+            for sub in self._view_subscriptions:
+                self.node.destroy_subscription(sub)
+            self._view_subscriptions = []
+            return
+        self._view_subscriptions = [
+            self._sub(Float64, "setpoint",
+                      lambda m: self._update(lambda s: s.on_setpoint(m.data, time.time()))),
+            self._sub(Float64, "actuator_command",
+                      lambda m: self._update(lambda s: s.on_command(m.data), wake=True)),
+            self._sub(Float64, "applied_command",
+                      lambda m: self._update(lambda s: s.on_applied(m.data))),
+            self._sub(UInt8, "active_region",
+                      lambda m: self._update(lambda s: s.on_region(m.data, time.time()),
+                                             wake=True)),
+        ]
 
     def _update(self, change, wake: bool = False) -> None:
         self.hub.update(self.namespace, change, wake)
@@ -81,6 +99,7 @@ class BenchLink:
         return None
 
     def destroy(self) -> None:
+        self.set_full(False)
         for s in self.subscriptions:
             self.node.destroy_subscription(s)
         for c in self.reset_clients:

@@ -36,6 +36,7 @@ class BenchState:
         self.command: float | None = None
         self.applied: float | None = None
         self.region: int | None = None
+        self.region_heard_at: float | None = None  # wall s: the last one on the topic
         self.last_sample_at: float | None = None
         self.held_count = 0
         self.setpoint_limits: tuple[float, float] | None = None
@@ -92,8 +93,8 @@ class BenchState:
                 and self.command - volts > HELD_OFF_MARGIN_V and volts <= 1e-9)
         self.held_count = self.held_count + 1 if held else 0
 
-    def on_region(self, region: int) -> None:
-        self.region = region
+    def on_region(self, region: int, now: float | None = None) -> None:
+        self.region, self.region_heard_at = region, now
         self.window.add_region(region)
 
     def on_status(self, status: Status) -> None:
@@ -105,6 +106,11 @@ class BenchState:
                                                   status.received)
             self.on_controller_setpoint(_number(status.values.get("setpoint_degC")),
                                         status.received)
+            region = _number(status.values.get("region"))
+            heard = self.region_heard_at
+            if region is not None and (heard is None or
+                                       status.received - heard > TOPIC_SETPOINT_FRESH_S):
+                self.region = int(region)  # a tile-only bench: active_region not subscribed
 
     def on_controller_parameters(self, values: dict, form_choices: list[str]) -> None:
         values = {k: (v if isinstance(v, (str, bool, int, float, type(None))) else list(v))

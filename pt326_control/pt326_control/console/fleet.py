@@ -81,9 +81,10 @@ def thin(rows: list[list], last_t: float | None, period: float = TILE_POINT_S
 
 def tile_points(window: SampleWindow, seq: int, last_t: float | None, now: float,
                 history_s: float = TILE_HISTORY_S) -> tuple[list[list], int, float | None]:
-    """A tile's new sparkline points: the window's ready rows after row ``seq`` (0: the last
-    ``history_s`` of them), thinned; and the new (seq, last_t) to continue from."""
-    rows = window.ready_after(seq, now)
+    """A tile's new sparkline points: the window's rows after row ``seq`` (0: the last
+    ``history_s`` of them; a row need not wait for the controller's answer: a tile shows only
+    the temperature), thinned; and the new (seq, last_t) to continue from."""
+    rows = window.after(seq)
     if not rows:
         return [], seq, last_t
     if seq == 0:

@@ -45,6 +45,8 @@ class ConsoleHub:
         self._benches: dict[str, BenchState] = {}
         self._listeners: list[Callable[[], None]] = []
         self.controls: ControlPort | None = None
+        self._viewed: dict[object, str] = {}  # a bench view (its key) -> the bench it shows
+        self.viewed_version = 0
 
     # ---- the node's side ----------------------------------------------------------------
     def update(self, namespace: str, change: Callable[[BenchState], object],
@@ -70,7 +72,21 @@ class ConsoleHub:
         if listener in self._listeners:
             self._listeners.remove(listener)
 
+    def viewed(self) -> set[str]:
+        """The benches some bench view shows now (the node subscribes to all their topics)."""
+        with self.lock:
+            return set(self._viewed.values())
+
     # ---- the server's side --------------------------------------------------------------
+    def view_opened(self, key, bench: str | None) -> None:
+        """A bench view (``key``) shows ``bench`` now (None: it closed)."""
+        with self.lock:
+            if bench is None:
+                self._viewed.pop(key, None)
+            else:
+                self._viewed[key] = bench
+            self.viewed_version += 1
+
     def benches(self) -> list[str]:
         with self.lock:
             return sorted(self._benches)

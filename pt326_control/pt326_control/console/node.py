@@ -45,6 +45,9 @@ from pt326_driver.ros.node_parameters import NodeParameters
 from pt326_driver.ros.node_tools import DIAGNOSTICS_QOS
 
 TEMPERATURE_TYPE = "sensor_msgs/msg/Temperature"
+#: Up to this many benches, the console takes every topic of each (the bench view's plots
+#: have their history); beyond, only the temperature of those no bench view shows.
+FULL_WATCH_BENCHES = 4
 #: Wall seconds between two looks at the queue of controls from the web server.
 CONTROL_POLL_S = 0.05
 #: A namespace with a node of this name is a bench.
@@ -120,6 +123,7 @@ class ConsoleNode(Node):
         for ns in sorted(found - set(self.links)):
             self.links[ns] = BenchLink(self, self.hub, ns)
             self.get_logger().info(f"bench {ns}: watching")
+        self._choose_topics()
         last = describe(latest_run(self.runs_dir), self.runs_dir)
         for ns, link in self.links.items():
             if not link.parameters_known and link.parameters.services_are_ready():
@@ -157,7 +161,18 @@ class ConsoleNode(Node):
         self._queue.put((kind, bench, value, future))
         return future
 
+    def _choose_topics(self) -> None:
+        """Every topic of every bench in a small lab; in a larger one, every topic only of
+        the benches a bench view shows (or that record), the temperature of the others."""
+        self._viewed_version = self.hub.viewed_version
+        viewed = self.hub.viewed()
+        small = len(self.links) <= FULL_WATCH_BENCHES
+        for ns, link in self.links.items():
+            link.set_full(small or ns in viewed or link.recorder is not None)
+
     def _run_queued(self) -> None:
+        if self.hub.viewed_version != getattr(self, "_viewed_version", 0):
+            self._choose_topics()  # a bench view opened or closed: at once, not at discovery
         while True:
             try:
                 kind, bench, value, future = self._queue.get_nowait()

@@ -100,6 +100,12 @@ class SampleWindow:
         stop = max(0, self._index(self._ready_seq + 1))
         return [self.rows[i] for i in range(start, min(stop, len(self.rows)))]
 
+    def after(self, seq: int) -> list[Row]:
+        """Every row after ``seq``, answered or not (a tile needs only t and T), oldest first."""
+        if not self.rows:
+            return []
+        return [self.rows[i] for i in range(max(0, self._index(seq + 1)), len(self.rows))]
+
     @property
     def last(self) -> Row | None:
         return self.rows[-1] if self.rows else None

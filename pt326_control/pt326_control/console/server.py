@@ -234,6 +234,8 @@ class ConsoleServer:
                                    "bench": viewer.bench,
                                    "token_required": self.access.token_required}))
         self.viewers.add(viewer)
+        if not viewer.fleet:
+            self.hub.view_opened(viewer, viewer.bench)
         self.wake()
         try:
             async for msg in ws:
@@ -241,6 +243,7 @@ class ConsoleServer:
                     self._on_viewer_message(viewer, msg.data)
         finally:
             self.viewers.discard(viewer)
+            self.hub.view_opened(viewer, None)
         return ws
 
     def _on_viewer_message(self, viewer: Viewer, text: str) -> None:
@@ -251,6 +254,7 @@ class ConsoleServer:
         if isinstance(msg, dict) and msg.get("type") == "bench" and \
                 msg.get("bench") in self.hub.benches():
             viewer.bench, viewer.seq, viewer.state_at = msg["bench"], 0, 0.0
+            self.hub.view_opened(viewer, viewer.bench)
             self.wake()
 
     async def _send_fleet(self, viewer: Viewer, now: float) -> None:
@@ -281,6 +285,7 @@ class ConsoleServer:
             if not benches:
                 return
             viewer.bench = benches[0]
+            self.hub.view_opened(viewer, viewer.bench)
         rows, viewer.seq = self.hub.rows_after(viewer.bench, viewer.seq)
         if rows:
             await viewer.ws.send_str(to_json({"type": "rows", "bench": viewer.bench,
