@@ -29,6 +29,8 @@ NODES = (
      (("pt326_control.setpoint_profile_node:PARAMETERS", ""),)),
     ("input_staircase", "input_staircase (pt326_identification)",
      (("pt326_identification.identification.staircase_node:PARAMETERS", ""),)),
+    ("console", "console (pt326_control; each instance named console_<pid>_<hex>)",
+     (("pt326_control.console.console_parameters:CONSOLE_SCHEMA", ""),)),
 )
 DOC = Path(__file__).resolve().parents[2] / "docs" / "parameters.md"
 HEADER = """# Parameters

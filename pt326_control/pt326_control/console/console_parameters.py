@@ -19,14 +19,14 @@ from pt326_sim.parameter_schema import Param, ParameterError, Schema
 EVERY_BENCH = "*"
 
 CONSOLE_SCHEMA = Schema((
-    Param("host", "127.0.0.1", "address the web page is served on; a loopback address keeps "
+    Param("host", "127.0.0.1", "Address the web page is served on; a loopback address keeps "
           "it to this machine, any other needs the token for every control", read_only=True),
     Param("port", 8326, "TCP port of the web page (0: any free one)", read_only=True,
           bounds=(0, 65535)),
-    Param("namespaces", [EVERY_BENCH], "the benches to watch, by namespace (e.g. /bench2); "
-          "[\"*\"]: every bench found on the graph (a <ns>/temperature topic of type "
-          "sensor_msgs/Temperature)", read_only=True),
-    Param("runs_dir", "runs", "where recordings go and the last run is found",
+    Param("namespaces", [EVERY_BENCH], "The benches to watch, by namespace (e.g. /bench2); "
+          "[\"*\"]: every bench found on the graph (by its <ns>/temperature topic of "
+          "type sensor_msgs/Temperature, or its <ns>/driver node)", read_only=True),
+    Param("runs_dir", "runs", "Where recordings go and the last run is found",
           read_only=True),
 ), title="console")
 
