@@ -117,7 +117,29 @@ def test_a_refused_setpoint_is_reported_with_the_controllers_reason():
     assert s.view(30.0)["setpoint_request"]["state"] == "unanswered"
     s.on_controller_parameters({"setpoint_limits": [25.0, 70.0]}, [])
     s.on_setpoint(500.0)  # would be refused: not plotted as the one in force
-    assert s.setpoint is None
+    assert s.setpoint == 40.0  # the one the controller said it follows
+
+
+def test_the_setpoint_in_force_comes_from_the_controller_when_the_topic_was_missed():
+    s = BenchState("/bench1")  # started after a one-shot setpoint: nothing on the topic
+    assert s.view(0.0)["readouts"]["setpoint"] is None
+    s.on_status(Status("/bench1/switching_pi", "pt326 /bench1/switching_pi", 0,
+                       "controlling, region 2", {"setpoint_degC": "40.0"}, 1.0))
+    assert s.view(1.0)["readouts"]["setpoint"] == 40.0
+    s.on_temperature(5.0, 39.0, 1.1)
+    assert s.window.rows[-1].setpoint == 40.0  # plotted too
+    # a new one on the topic is newer than the controller's status of a moment later...
+    s.on_setpoint(42.0, now=2.0)
+    s.on_status(Status("/bench1/switching_pi", "pt326 /bench1/switching_pi", 0,
+                       "controlling, region 2", {"setpoint_degC": "40.0"}, 2.5))
+    assert s.setpoint == 42.0
+    # ...but the controller's word stands once it has had time to answer
+    s.on_status(Status("/bench1/switching_pi", "pt326 /bench1/switching_pi", 0,
+                       "controlling, region 2", {"setpoint_degC": "40.0"}, 4.0))
+    assert s.setpoint == 40.0
+    s.on_status(Status("/bench1/switching_pi", "pt326 /bench1/switching_pi", 0,
+                       "waiting for a setpoint", {"setpoint_degC": "None"}, 5.0))
+    assert s.setpoint is None  # a restarted controller, waiting for one: none in force
 
 
 @pytest.mark.parametrize("body,error", [
@@ -231,3 +253,53 @@ def test_runs_the_last_one_and_only_its_two_files(tmp_path):
     assert recording_dir(tmp_path) != first
     assert topic("/", "temperature") == "/temperature"
     assert topic("/bench2", "temperature") == "/bench2/temperature"
+
+
+def fleet_driver_status(ns, received, tripped=False, host="benchpc7", message="sampling"):
+    return Status(f"{ns}/driver", f"pt326 {ns}/driver", 2 if tripped else 0, message,
+                  {"tripped": str(tripped), "host": host,
+                   "command_publishers": f"{ns}/switching_pi"}, received)
+
+
+def test_a_bench_in_the_fleet_is_live_until_its_samples_stop_for_3_s():
+    from pt326_control.console.fleet import fleet, summary
+
+    s = BenchState("/bench2")
+    assert summary(s, 0.0)["state"] == "lost" and summary(s, 0.0)["host"] is None
+    s.on_status(fleet_driver_status("/bench2", 10.0))
+    s.on_temperature(100.0, 41.5, 10.0)
+    s.on_region(2)
+    tile = summary(s, 12.9)
+    assert (tile["state"], tile["temperature_degC"], tile["region"], tile["host"],
+            tile["tripped"], tile["steering"]) == ("live", 41.5, 2, "benchpc7", False,
+                                                   "/bench2/switching_pi")
+    assert summary(s, 13.1)["state"] == "lost"
+    s.on_status(fleet_driver_status("/bench2", 13.5, tripped=True, message="over 70 degC"))
+    tile = summary(s, 13.6)
+    assert tile["tripped"] and tile["trip_reason"] == "over 70 degC"
+    other = BenchState("/bench1")
+    got = fleet([s, other], 13.6)
+    assert [b["namespace"] for b in got["benches"]] == ["/bench1", "/bench2"]
+    json.dumps(got, allow_nan=False)
+
+
+def test_a_tile_gets_one_point_per_half_second_of_its_bench():
+    from pt326_control.console.fleet import thin, tile_points
+
+    rows = [[k * 0.1, 30.0 + k * 0.01] for k in range(50)]  # 5 s at 10 Hz
+    points, last = thin(rows, None)
+    assert [p[0] for p in points] == pytest.approx([0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5,
+                                                    4.0, 4.5])
+    more, last = thin([[4.9, 31.0], [5.0, 31.0], [5.1, 31.0]], last)
+    assert [p[0] for p in more] == [5.0]
+    again, _ = thin([[0.0, 30.0]], last)  # time went back: a new run
+    assert again == [[0.0, 30.0]]
+    w = SampleWindow()
+    for k in range(6000):  # 10 minutes at 10 Hz
+        answered(w, k * 0.1, 30.0)
+    first, seq, last_t = tile_points(w, 0, None, now=1e9, history_s=300.0)
+    assert len(first) == 600 and first[0][0] >= 599.9 - 300.0  # the last 5 minutes only
+    answered(w, 600.0, 31.0)
+    answered(w, 600.1, 31.0)
+    new, seq2, _ = tile_points(w, seq, last_t, now=1e9)
+    assert new == [[600.0, 31.0]] and seq2 == seq + 2

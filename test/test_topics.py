@@ -122,8 +122,8 @@ def built_nodes(tmp_path_factory):
                      graph.add(CalibrationNode), graph.add(ControllerNode),
                      graph.add(SetpointProfileNode), graph.add(StaircaseInputNode),
                      graph.add(BagRecorderNode, out / "bag"),
-                     graph.add(ConsoleNode, ConsoleHub(), namespaces=["/bench7"],
-                               runs_dir=out)]
+                     graph.add(ConsoleNode, ConsoleHub(),
+                               options={"namespaces": ["/bench7"], "runs_dir": str(out)})]
             yield [(node.get_name(), endpoint) for node in nodes
                    for endpoint in (*node.publishers, *node.subscriptions)]
 

@@ -23,6 +23,9 @@ def namespace_of(full_name: str) -> str:
     return head if head else "/"
 
 
+#: The node of ``play BAG`` (pt326_driver.bag.play): a namespace it speaks for is a replay.
+PLAYER_NODE = "play"
+
 def node_of(full_name: str) -> str:
     return full_name.rpartition("/")[2]
 
@@ -56,6 +59,13 @@ class HealthBoard:
     def driver(self) -> Status | None:
         for s in self.statuses.values():
             if node_of(s.hardware_id) == "driver" or s.name.endswith(" driver"):
+                return s
+        return None
+
+    def player(self) -> Status | None:
+        """The status of ``play BAG`` (a replay), if any."""
+        for s in self.statuses.values():
+            if node_of(s.hardware_id) == PLAYER_NODE:
                 return s
         return None
 

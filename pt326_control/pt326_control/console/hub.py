@@ -15,9 +15,24 @@ from concurrent.futures import Future
 from typing import Protocol
 
 from pt326_control.console.bench_state import BenchState
+from pt326_control.console.fleet import fleet, tile_points
 
 
 class ControlPort(Protocol):
+    def fleet(self) -> dict:
+        """Every bench's summary (``GET /api/fleet``)."""
+        with self.lock:
+            return fleet(list(self._benches.values()), self.clock())
+
+    def tile_points(self, namespace: str, seq: int, last_t: float | None
+                    ) -> tuple[list[list], int, float | None]:
+        """A bench's new sparkline points after ``seq``, thinned (:func:`.fleet.tile_points`)."""
+        with self.lock:
+            state = self._benches.get(namespace)
+            if state is None:
+                return [], seq, last_t
+            return tile_points(state.window, seq, last_t, self.clock())
+
     def submit(self, kind: str, bench: str, value) -> Future:
         """Run a control ('setpoint', 'parameters', 'reset_trip', 'record') for a bench;
         the future's result is (ok: bool, message: str)."""
@@ -30,6 +45,8 @@ class ConsoleHub:
         self._benches: dict[str, BenchState] = {}
         self._listeners: list[Callable[[], None]] = []
         self.controls: ControlPort | None = None
+        self._viewed: dict[object, str] = {}  # a bench view (its key) -> the bench it shows
+        self.viewed_version = 0
 
     # ---- the node's side ----------------------------------------------------------------
     def update(self, namespace: str, change: Callable[[BenchState], object],
@@ -55,7 +72,21 @@ class ConsoleHub:
         if listener in self._listeners:
             self._listeners.remove(listener)
 
+    def viewed(self) -> set[str]:
+        """The benches some bench view shows now (the node subscribes to all their topics)."""
+        with self.lock:
+            return set(self._viewed.values())
+
     # ---- the server's side --------------------------------------------------------------
+    def view_opened(self, key, bench: str | None) -> None:
+        """A bench view (``key``) shows ``bench`` now (None: it closed)."""
+        with self.lock:
+            if bench is None:
+                self._viewed.pop(key, None)
+            else:
+                self._viewed[key] = bench
+            self.viewed_version += 1
+
     def benches(self) -> list[str]:
         with self.lock:
             return sorted(self._benches)
@@ -73,6 +104,20 @@ class ConsoleHub:
                 return [], seq
             rows = state.window.ready_after(seq, self.clock())
         return [r.wire() for r in rows], (rows[-1].seq if rows else seq)
+
+    def fleet(self) -> dict:
+        """Every bench's summary (``GET /api/fleet``)."""
+        with self.lock:
+            return fleet(list(self._benches.values()), self.clock())
+
+    def tile_points(self, namespace: str, seq: int, last_t: float | None
+                    ) -> tuple[list[list], int, float | None]:
+        """A bench's new sparkline points after ``seq``, thinned (:func:`.fleet.tile_points`)."""
+        with self.lock:
+            state = self._benches.get(namespace)
+            if state is None:
+                return [], seq, last_t
+            return tile_points(state.window, seq, last_t, self.clock())
 
     def submit(self, kind: str, bench: str, value) -> Future:
         if self.controls is None:

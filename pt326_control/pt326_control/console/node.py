@@ -9,12 +9,14 @@ services (``<ns>/switching_pi``: its own validation decides) and the driver's
 ``actuator_command``.
 
 Controls arrive from the web server's thread; they are queued and run on this node's
-executor (a guard condition wakes it), so every ROS call happens on one thread.
+executor (a timer looks at the queue every 50 ms), so every ROS call happens on one thread.
 """
 
 from __future__ import annotations
 
+import os
 import queue
+import secrets
 import time
 from concurrent.futures import Future
 from pathlib import Path
@@ -23,11 +25,16 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter import Parameter, parameter_value_to_python
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from pt326_control.console.bench_link import SHOWN_PARAMETERS, BenchLink, no_events
+from pt326_control.console.console_parameters import (
+    CONSOLE_SCHEMA,
+    EVERY_BENCH,
+    build_options,
+)
 from pt326_control.console.controls import settable
 from pt326_control.console.health import Status, namespace_of
 from pt326_control.console.hub import ConsoleHub
@@ -35,28 +42,67 @@ from pt326_control.console.parameter_calls import fetch_parameters, set_paramete
 from pt326_control.console.recorder_control import start_recording, stop_recording
 from pt326_control.console.runs import describe, latest_run
 from pt326_driver.ros import topics
+from pt326_driver.ros.node_parameters import NodeParameters
 from pt326_driver.ros.node_tools import subscription
+
+#: Up to this many benches, the console takes every topic of each (the bench view's plots
+#: have their history); beyond, only the temperature of those no bench view shows.
+FULL_WATCH_BENCHES = 4
+#: Wall seconds between two looks at the queue of controls from the web server.
+CONTROL_POLL_S = 0.05
+#: A namespace with a node of this name is a bench.
+DRIVER_NODE = "driver"
+
+
+def unique_node_name() -> str:
+    """``console_<pid>_<4 hex digits>``: two consoles on one graph (two hosts booted from one
+    image may share a pid) never share a name. ``-r __node:=NAME`` still renames it."""
+    return f"console_{os.getpid()}_{secrets.token_hex(2)}"
+
+
+def option_overrides(options: dict) -> list[Parameter]:
+    """Options given in code or on the command line (``--port``), as parameter overrides:
+    they win over ``-p`` and params files. None means not given."""
+    out = []
+    for name, value in options.items():
+        if value is None:
+            continue
+        if name == "namespaces":
+            value = [str(n) for n in value] or [EVERY_BENCH]
+        elif name == "runs_dir":
+            value = str(value)
+        out.append(Parameter(name, value=value))
+    return out
 
 
 class ConsoleNode(Node):
-    def __init__(self, hub: ConsoleHub, namespaces: list[str] | None = None,
-                 runs_dir: str | Path = "runs", discovery_period: float = 2.0,
+    """``options``: host, port, namespaces, runs_dir (see :mod:`.console_parameters`); each
+    one given overrides the node's parameter of that name."""
+
+    def __init__(self, hub: ConsoleHub, options: dict | None = None,
+                 node_name: str | None = None, discovery_period: float = 2.0,
                  **node_kwargs) -> None:
-        # no parameter services of its own: six fewer entities to wait on (it has nothing to set)
-        super().__init__("console", start_parameter_services=False, **node_kwargs)
-        self.hub, self.runs_dir = hub, Path(runs_dir)
+        overrides = list(node_kwargs.pop("parameter_overrides", None) or [])
+        overrides += option_overrides(options or {})
+        super().__init__(node_name or unique_node_name(), parameter_overrides=overrides,
+                         **node_kwargs)
+        self.params = NodeParameters(self, CONSOLE_SCHEMA, build_options)
+        self.options = self.params.config
+        self.hub, self.runs_dir = hub, Path(self.options["runs_dir"])
         hub.controls = self
         self.links: dict[str, BenchLink] = {}
-        self.fixed = [self._normalise(n) for n in namespaces or []]
+        self.fixed = list(self.options["namespaces"] or [])
         self.before_shutdown: list = []  # e.g. stop the thread that spins this node
         self.shutdown_hooks: list = []
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
-        self._guard = self.create_guard_condition(self._run_queued)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # the queue is looked at every CONTROL_POLL_S: a timer, not a guard condition, so the
+        # console runs on the EventsExecutor too (it has no guard conditions)
+        self.create_timer(CONTROL_POLL_S, self._run_queued, clock=steady)
         subscription(self, topics.DIAGNOSTICS, self._on_diagnostics,
                      event_callbacks=no_events())
         subscription(self, topics.PARAMETER_EVENTS, self._on_parameter_event,
                      event_callbacks=no_events())
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery_period, self._discover, clock=steady)
         self._discover()
 
@@ -72,9 +118,13 @@ class ConsoleNode(Node):
                 if (name.endswith(f"/{topics.TEMPERATURE.name}")
                         and topics.TEMPERATURE.type in types):
                     found.add(self._normalise(name[: -len(f"/{topics.TEMPERATURE.name}")]))
+            for name, namespace in self.get_node_names_and_namespaces():
+                if name == DRIVER_NODE:  # a bench whose calibration is not up (yet)
+                    found.add(self._normalise(namespace))
         for ns in sorted(found - set(self.links)):
             self.links[ns] = BenchLink(self, self.hub, ns)
             self.get_logger().info(f"bench {ns}: watching")
+        self._choose_topics()
         last = describe(latest_run(self.runs_dir), self.runs_dir)
         for ns, link in self.links.items():
             if not link.parameters_known and link.parameters.services_are_ready():
@@ -113,10 +163,20 @@ class ConsoleNode(Node):
     def submit(self, kind: str, bench: str, value) -> Future:
         future: Future = Future()
         self._queue.put((kind, bench, value, future))
-        self._guard.trigger()
         return future
 
+    def _choose_topics(self) -> None:
+        """Every topic of every bench in a small lab; in a larger one, every topic only of
+        the benches a bench view shows (or that record), the temperature of the others."""
+        self._viewed_version = self.hub.viewed_version
+        viewed = self.hub.viewed()
+        small = len(self.links) <= FULL_WATCH_BENCHES
+        for ns, link in self.links.items():
+            link.set_full(small or ns in viewed or link.recorder is not None)
+
     def _run_queued(self) -> None:
+        if self.hub.viewed_version != getattr(self, "_viewed_version", 0):
+            self._choose_topics()  # a bench view opened or closed: at once, not at discovery
         while True:
             try:
                 kind, bench, value, future = self._queue.get_nowait()
