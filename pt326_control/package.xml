@@ -3,7 +3,7 @@
 <package format="3">
   <name>pt326_control</name>
   <version>0.1.0</version>
-  <description>Switching PI controller node (paper eq. 3), setpoint profiles and the closed-loop experiment.</description>
+  <description>Closing the loop: the controller laws and their node, setpoint profiles, the closed-loop simulation and the main job, the report, the console and the launch file.</description>
   <maintainer email="pt326@example.org">PT326 maintainers</maintainer>
   <license>Apache-2.0</license>
 

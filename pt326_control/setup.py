@@ -22,8 +22,9 @@ setup(
     zip_safe=True,
     maintainer='PT326 maintainers',
     maintainer_email='pt326@example.org',
-    description='Closing the loop: the controllers and their node, setpoint profiles, the '
-                'closed-loop simulation and experiment, report, console, launch file.',
+    description=('Closing the loop: the controller laws and their node, setpoint profiles, the '
+                 'closed-loop simulation and the main job, the report, the console and the launch '
+                 'file.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -3,7 +3,7 @@
 <package format="3">
   <name>pt326_driver</name>
   <version>0.1.0</version>
-  <description>PT326 driver node (simulated plant or USB-1208FS DAQ), calibration node, bag recording.</description>
+  <description>The bench on ROS 2 and what every node shares: the driver and calibration nodes with their DAQ backends and interlocks, the ROS plumbing (topics, parameters, executors, the discovery server) and rosbag2 bags (record, play, repair).</description>
   <maintainer email="pt326@example.org">PT326 maintainers</maintainer>
   <license>Apache-2.0</license>
 

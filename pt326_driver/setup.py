@@ -16,8 +16,9 @@ setup(
     zip_safe=True,
     maintainer='PT326 maintainers',
     maintainer_email='pt326@example.org',
-    description='The PT326 bench on ROS: driver (simulated plant or USB-1208FS), calibration, '
-                'interlocks, parameter schemas, bags and node plumbing.',
+    description=('The bench on ROS 2 and what every node shares: the driver and calibration nodes '
+                 'with their DAQ backends and interlocks, the ROS plumbing (topics, parameters, '
+                 'executors, the discovery server) and rosbag2 bags (record, play, repair).'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -3,7 +3,7 @@
 <package format="3">
   <name>pt326_identification</name>
   <version>0.1.0</version>
-  <description>Calibration fit, regional identification and PI tuning for the PT326.</description>
+  <description>From a bench's data to its controller: the calibration fit, identification (the experiment, the models and their fit), tuning, and commissioning a bench in one command.</description>
   <maintainer email="pt326@example.org">PT326 maintainers</maintainer>
   <license>Apache-2.0</license>
 

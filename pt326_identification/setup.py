@@ -14,7 +14,9 @@ setup(
     zip_safe=True,
     maintainer='PT326 maintainers',
     maintainer_email='pt326@example.org',
-    description='Calibration fit, regional identification and PI tuning for the PT326.',
+    description=("From a bench's data to its controller: the calibration fit, identification (the "
+                 'experiment, the models and their fit), tuning, and commissioning a bench in one '
+                 'command.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -3,7 +3,7 @@
 <package format="3">
   <name>pt326_sim</name>
   <version>0.1.0</version>
-  <description>Nonlinear simulated Feedback PT326 hot-air blower (plain Python model).</description>
+  <description>The PT326 in plain Python, the base of the other packages: the paper's facts, the simulated trainer (its parameters, plant files and families of units) and the parameter declarations every node uses.</description>
   <maintainer email="pt326@example.org">PT326 maintainers</maintainer>
   <license>Apache-2.0</license>
 

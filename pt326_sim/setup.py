@@ -14,7 +14,9 @@ setup(
     zip_safe=True,
     maintainer='PT326 maintainers',
     maintainer_email='pt326@example.org',
-    description='Nonlinear simulated Feedback PT326 hot-air blower (plain Python model).',
+    description=("The PT326 in plain Python, the base of the other packages: the paper's facts, "
+                 'the simulated trainer (its parameters, plant files and families of units) and '
+                 'the parameter declarations every node uses.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
