@@ -202,4 +202,4 @@ def test_salvage_of_random_bytes_never_crashes(tmp_path_factory, blob, keep_head
         assert not keep_header
         return
     assert found.stopped_at <= path.stat().st_size
-    assert all(cid in found.channels for cid, _, _ in found.messages)
+    assert all(m.channel_id in found.channels for m in found.messages)

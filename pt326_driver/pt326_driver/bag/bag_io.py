@@ -23,7 +23,7 @@ from pt326_driver.bag.metadata import METADATA, TopicRecord, metadata_document, 
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 STORAGE = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
-#: seconds between two flushes of an MCAP bag: at most this much is lost to a SIGKILL
+#: seconds between two flushes of an MCAP bag (a SIGKILL loses what came after the last one)
 FLUSH_PERIOD = 0.5
 
 #: The graph's topics and their types (names relative to the bench's namespace).
@@ -41,12 +41,16 @@ GRAPH_TOPICS = {
 class BagWriter:
     """Append serialized (CDR) messages to a new bag; close() finishes it.
 
-    MCAP (the default) survives a crash: ``metadata.yaml`` is written when the bag opens and
-    replaced atomically after every flush, and a flush (``durable_mcap.py``: the open chunk,
-    then a whole summary and footer) runs every ``flush_period`` seconds on a thread of its
-    own, so a process killed with SIGKILL leaves a bag that opens as it is and holds every
-    message up to ``flush_period`` before the kill. ``fsync`` also survives a power cut, at
-    the price of a disk sync per flush. sqlite3 bags are finished on close only.
+    MCAP (the default) survives a crash. The promise, in terms this writer controls: once a
+    :meth:`flush` has returned, every message written before it is in a file that opens as
+    it is (whole and indexed: ``durable_mcap.py``, records by the ``mcap`` library), and
+    ``metadata.yaml`` (written when the bag opens, then replaced atomically after every
+    flush) counts them. A flush runs every ``flush_period`` seconds on a thread of its own,
+    and ``flushes`` counts the flushes done, so a process killed with SIGKILL leaves a bag
+    that opens as it is and holds at least every message written before its last flush.
+    How much wall-clock time that is on a given machine is a figure, not a promise:
+    ``bench/bag_durability.py`` measures it. ``fsync`` also survives a power cut, at the
+    price of a disk sync per flush. sqlite3 bags are finished on close only.
 
     ``write`` takes the serialized bytes (a subscription with ``raw=True``) or a message
     object (serialized here with rclpy).
@@ -63,6 +67,7 @@ class BagWriter:
         self._store = (_McapStore(self.path, topics, fsync) if storage == "mcap"
                        else _RosbagsStore(self.path, topics, storage))
         self.counts = dict.fromkeys(topics, 0)
+        self.flushes = 0  # flushes that have returned (by flush() or the flush thread)
         self.closed = False
         self.flush_error: OSError | None = None
         self._lock = threading.Lock()
@@ -85,6 +90,7 @@ class BagWriter:
         with self._lock:
             if not self.closed:
                 self._store.flush()
+                self.flushes += 1
 
     def _flush_every(self, period: float) -> None:
         while not self._stop.wait(period):

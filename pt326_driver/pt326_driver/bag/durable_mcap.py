@@ -1,46 +1,85 @@
 """An MCAP file that is complete on disk after every flush, as plain Python (no ROS).
 
-rosbags' own MCAP writer keeps the open chunk (up to 1 MiB) in memory and writes the summary
-and footer only on close, and rosbags' reader needs the footer: after a SIGKILL its file
-cannot be opened at all. :class:`DurableMcapWriter` writes the same records (MCAP v0,
-``ros2`` profile, unchunked schema/channel records kept in the first chunk as rosbags does),
-but every :meth:`flush` appends the open chunk and its message indexes and then a fresh
-summary (schemas, channels, chunk indexes, statistics, summary offsets), footer and magic, in
-one ``pwrite`` at the end of the data. The next flush writes its chunk over that summary. So
-the file on disk is a whole, indexed MCAP after every flush, and a process killed at any
-moment leaves one — except when the kill lands inside that one write, which ``repair``
-(``repair.py``) recovers: the chunks before it are intact.
+The records are the `mcap` library's (Foxglove's ``mcap.writer.Writer``: header, schemas,
+channels, chunks, message indexes, chunk indexes, statistics, summary offsets, footer); this
+module only decides where they go and when. An MCAP writer keeps the open chunk in memory
+and writes the summary and footer on ``finish()`` only, and a reader needs the footer: a
+process killed before ``finish()`` leaves a file that does not open. So each :meth:`flush`
 
-The summary is rewritten each time, so a flush costs about 150 bytes per chunk written so
-far (an hour at two flushes a second: about 1 MB a flush), on top of the new data.
+1. ends the open chunk (``Writer.flush()``: the chunk and its message indexes, into memory);
+2. lets a shallow copy of the writer ``finish()`` into memory too, from where the chunk
+   ends: the data-end record, the summary (schemas, channels, statistics, chunk indexes),
+   the summary offsets, the footer and the magic. The writer itself goes on unfinished.
+   The chunk indexes are encoded once each (by ``ChunkIndex.write``) and kept: the copy
+   writes the kept bytes, so a flush encodes only its own chunk's index;
+3. writes both in one ``pwrite`` at the end of the data on disk, over the previous flush's
+   summary (the next flush writes its chunk over this one).
+
+The file on disk is a whole, indexed MCAP after every flush, and a process killed at any
+moment leaves one holding every message written before the last flush that returned, except
+when the kill lands inside that one write, which ``repair`` recovers (the chunks before it
+are intact). The summary is rewritten each time: a flush writes the new chunk plus about 150
+bytes per chunk written so far (``bench/bag_durability.py`` measures what that costs).
 """
 
 from __future__ import annotations
 
+import copy
 import os
-import struct
-from binascii import crc32
 from pathlib import Path
 
-MAGIC = b"\x89MCAP0\r\n"
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
-OP_CHUNK, OP_MESSAGE_INDEX, OP_CHUNK_INDEX = 0x06, 0x07, 0x08
-OP_STATISTICS, OP_SUMMARY_OFFSET = 0x0B, 0x0E
-#: a chunk is written when it reaches this size, if no flush came first (rosbags: 1 MiB)
+from mcap.data_stream import RecordBuilder
+from mcap.writer import CompressionType, Writer
+
+#: a chunk is ended when it reaches this size, if no flush came first (as rosbags: 1 MiB)
 CHUNK_SIZE = 2**20
+#: the private attributes of ``mcap.writer.Writer`` (1.6) that a copy must not share with the
+#: writer when it finishes: what finish() writes to, builds in, appends to and closes, and
+#: the chunk indexes it writes (given as the bytes already encoded)
+_FINISH_STATE = ("_Writer__stream", "_Writer__record_builder", "_Writer__summary_offsets",
+                 "_Writer__should_close", "_Writer__chunk_indices")
 
 
-def record(op: int, body: bytes) -> bytes:
-    return struct.pack("<BQ", op, len(body)) + body
+class _Buffer:
+    """What ``Writer`` writes to: bytes held in memory, positioned from file offset ``at``."""
+
+    def __init__(self, at: int) -> None:
+        self.at = at
+        self.data = bytearray()
+
+    def write(self, data) -> int:
+        self.data += data
+        return len(data)
+
+    def tell(self) -> int:
+        return self.at + len(self.data)
+
+    def flush(self) -> None:
+        pass
+
+    def take(self) -> bytes:
+        """The bytes held, which then start at ``tell()``."""
+        data, self.at, self.data = bytes(self.data), self.tell(), bytearray()
+        return data
 
 
-def mcap_string(text: str) -> bytes:
-    data = text.encode()
-    return struct.pack("<I", len(data)) + data
+class _Encoded:
+    """Records encoded once, written again as they are (what ``finish()`` asks of a record:
+    ``write(builder)``)."""
 
+    def __init__(self) -> None:
+        self.data = bytearray()
+        self.count = 0
 
-def sized(data: bytes) -> bytes:
-    return struct.pack("<I", len(data)) + data
+    def add(self, records: list) -> None:
+        builder = RecordBuilder()
+        for record in records[self.count:]:
+            record.write(builder)
+        self.data += builder.end()
+        self.count = len(records)
+
+    def write(self, builder: RecordBuilder) -> None:
+        builder.write(self.data)
 
 
 class DurableMcapWriter:
@@ -51,58 +90,46 @@ class DurableMcapWriter:
         self.path = Path(path)
         self._fsync = fsync
         self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-        header = MAGIC + record(OP_HEADER, mcap_string("ros2") + mcap_string(library))
-        os.pwrite(self._fd, header, 0)
-        self._data_end = len(header)  # where the next chunk goes (the summary is after it)
-        self._schemas: list[bytes] = []
-        self._channels: list[bytes] = []
-        self._chunk_indexes: list[bytes] = []
+        self._data = _Buffer(0)  # the data section not yet on disk
+        self._writer = Writer(self._data, chunk_size=CHUNK_SIZE,
+                              compression=CompressionType.NONE)
+        missing = [name for name in _FINISH_STATE if not hasattr(self._writer, name)]
+        if missing:  # another mcap version than requirements.txt pins
+            os.close(self._fd)
+            self.path.unlink()
+            raise RuntimeError(f"mcap.writer.Writer has no {', '.join(missing)}: pin the mcap "
+                               "version of requirements.txt")
+        self._writer.start(profile="ros2", library=library)
+        self._chunk_indexes = _Encoded()
         self._counts: dict[int, int] = {}
-        self._start, self._end = 2**64 - 1, 0
-        self._new_chunk()
-        self._summary_stale = True
+        self._start, self._end = 0, 0
+        self._pending = False  # messages written since the last flush
+        self._stale = True  # schemas or channels added since the last flush
+        self.flushes = 0
         self.closed = False
         self.flush()
 
-    def _new_chunk(self) -> None:
-        self._chunk = bytearray()
-        self._index: dict[int, list[tuple[int, int]]] = {}
-        self._chunk_start, self._chunk_end = 2**64 - 1, 0
-
     # ---- content ------------------------------------------------------------------------
     def add_schema(self, name: str, encoding: str, data: str) -> int:
-        sid = len(self._schemas) + 1
-        rec = record(OP_SCHEMA, struct.pack("<H", sid) + mcap_string(name)
-                     + mcap_string(encoding) + sized(data.encode()))
-        self._schemas.append(rec)
-        self._chunk += rec
-        self._summary_stale = True
-        return sid
+        self._stale = True
+        return self._writer.register_schema(name, encoding, data.encode())
 
     def add_channel(self, schema_id: int, topic: str, message_encoding: str,
                     metadata: dict[str, str]) -> int:
-        cid = len(self._channels) + 1
-        meta = b"".join(mcap_string(k) + mcap_string(v) for k, v in metadata.items())
-        rec = record(OP_CHANNEL, struct.pack("<HH", cid, schema_id) + mcap_string(topic)
-                     + mcap_string(message_encoding) + sized(meta))
-        self._channels.append(rec)
+        cid = self._writer.register_channel(topic, message_encoding, schema_id, metadata)
         self._counts[cid] = 0
-        self._chunk += rec
-        self._summary_stale = True
+        self._stale = True
         return cid
 
     def write(self, channel_id: int, log_time: int, data: bytes) -> None:
         if channel_id not in self._counts:
             raise KeyError(f"unknown MCAP channel {channel_id}")
-        self._index.setdefault(channel_id, []).append((log_time, len(self._chunk)))
-        self._chunk += record(OP_MESSAGE, struct.pack("<HIQQ", channel_id, 0, log_time,
-                                                      log_time) + data)
+        self._writer.add_message(channel_id, log_time, data, log_time)
+        total = sum(self._counts.values())
+        self._start = log_time if total == 0 else min(self._start, log_time)
+        self._end = max(self._end, log_time)
         self._counts[channel_id] += 1
-        self._chunk_start = min(self._chunk_start, log_time)
-        self._chunk_end = max(self._chunk_end, log_time)
-        self._start, self._end = min(self._start, log_time), max(self._end, log_time)
-        if len(self._chunk) > CHUNK_SIZE:
-            self.flush()
+        self._pending = True
 
     def counts(self) -> dict[int, int]:
         """Messages written per channel id."""
@@ -115,64 +142,36 @@ class DurableMcapWriter:
     @property
     def pending(self) -> bool:
         """Messages written since the last flush (not yet on disk)."""
-        return bool(self._index)
+        return self._pending
 
     # ---- to disk ------------------------------------------------------------------------
     def flush(self) -> None:
         """Everything written so far onto disk as a whole MCAP file (one write)."""
-        if self.closed or not (self.pending or self._summary_stale):
+        if self.closed or not (self._pending or self._stale):
             return
-        chunk = self._close_chunk() if self.pending else b""
-        tail = self._summary(self._data_end + len(chunk))
-        os.pwrite(self._fd, chunk + tail, self._data_end)
-        self._data_end += len(chunk)
-        self._summary_stale = False
+        self._writer.flush()  # the open chunk and its message indexes, into self._data
+        at = self._data.at
+        data = self._data.take()
+        os.pwrite(self._fd, data + self._finished_tail(), at)
+        self._pending = self._stale = False
+        self.flushes += 1
         if self._fsync:
             os.fsync(self._fd)
+
+    def _finished_tail(self) -> bytes:
+        """What ``finish()`` writes after the data written so far: data end, summary,
+        summary offsets, footer, magic (the writer itself is left unfinished)."""
+        tail = _Buffer(self._data.at)
+        self._chunk_indexes.add(self._writer._Writer__chunk_indices)
+        done = copy.copy(self._writer)
+        for name, value in zip(_FINISH_STATE, (tail, RecordBuilder(), [], False,
+                                               [self._chunk_indexes]), strict=True):
+            setattr(done, name, value)
+        done.finish()
+        return tail.take()
 
     def close(self) -> None:
         if not self.closed:
             self.flush()
             self.closed = True
             os.close(self._fd)
-
-    def _close_chunk(self) -> bytes:
-        """The open chunk record and its message indexes, as bytes at ``_data_end``."""
-        records = bytes(self._chunk)
-        body = (struct.pack("<QQQI", self._chunk_start, self._chunk_end, len(records),
-                            crc32(records)) + mcap_string("") + struct.pack("<Q", len(records))
-                + records)
-        chunk = record(OP_CHUNK, body)
-        start = self._data_end
-        indexes, offsets = b"", b""
-        for cid in sorted(self._index):
-            entries = b"".join(struct.pack("<QQ", t, o) for t, o in self._index[cid])
-            offsets += struct.pack("<HQ", cid, start + len(chunk) + len(indexes))
-            indexes += record(OP_MESSAGE_INDEX, struct.pack("<H", cid) + sized(entries))
-        self._chunk_indexes.append(record(OP_CHUNK_INDEX, struct.pack(
-            "<QQQQ", self._chunk_start, self._chunk_end, start, len(chunk)) + sized(offsets)
-            + struct.pack("<Q", len(indexes)) + mcap_string("")
-            + struct.pack("<QQ", len(records), len(records))))
-        self._new_chunk()
-        return chunk + indexes
-
-    def _summary(self, at: int) -> bytes:
-        """Summary section, summary offsets, footer and magic, starting at offset ``at``."""
-        groups = [(OP_SCHEMA, b"".join(self._schemas)), (OP_CHANNEL, b"".join(self._channels)),
-                  (OP_CHUNK_INDEX, b"".join(self._chunk_indexes)),
-                  (OP_STATISTICS, record(OP_STATISTICS, self._statistics()))]
-        summary, offsets, pos = b"", b"", at
-        for op, data in groups:
-            if data:
-                offsets += record(OP_SUMMARY_OFFSET, struct.pack("<BQQ", op, pos, len(data)))
-                summary += data
-                pos += len(data)
-        footer = record(OP_FOOTER, struct.pack("<QQI", at, pos, 0))
-        return summary + offsets + footer + MAGIC
-
-    def _statistics(self) -> bytes:
-        count = sum(self._counts.values())
-        start, end = (self._start, self._end) if count else (0, 0)
-        per_channel = b"".join(struct.pack("<HQ", c, n) for c, n in sorted(self._counts.items()))
-        return (struct.pack("<QHIIIIQQ", count, len(self._schemas), len(self._channels), 0, 0,
-                            len(self._chunk_indexes), start, end) + sized(per_channel))

@@ -5,16 +5,17 @@ writes it), for a bag of one storage file. The recorder writes it when the bag o
 again after every flush; ``repair`` writes it from what an MCAP file holds. It is written to
 a temporary file in the bag and moved over the old one (``os.replace``), so a reader, or a
 process killed at any moment, sees the old document or the new one, never half of one.
+Dumped by PyYAML's libyaml dumper (about 1 ms; ruamel's pure-Python one took 30 ms, held
+under the bag's lock at every flush), keys sorted, as rosbags writes it.
 """
 
 from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from io import StringIO
 from pathlib import Path
 
-from ruamel.yaml import YAML
+import yaml
 
 METADATA = "metadata.yaml"
 
@@ -63,14 +64,12 @@ def metadata_document(file_name: str, storage: str, topics: list[TopicRecord],
 
 def write_metadata(bag: str | Path, document: dict, fsync: bool = False) -> Path:
     """``bag/metadata.yaml`` replaced atomically by ``document``."""
-    yaml = YAML(typ="safe")
-    yaml.default_flow_style = False
-    text = StringIO()
-    yaml.dump(document, text)
+    text = yaml.dump(document, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper),
+                     default_flow_style=False, sort_keys=True)
     path = Path(bag) / METADATA
     tmp = path.with_name(METADATA + ".tmp")
     with open(tmp, "w", encoding="utf-8") as out:
-        out.write(text.getvalue())
+        out.write(text)
         if fsync:
             out.flush()
             os.fsync(out.fileno())

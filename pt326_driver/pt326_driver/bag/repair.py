@@ -23,25 +23,18 @@ from __future__ import annotations
 
 import argparse
 import os
-import struct
 import sys
-from binascii import crc32
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mcap.exceptions import EndOfFile
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.writer import MCAP0_MAGIC, CompressionType, Writer
 from rosbags.rosbag2.metadata import dump_qos_v9
-from rosbags.rosbag2.storage_mcap import DECOMPRESSORS, McapReader
+from rosbags.rosbag2.storage_mcap import McapReader
 
-from pt326_driver.bag.durable_mcap import (
-    MAGIC,
-    OP_CHANNEL,
-    OP_CHUNK,
-    OP_FOOTER,
-    OP_HEADER,
-    OP_MESSAGE,
-    OP_SCHEMA,
-    DurableMcapWriter,
-)
 from pt326_driver.bag.metadata import METADATA, TopicRecord, metadata_document, write_metadata
 
 
@@ -51,138 +44,105 @@ class RepairError(ValueError):
 
 @dataclass
 class Salvage:
-    """What could be read from a damaged MCAP file, in file order."""
+    """What could be read from a damaged MCAP file, in file order (``mcap`` records)."""
 
-    schemas: dict[int, tuple[str, str, bytes]] = field(default_factory=dict)
-    channels: dict[int, tuple[int, str, str, bytes]] = field(default_factory=dict)
-    messages: list[tuple[int, int, bytes]] = field(default_factory=list)  # (channel, t, data)
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    messages: list[Message] = field(default_factory=list)
     stopped_at: int = 0  # byte offset of the first record that could not be read
     reason: str = "end of file"
 
 
-def _string(buf: bytes, pos: int) -> tuple[str, int]:
-    (n,) = struct.unpack_from("<I", buf, pos)
-    if pos + 4 + n > len(buf):
-        raise ValueError("string runs past its record")
-    return buf[pos + 4:pos + 4 + n].decode(), pos + 4 + n
+class _WholeReads:
+    """A file whose reads return all the bytes asked for or raise ``EndOfFile``: the
+    ``mcap`` stream reader then stops at a record cut off anywhere, instead of taking
+    the bytes that are there (and never reads past the end of the file)."""
+
+    def __init__(self, stream, size: int) -> None:
+        self._stream, self._size = stream, size
+        self.position = 0
+
+    def read(self, n: int) -> bytes:
+        if self.position + n > self._size:
+            raise EndOfFile(f"a record runs past the end of the file ({self._size} bytes)")
+        data = self._stream.read(n)
+        self.position += len(data)
+        return data
 
 
-def _sized(buf: bytes, pos: int) -> tuple[bytes, int]:
-    (n,) = struct.unpack_from("<I", buf, pos)
-    if pos + 4 + n > len(buf):
-        raise ValueError("field runs past its record")
-    return buf[pos + 4:pos + 4 + n], pos + 4 + n
-
-
-def _take(op: int, body: bytes, pending: list) -> None:
-    """One schema, channel or message record into ``pending`` (other records: ignored)."""
-    if op == OP_SCHEMA:
-        (sid,) = struct.unpack_from("<H", body)
-        name, pos = _string(body, 2)
-        encoding, pos = _string(body, pos)
-        data, _ = _sized(body, pos)
-        pending.append(("schema", sid, (name, encoding, data)))
-    elif op == OP_CHANNEL:
-        cid, sid = struct.unpack_from("<HH", body)
-        topic, pos = _string(body, 4)
-        encoding, pos = _string(body, pos)
-        meta, _ = _sized(body, pos)
-        pending.append(("channel", cid, (sid, topic, encoding, meta)))
-    elif op == OP_MESSAGE:
-        cid, _seq, log_time, _pub = struct.unpack_from("<HIQQ", body)
-        pending.append(("message", cid, (log_time, bytes(body[22:]))))
-
-
-def _records(buf: bytes, pos: int, end: int):
-    """(op, body, offset) of each whole record in ``buf[pos:end]``; ValueError if cut."""
-    while pos < end:
-        if pos + 9 > end:
-            raise ValueError("record header cut off")
-        op, length = struct.unpack_from("<BQ", buf, pos)
-        if pos + 9 + length > end:
-            raise ValueError(f"record 0x{op:02x} cut off")
-        yield op, buf[pos + 9:pos + 9 + length], pos
-        pos += 9 + length
-
-
-def _chunk_records(body: bytes) -> bytes:
-    """The records inside a chunk, checked (size, CRC) and decompressed."""
-    _start, _end, size, crc = struct.unpack_from("<QQQI", body)
-    compression, pos = _string(body, 28)
-    (length,) = struct.unpack_from("<Q", body, pos)
-    data = body[pos + 8:pos + 8 + length]
-    if len(data) != length or compression not in DECOMPRESSORS:
-        raise ValueError("chunk cut off or compressed with an unknown method")
-    raw = DECOMPRESSORS[compression](bytes(data), size)
-    if len(raw) != size or (crc and crc32(raw) != crc):
-        raise ValueError("chunk fails its size or CRC check")
-    return raw
+def _records_of(chunk: Chunk) -> list:
+    """The records inside a chunk, checked (CRC) and decompressed by ``mcap``."""
+    if not chunk.compression and len(chunk.data) != chunk.uncompressed_size:
+        raise ValueError("chunk size does not match its data")
+    return breakup_chunk(chunk, validate_crc=True)
 
 
 def salvage(path: Path) -> Salvage:
-    """Every whole schema, channel and message of an MCAP file, up to the first damage."""
-    buf = path.read_bytes()
-    if not buf.startswith(MAGIC) or len(buf) < 9 + len(MAGIC) or buf[8] != OP_HEADER:
-        raise RepairError(f"{path} is not an MCAP file (no MCAP magic and header at its start)")
-    out = Salvage()
-    try:
-        for op, body, offset in _records(buf, len(MAGIC), len(buf)):
-            out.stopped_at = offset
-            if op == OP_FOOTER:
-                break
-            pending: list = []
+    """Every whole schema, channel and message of an MCAP file, up to the first damage.
+
+    Read with ``mcap``'s stream reader, record after record from the start, up to the end
+    of the data (what follows is the summary, which repeats the schemas and channels). A
+    chunk is kept whole or not at all."""
+    size = path.stat().st_size
+    with open(path, "rb") as raw:
+        start = raw.read(len(MCAP0_MAGIC) + 1)
+        if start[:-1] != MCAP0_MAGIC or start[-1:] != bytes([Opcode.HEADER]):
+            raise RepairError(f"{path} is not an MCAP file (no MCAP magic and header at "
+                              "its start)")
+        raw.seek(0)
+        stream = _WholeReads(raw, size)
+        out = Salvage()
+        records = StreamReader(stream, emit_chunks=True, record_size_limit=size).records
+        while True:
+            out.stopped_at = stream.position
             try:
-                if op == OP_CHUNK:
-                    raw = _chunk_records(body)
-                    for inner, inner_body, _ in _records(raw, 0, len(raw)):
-                        _take(inner, inner_body, pending)
-                else:
-                    _take(op, body, pending)
-            except (ValueError, struct.error, UnicodeDecodeError, KeyError) as exc:
-                out.reason = f"damaged record 0x{op:02x} at byte {offset}: {exc}"
+                record = next(records)
+                found = _records_of(record) if isinstance(record, Chunk) else [record]
+            except StopIteration:
                 return out
-            _keep(pending, out)
-        else:
-            out.stopped_at = len(buf)
-    except ValueError as exc:  # the last record is cut off: the usual crash
-        out.reason = str(exc)
-    return out
+            except EndOfFile as exc:  # the last record is cut off: the usual crash
+                out.reason = f"record cut off: {exc}" if str(exc) else "record cut off"
+                return out
+            except Exception as exc:  # whatever the reader trips on: stop before it
+                out.reason = (f"damaged record at byte {out.stopped_at}: "
+                              f"{type(exc).__name__}: {exc}")
+                return out
+            if isinstance(record, DataEnd | Footer):
+                out.stopped_at = stream.position
+                return out
+            _keep(found, out)
 
 
-def _keep(pending: list, out: Salvage) -> None:
-    for kind, key, value in pending:
-        if kind == "schema":
-            out.schemas[key] = value
-        elif kind == "channel":
-            out.channels[key] = value
-        elif key in out.channels:
-            out.messages.append((key, *value))
+def _keep(records: list, out: Salvage) -> None:
+    """Schemas, channels and the messages of known channels (indexes are rebuilt)."""
+    for record in records:
+        if isinstance(record, Schema):
+            out.schemas[record.id] = record
+        elif isinstance(record, Channel):
+            out.channels[record.id] = record
+        elif isinstance(record, Message) and record.channel_id in out.channels:
+            out.messages.append(record)
 
 
-def _meta_dict(meta: bytes) -> dict[str, str]:
-    out, pos = {}, 0
-    while pos < len(meta):
-        key, pos = _string(meta, pos)
-        out[key], pos = _string(meta, pos)
-    return out
-
-
-def rewrite(found: Salvage, target: Path) -> int:
-    """``found`` as a new MCAP file at ``target``; the number of messages written."""
-    writer = DurableMcapWriter(target, library="pt326 repair")
-    schema_ids = {sid: writer.add_schema(name, encoding, data.decode())
-                  for sid, (name, encoding, data) in found.schemas.items()}
-    channel_ids = {}
-    for cid, (sid, topic, encoding, meta) in found.channels.items():
-        if sid in schema_ids or sid == 0:
-            channel_ids[cid] = writer.add_channel(schema_ids.get(sid, 0), topic, encoding,
-                                                  _meta_dict(meta))
-    written = 0
-    for cid, log_time, data in found.messages:
-        if cid in channel_ids:
-            writer.write(channel_ids[cid], log_time, data)
-            written += 1
-    writer.close()
+def rewrite(found: Salvage, target: Path, library: str = "pt326 repair") -> int:
+    """``found`` as a new, finished MCAP file at ``target``; the number of messages
+    written."""
+    with open(target, "xb") as out:
+        writer = Writer(out, compression=CompressionType.NONE)
+        writer.start(profile="ros2", library=library)
+        schema_ids = {sid: writer.register_schema(s.name, s.encoding, s.data)
+                      for sid, s in found.schemas.items()}
+        schema_ids[0] = 0  # a channel without a schema
+        channel_ids = {cid: writer.register_channel(c.topic, c.message_encoding,
+                                                    schema_ids[c.schema_id], c.metadata)
+                       for cid, c in found.channels.items() if c.schema_id in schema_ids}
+        written = 0
+        for m in found.messages:
+            if m.channel_id in channel_ids:
+                writer.add_message(channel_ids[m.channel_id], m.log_time, m.data,
+                                   m.publish_time, m.sequence)
+                written += 1
+        writer.finish()
     return written
 
 
