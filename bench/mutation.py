@@ -34,10 +34,12 @@ REPO = Path(__file__).resolve().parents[1]
 WORK = REPO / "build" / "mutation"
 PACKAGES = ("pt326_sim", "pt326_driver", "pt326_control", "pt326_identification")
 
-#: module name -> (its file under src/, its fast unit tests)
+#: module name -> (its file under src/, its fast unit tests: the files named for the module
+#: first, then the other unit tests that exercise it)
 MODULES = {
     "interlocks": ("pt326_driver/bench/interlocks.py",
-                   ["test_interlocks.py", "test_boundaries_trip.py", "test_interlocks_exact.py"]),
+                   ["test_interlocks.py", "test_boundaries_interlocks.py",
+                    "test_boundaries_trip.py", "test_interlocks_exact.py"]),
     "lockstep": ("pt326_driver/bench/lockstep.py", ["test_lockstep.py"]),
     "calibration": ("pt326_driver/bench/calibration.py",
                     ["test_calibration.py", "test_calibration_exact.py", "test_interlocks.py",
@@ -54,11 +56,20 @@ MODULES = {
                     ["test_switching_pi.py", "test_switching_pi_exact.py",
                      "test_controllers_exact.py"]),
     "bench_loop": ("pt326_driver/bench/bench_loop.py",
-                   ["test_bench_loop.py", "test_bench_loop_exact.py"]),
+                   ["test_bench_loop.py", "test_bench_loop_exact.py",
+                    "test_boundaries_bench_loop.py"]),
+    "command_arbiter": ("pt326_driver/bench/command_arbiter.py",
+                        ["test_command_arbiter.py", "test_bench_loop_exact.py"]),
     "control_loop": ("pt326_control/control_loop.py",
                      ["test_control_loop.py", "test_control_loop_exact.py"]),
     "process_models": ("pt326_identification/identification/process_models.py",
                        ["test_identification_models.py", "test_process_models_exact.py"]),
+    "input_steps": ("pt326_identification/identification/input_steps.py",
+                    ["test_boundaries_input_steps.py", "test_boundaries_identification.py"]),
+    "step_metrics": ("pt326_control/step_metrics.py",
+                     ["test_step_metrics.py", "test_boundaries_step_metrics.py"]),
+    "fit_calibration": ("pt326_identification/calibration/fit_calibration.py",
+                        ["test_identification_calibration.py"]),
 }
 #: Tests in those files that need a ROS graph, a subprocess or the repository's own layout.
 DESELECT = [
@@ -74,7 +85,7 @@ DESELECT = [
     "test_usb1208fs.py::test_udev_rules_cover_hidraw_and_libusb_in_lowercase",  # every case
     "test_usb1208fs.py::test_real_hidapi_without_a_device_lists_nothing_and_fails_clearly",
 ]
-HELPERS = ["conftest.py", "usb1208fs_emulator.py", "test_faults.py"]
+HELPERS = ["conftest.py", "fakes.py", "usb1208fs_emulator.py", "test_faults.py"]
 
 
 def lay_out(modules: list[str]) -> None:
@@ -84,10 +95,12 @@ def lay_out(modules: list[str]) -> None:
     for pkg in PACKAGES:
         shutil.copytree(REPO / pkg / pkg, WORK / "src" / pkg,
                         ignore=shutil.ignore_patterns("__pycache__"))
-    tests = sorted({t for m in modules for t in MODULES[m][1]})
+    tests = sorted({t for m in modules for t in MODULES[m][1]
+                    if (REPO / "test" / t).is_file()})
     (WORK / "test").mkdir(parents=True)
     for name in tests + HELPERS:
-        shutil.copy2(REPO / "test" / name, WORK / "test" / name)
+        if (REPO / "test" / name).is_file():  # a helper or test file not written (yet)
+            shutil.copy2(REPO / "test" / name, WORK / "test" / name)
     shutil.copytree(REPO / "params", WORK / "params")
     deselect = [f"--deselect=test/{d}" for d in DESELECT if d.split("::")[0] in tests]
 

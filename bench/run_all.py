@@ -4,7 +4,8 @@ Runs, one after the other in this process, each script's ``run(quick) -> dict`` 
 a ``markdown`` key): ``control_quality`` (the controllers against the minimum-time bound of
 bench/minimum_time_bound.py on the default, the mismatched and an untuned plant),
 ``graph_speed`` (the graph beside a bare three-node graph on the same executor),
-``events_executor_timers``, ``latency``, ``scale``, ``identification``. A benchmark that
+``events_executor_timers``, ``latency``, ``scale``, ``identification``, ``bag_durability``
+(the bag's flush cost over a 30-minute run, the seconds a SIGKILL loses). A benchmark that
 fails is reported in its section (with the error) and the others still run. Prints the machine
 (CPU model from /proc/cpuinfo, cores, Python, rclpy, RMW) and writes bench/RESULTS.md: the
 machine, the date, the command, one section per benchmark with its table, and how long each
@@ -36,6 +37,7 @@ BENCHMARKS = [
     ("latency", "Real-time latency and sample-period jitter"),
     ("scale", "Scale: N benches in real time at 10 Hz"),
     ("identification", "Identification on the real PT326 record"),
+    ("bag_durability", "Durable bag: flush cost over a long run, what a SIGKILL loses"),
 ]
 RESULTS = C.BENCH_DIR / "RESULTS.md"
 #: Section titles of earlier versions, so --update replaces them instead of adding a second.

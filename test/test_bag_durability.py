@@ -4,7 +4,6 @@
 open (nothing of the writer's memory reaches the copy), or a file cut at some byte.
 """
 
-import itertools
 import os
 import shutil
 import struct
@@ -47,17 +46,33 @@ def test_the_bag_opens_from_its_first_moment_and_after_every_flush(tmp_path):
     assert values(writer.path) == list(range(300))
 
 
-def test_the_writer_flushes_by_itself_within_its_period(tmp_path):
-    writer = BagWriter(tmp_path / "bag", TOPICS, flush_period=0.2)
+def test_between_flushes_the_file_holds_exactly_what_the_last_flush_took(tmp_path):
+    writer = BagWriter(tmp_path / "bag", TOPICS, flush_period=0)
+    for k in range(150):
+        writer.write("/voltage", 1_000 + k, cdr(k))
+        if k == 99:
+            writer.flush()
+    # killed now: the 50 messages since the flush were in the writer's memory only
+    assert values(as_killed(writer.path, tmp_path / "k")) == list(range(100))
+    assert "message_count: 100" in (tmp_path / "k" / "metadata.yaml").read_text()
+    writer.close()
+    assert values(writer.path) == list(range(150))
+
+
+def test_once_the_flush_thread_has_flushed_every_message_written_before_is_on_disk(tmp_path):
+    writer = BagWriter(tmp_path / "bag", TOPICS, flush_period=0.05)
     try:
-        for k in range(50):
-            writer.write("/voltage", 1_000 + k, cdr(k))
-        deadline = time.monotonic() + 10.0  # a bounded wait for the flush thread
-        for attempt in itertools.count():
-            if values(as_killed(writer.path, tmp_path / f"c{attempt}")) == list(range(50)):
-                break
-            assert time.monotonic() < deadline, "nothing was flushed"
-            time.sleep(0.05)
+        for round_ in range(3):
+            for k in range(50 * round_, 50 * round_ + 50):
+                writer.write("/voltage", 1_000 + k, cdr(k))
+            # a flush counted after the writes returned took the lock after them: it has them
+            seen = writer.flushes
+            deadline = time.monotonic() + 30.0  # a bounded wait for the flush thread
+            while writer.flushes == seen:
+                assert time.monotonic() < deadline, "the flush thread did not flush"
+                time.sleep(0.01)
+            copy = as_killed(writer.path, tmp_path / f"c{round_}")
+            assert values(copy) == list(range(50 * round_ + 50))
     finally:
         writer.close()
 
