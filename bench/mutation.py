@@ -69,10 +69,11 @@ MODULES = {
     "step_metrics": ("pt326_control/step_metrics.py",
                      ["test_step_metrics.py", "test_boundaries_step_metrics.py"]),
     "fit_calibration": ("pt326_identification/calibration/fit_calibration.py",
-                        ["test_identification_calibration.py"]),
+                        ["test_fit_calibration.py", "test_identification_calibration.py"]),
 }
 #: Tests in those files that need a ROS graph, a subprocess or the repository's own layout.
 DESELECT = [
+    "test_identification_calibration.py::test_the_calibration_node_loads_the_written_file",
     "test_boundaries_trip.py::test_through_the_graph_the_heater_goes_off_at_the_first_sample_"
     "above_the_trip",
     "test_usb1208fs.py::test_backend_from_node_declares_read_only_parameters",

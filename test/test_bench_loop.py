@@ -4,39 +4,12 @@ import math
 
 import pytest
 
-from pt326_driver.bench.backends.base import Backend, BackendError
 from pt326_driver.bench.backends.simulated import SimulatedBackend
 from pt326_driver.bench.bench_loop import BenchLoop
 from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
 from pt326_sim.plant import PT326Plant
 
-
-class FlakyBackend(Backend):
-    """A bench that records writes and fails on demand."""
-
-    simulated = True
-
-    def __init__(self):
-        self.writes, self.fail, self.opens, self.closes = [], False, 0, 0
-
-    def open(self):
-        if self.fail:
-            raise BackendError("still unplugged")
-        self.opens += 1
-        self.writes.append(0.0)
-
-    def write_output(self, volts):
-        if self.fail:
-            raise BackendError("unplugged")
-        self.writes.append(volts)
-
-    def read_input(self):
-        if self.fail:
-            raise BackendError("unplugged")
-        return 1.0
-
-    def close(self):
-        self.closes += 1
+from fakes import ScriptedBench
 
 
 def loop(backend=None, lockstep=True, **interlock):
@@ -82,30 +55,30 @@ def test_the_watchdog_cuts_the_heater_and_says_so_once():
 
 
 def test_an_io_error_turns_the_heater_off_and_stops_the_samples_until_reopened():
-    b = FlakyBackend()
+    b = ScriptedBench()
     bench = loop(b, lockstep=False)
     bench.start(0.0)
     bench.command(2.0, 0.0)
-    b.fail = True
+    b.fail_all()  # unplugged
     tick = bench.step(0.1)
     assert bench.fault and tick.voltage is None and tick.applied is None
     assert any(level == "error" for level, _ in tick.logs) and bench.applied == 0.0
     assert bench.health().level == 2
     assert bench.reopen_if_faulted().logs == [] and bench.fault  # still unplugged
-    b.fail = False
+    b.fail_all(False)  # plugged in again
     tick = bench.reopen_if_faulted()
-    assert bench.fault is None and b.writes[-1] == 0.0 and "0 V written" in tick.logs[0][1]
+    assert bench.fault is None and b.heater[-1] == 0.0 and "0 V written" in tick.logs[0][1]
     assert bench.step(0.2).voltage == 1.0
 
 
 def test_an_over_temperature_sample_trips_and_writes_zero_before_publishing():
-    b = FlakyBackend()
+    b = ScriptedBench()
     bench = loop(b, lockstep=False, trip_temperature=40.0)
     bench.start(0.0)
     bench.command(4.0, 0.0)
-    b.read_input = lambda: 2.0  # eq. (1): 42.5 degC
+    b.signal = 2.0  # eq. (1): 42.5 degC
     tick = bench.step(0.1)
-    assert bench.interlock.tripped and b.writes[-1] == 0.0 and tick.voltage == 2.0
+    assert bench.interlock.tripped and b.heater[-1] == 0.0 and tick.voltage == 2.0
     assert any("over-temperature" in t for level, t in tick.logs if level == "error")
 
 
@@ -118,19 +91,19 @@ def test_a_non_finite_command_is_refused_and_changes_nothing():
 
 
 def test_shutdown_writes_zero_once_and_nothing_after_it():
-    b = FlakyBackend()
+    b = ScriptedBench()
     bench = loop(b, lockstep=False)
     bench.start(0.0)
     bench.command(3.0, 0.0)
     assert bench.shutdown() == (True, "driver stopped: heater at 0 V")
     assert bench.shutdown()[0]  # safe to call twice
-    n = len(b.writes)
+    n = len(b.heater)
     assert bench.command(4.0, 1.0).applied is None and bench.step(1.0).voltage is None
-    assert len(b.writes) == n and bench.applied == 0.0
+    assert len(b.heater) == n and bench.applied == 0.0
 
 
 def test_lockstep_needs_a_simulated_bench():
-    b = FlakyBackend()
+    b = ScriptedBench()
     b.simulated = False
     with pytest.raises(ValueError, match="simulated backend"):
         BenchLoop(b, HeaterInterlock(), 0.1, lockstep=True)

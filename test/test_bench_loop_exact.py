@@ -7,51 +7,17 @@ import math
 
 import pytest
 
-from pt326_driver.bench.backends.base import Backend, BackendError
+from pt326_driver.bench.backends.base import BackendError
 from pt326_driver.bench.bench_loop import BenchLoop
 from pt326_driver.bench.command_arbiter import CommandArbiter
 from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
 from pt326_driver.ros.health import ERROR, OK, WARN
 
-
-class Bench(Backend):
-    """Records every call; each operation fails on demand with its own message."""
-
-    def __init__(self, simulated=True, signal=1.0):
-        self.simulated = simulated
-        self.signal = signal
-        self.calls, self.fail = [], set()
-
-    def _do(self, what, *args):
-        if what in self.fail:
-            raise BackendError(f"{what} failed")
-        self.calls.append((what, *args))
-
-    def open(self):
-        self._do("open")
-
-    def write_output(self, volts):
-        self._do("write", volts)
-
-    def read_input(self):
-        self._do("read")
-        return self.signal
-
-    def advance(self, dt):
-        self.calls.append(("advance", dt))
-
-    def close(self):
-        self._do("close")
-
-    def describe(self):
-        return {"backend": "test"}
-
-    def writes(self):
-        return [c[1] for c in self.calls if c[0] == "write"]
+from fakes import ScriptedBench
 
 
 def make(bench=None, lockstep=False, timeout=0.5, arbiter=None, **interlock):
-    b = bench or Bench()
+    b = bench or ScriptedBench()
     loop = BenchLoop(b, HeaterInterlock(InterlockConfig(**interlock)), 0.1, lockstep, timeout,
                      arbiter)
     loop.open()
@@ -79,13 +45,13 @@ def test_a_fresh_loop_is_at_rest_and_waits_for_a_controller():
 
 def test_the_lockstep_refusal_message():
     with pytest.raises(ValueError) as caught:
-        BenchLoop(Bench(simulated=False), HeaterInterlock(), 0.1, lockstep=True)
+        BenchLoop(ScriptedBench(simulated=False), HeaterInterlock(), 0.1, lockstep=True)
     assert str(caught.value) == "lockstep needs a simulated backend; real time cannot wait"
-    BenchLoop(Bench(simulated=False), HeaterInterlock(), 0.1, lockstep=False)  # real time: fine
+    BenchLoop(ScriptedBench(simulated=False), HeaterInterlock(), 0.1, lockstep=False)  # real time
 
 
 def test_sampling_health_and_its_values():
-    b = Bench(signal=2.0)
+    b = ScriptedBench(signal=2.0)
     loop = make(b)
     loop.start(0.0)
     assert loop.command(1.23456, 0.0).logs == []
@@ -129,7 +95,7 @@ def test_the_watchdog_lines_word_for_word_and_its_health():
 
 
 def test_no_watchdog_line_while_tripped():
-    b = Bench(signal=2.0)
+    b = ScriptedBench(signal=2.0)
     loop = make(b, trip_temperature=40.0, command_timeout_samples=2)
     loop.start(0.0)
     loop.command(3.0, 0.0)
@@ -144,18 +110,18 @@ def test_no_watchdog_line_while_tripped():
 
 
 def test_a_trip_is_logged_once_and_the_sample_still_published():
-    b = Bench(signal=2.0)
+    b = ScriptedBench(signal=2.0)
     loop = make(b, trip_temperature=40.0)
     loop.start(0.0)
     loop.command(3.0, 0.0)
     tick = loop.step(0.1)
-    assert tick.voltage == 2.0 and b.writes()[-1] == 0.0 and loop.samples == 1
+    assert tick.voltage == 2.0 and b.writes[-1] == 0.0 and loop.samples == 1
     tick = loop.step(0.2)
     assert tick.logs == [] and tick.voltage == 2.0 and loop.samples == 2
 
 
 def test_a_non_finite_sample_is_not_published_nor_counted():
-    b = Bench(signal=math.nan)
+    b = ScriptedBench(signal=math.nan)
     loop = make(b)
     loop.start(0.0)
     tick = loop.step(0.1)
@@ -165,7 +131,7 @@ def test_a_non_finite_sample_is_not_published_nor_counted():
 
 
 def test_an_io_fault_line_and_health_and_reopen_lines():
-    b = Bench()
+    b = ScriptedBench()
     loop = make(b)
     loop.start(0.0)
     loop.command(2.0, 0.0)
@@ -193,7 +159,7 @@ def test_an_io_fault_line_and_health_and_reopen_lines():
 
 
 def test_a_write_fault_is_a_fault_and_applied_stays_unknown():
-    b = Bench()
+    b = ScriptedBench()
     loop = make(b)
     loop.start(0.0)
     b.fail = {"write"}
@@ -203,7 +169,7 @@ def test_a_write_fault_is_a_fault_and_applied_stays_unknown():
 
 
 def test_no_reopen_after_shutdown():
-    b = Bench()
+    b = ScriptedBench()
     loop = make(b)
     loop.start(0.0)
     b.fail = {"read"}
@@ -218,7 +184,7 @@ def test_no_reopen_after_shutdown():
                                            ({"close"}, "close failed"),
                                            ({"write", "close"}, "write failed")])
 def test_a_shutdown_that_cannot_confirm_zero_volts_says_so_and_tries_again(fails, problem):
-    b = Bench()
+    b = ScriptedBench()
     loop = make(b)
     loop.start(0.0)
     loop.command(3.0, 0.0)
@@ -236,7 +202,7 @@ def test_a_shutdown_that_cannot_confirm_zero_volts_says_so_and_tries_again(fails
 
 
 def test_a_clean_shutdown_writes_zero_then_closes():
-    b = Bench()
+    b = ScriptedBench()
     loop = make(b)
     loop.start(0.0)
     loop.command(3.0, 0.0)
@@ -281,14 +247,14 @@ def test_lockstep_commands_before_the_first_sample_do_not_advance():
 
 
 def test_two_commanders_block_and_ignored_commands_are_counted():
-    b = Bench()
+    b = ScriptedBench()
     loop = make(b)
     loop.start(0.0)
     loop.command(3.0, 0.0)
     tick = loop.commanders(["/a", "/b"])
     problem = "2 publishers on actuator_command (/a, /b): obeying none until one is left"
     assert tick.logs == [("error", f"{problem}: heater at 0 V")]
-    assert b.writes()[-1] == 0.0 and loop.applied == 0.0 and loop.interlock.commands_blocked
+    assert b.writes[-1] == 0.0 and loop.applied == 0.0 and loop.interlock.commands_blocked
     n = len(b.calls)
     assert loop.command(4.0, 0.1).logs == [] and loop.command(4.0, 0.1).logs == []
     assert len(b.calls) == n and loop.arbiter.ignored == 2
@@ -303,7 +269,7 @@ def test_two_commanders_block_and_ignored_commands_are_counted():
 
 
 def test_a_block_after_shutdown_writes_nothing():
-    b = Bench()
+    b = ScriptedBench()
     loop = make(b)
     loop.shutdown()
     n = len(b.calls)
@@ -340,7 +306,7 @@ def test_another_driver_on_voltage_is_warned_about_once_and_shown_in_health():
 
 
 def test_the_defaults_real_time_and_half_a_second():
-    loop = BenchLoop(Bench(simulated=False), HeaterInterlock(), 0.1)  # real time by default
+    loop = BenchLoop(ScriptedBench(simulated=False), HeaterInterlock(), 0.1)  # real time by default
     assert loop.lockstep is False and loop.lockstep_timeout == 0.5
     assert loop._waiting_since is None and loop._watchdog_reported is False
     loop.start(0.0)
@@ -366,7 +332,7 @@ def test_a_lockstep_advance_by_command_restarts_the_timeout_from_that_moment():
 
 @pytest.mark.parametrize("how", ["commanders", "command_source"])
 def test_a_block_whose_zero_volts_fails_logs_the_fault_in_that_answer(how):
-    b = Bench()
+    b = ScriptedBench()
     loop = make(b)
     loop.start(0.0)
     loop.commanders(["/ns/other"])
@@ -379,7 +345,7 @@ def test_a_block_whose_zero_volts_fails_logs_the_fault_in_that_answer(how):
 
 
 def test_a_trip_whose_zero_volts_fails_logs_the_fault_in_that_answer():
-    b = Bench(signal=2.0)
+    b = ScriptedBench(signal=2.0)
     loop = make(b, trip_temperature=40.0)
     loop.start(0.0)
     loop.command(3.0, 0.0)

@@ -99,3 +99,32 @@ def test_a_step_mirrored_in_direction_keeps_every_metric_but_the_error_sign():
     assert down.steady_state_error_degC == pytest.approx(-up.steady_state_error_degC,
                                                          abs=1e-12)
     assert up.steady_state_error_degC > 0 and up.settling_time_s is not None
+
+
+# ---- the bounds: which steps get time metrics, which stretches are steps ------------------
+@pytest.mark.parametrize("size,timed", [(0.5 - 1e-9, False), (0.5, True), (0.5 + 1e-9, True)])
+def test_time_metrics_start_at_a_step_of_min_step(size, timed):
+    y, r = response(40.0, 40.0 + size, 40.0 + size)
+    m = the_step(y, r)
+    assert (m.rise_time_s is not None, m.settling_time_s is not None) == (timed, timed)
+    assert (m.overshoot_pct is not None) == timed
+    assert m.steady_state_error_degC == pytest.approx(0.0, abs=1e-6)  # always given
+
+
+@pytest.mark.parametrize("samples,targets", [(2, [35.0, 35.0]), (3, [35.0, 40.0, 35.0]),
+                                              (4, [35.0, 40.0, 35.0])])
+def test_a_setpoint_held_fewer_than_three_samples_is_not_a_step(samples, targets):
+    r = np.full(len(T), 35.0)
+    r[1000:1000 + samples] = 40.0  # a blip of ``samples`` samples, then back to 35
+    got = step_metrics(T, r.copy(), r, smooth_s=DT)
+    assert [m.to_degC for m in got] == targets
+
+
+@pytest.mark.parametrize("n,ok", [(2, False), (3, True)])
+def test_three_samples_are_the_least_a_run_can_have(n, ok):
+    t, y = np.arange(n) * DT, np.full(n, 35.0)
+    if ok:
+        assert len(step_metrics(t, y, y)) == 1
+    else:
+        with pytest.raises(ValueError, match="at least 3"):
+            step_metrics(t, y, y)

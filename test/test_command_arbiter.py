@@ -6,7 +6,6 @@ heater gets follows from these cores.
 
 import pytest
 
-from pt326_driver.bench.backends.simulated import SimulatedBackend
 from pt326_driver.bench.bench_loop import BenchLoop
 from pt326_driver.bench.command_arbiter import (
     CommandArbiter,
@@ -16,21 +15,12 @@ from pt326_driver.bench.command_arbiter import (
 )
 from pt326_driver.bench.interlocks import HeaterInterlock
 from pt326_driver.ros.health import ERROR, OK, WARN
-from pt326_sim.plant import PT326Plant
 
-
-class Spy(SimulatedBackend):
-    def __init__(self):
-        super().__init__(PT326Plant())
-        self.writes = []
-
-    def write_output(self, volts):
-        self.writes.append(volts)
-        super().write_output(volts)
+from fakes import SpyBench
 
 
 def running_loop():
-    loop = BenchLoop(Spy(), HeaterInterlock(), 0.1)
+    loop = BenchLoop(SpyBench(), HeaterInterlock(), 0.1)
     loop.open()
     loop.start(0.0)
     return loop
@@ -130,7 +120,7 @@ def test_a_second_driver_is_a_warning_not_a_stop():
 
 @pytest.mark.parametrize("lockstep", [False, True])
 def test_a_trip_and_a_conflict_together_keep_the_heater_off(lockstep):
-    loop = BenchLoop(Spy(), HeaterInterlock(), 0.1, lockstep=lockstep)
+    loop = BenchLoop(SpyBench(), HeaterInterlock(), 0.1, lockstep=lockstep)
     loop.open()
     loop.start(0.0)
     loop.interlock.tripped = True

@@ -12,7 +12,6 @@ import signal
 import subprocess
 import sys
 import time
-from collections import deque
 from dataclasses import replace
 
 import numpy as np
@@ -27,32 +26,14 @@ from std_srvs.srv import Trigger
 
 from pt326_control.controller_node import ControllerNode
 from pt326_driver.bag.bag_io import read_messages
-from pt326_driver.bench.backends.simulated import SimulatedBackend
 from pt326_driver.bench.calibration_node import CalibrationNode
 from pt326_driver.bench.driver_node import DriverNode
 from pt326_driver.ros.in_process_graph import InProcessGraph, wait_for_subscribers
-from pt326_sim.plant import PT326Plant, plant_with
+from pt326_sim.plant import plant_with
+
+from fakes import Record, SpyBench
 
 LIMITS = (0.0, 4.095)
-
-
-class Record(deque):
-    """A deque (optionally bounded) that also slices like a list."""
-
-    def __getitem__(self, i):
-        return list(self)[i] if isinstance(i, slice) else super().__getitem__(i)
-
-
-class SpyBackend(SimulatedBackend):
-    """The simulated bench, keeping every value the driver wrote to the DAQ output."""
-
-    def __init__(self, plant=None, keep=None):
-        super().__init__(plant or PT326Plant())
-        self.writes = Record(maxlen=keep)
-
-    def write_output(self, volts):
-        self.writes.append(volts)
-        super().write_output(volts)
 
 
 class Rig:
@@ -60,7 +41,7 @@ class Rig:
 
     def __init__(self, plant=None, controller=True, driver_params=None, keep=None):
         self.graph = g = InProcessGraph()
-        self.backend = SpyBackend(plant, keep)
+        self.backend = SpyBench(plant, keep)
         params = {"lockstep": True, "autostart": False, "lockstep_timeout": 0.05}
         self.driver = g.add(DriverNode, self.backend, use_sim_time=False,
                             parameters={**params, **(driver_params or {})})

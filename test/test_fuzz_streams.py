@@ -16,9 +16,10 @@ from hypothesis import strategies as st
 
 from pt326_control.control_loop import ControlLoop, LoopConfig
 from pt326_control.controllers import all_parameters, controller_class, forms
-from pt326_driver.bench.backends.base import Backend, BackendError
 from pt326_driver.bench.bench_loop import BenchLoop
 from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
+
+from fakes import ScriptedBench
 
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True, width=64)
 #: measured signal: ordinary, hot enough to trip (eq. 1: 75 degC at about 8.1 V), at the
@@ -27,38 +28,6 @@ SIGNAL = st.one_of(st.floats(-3.0, 8.0), st.floats(8.0, 9.5), ANY_FLOAT,
                    st.sampled_from([9.99, -9.99, 10.0]))
 NAMES = st.lists(st.sampled_from(["/switching_pi", "/rogue", "/_ros2cli_1", "/b2/x"]),
                  max_size=3)
-
-
-class FuzzBackend(Backend):
-    """A bench whose measured signal is the fuzzed stream; it can be made to fail."""
-
-    simulated = True
-
-    def __init__(self):
-        self.writes, self.signals, self.failing = [], [], False
-
-    def open(self):
-        if self.failing:
-            raise BackendError("unplugged")
-        self.writes.append(0.0)
-
-    def write_output(self, volts):
-        if self.failing:
-            raise BackendError("write failed")
-        self.writes.append(volts)
-
-    def read_input(self):
-        if self.failing:
-            raise BackendError("read failed")
-        return self.signals.pop(0) if self.signals else 1.0
-
-    def close(self):
-        if self.failing:
-            raise BackendError("close failed")
-        self.writes.append(0.0)
-
-    def describe(self):
-        return {}
 
 
 BENCH_OPS = st.one_of(
@@ -78,7 +47,7 @@ def apply(loop, backend, op, value, k):
         loop.command(value, now)
     elif op == "samples":
         for i, signal in enumerate(value, start=1):
-            backend.signals.append(signal)
+            backend.readings.append(signal)
             (loop.watch(now + i) if loop.lockstep else loop.step(now + i))
     elif op == "commanders":
         loop.commanders(value)
@@ -91,7 +60,7 @@ def apply(loop, backend, op, value, k):
             return  # refused whole, as the node's parameter callback would
         loop.interlock.config = config
     elif op == "fail":
-        backend.failing = value
+        backend.fail_all(value)
     else:
         loop.reopen_if_faulted()
 
@@ -99,16 +68,16 @@ def apply(loop, backend, op, value, k):
 @settings(max_examples=150, deadline=None)
 @given(ops=st.lists(BENCH_OPS, max_size=80), lockstep=st.booleans())
 def test_the_heater_never_leaves_its_limits_whatever_arrives(ops, lockstep):
-    backend = FuzzBackend()
+    backend = ScriptedBench()
     loop = BenchLoop(backend, HeaterInterlock(), 0.1, lockstep=lockstep, lockstep_timeout=0.5)
     loop.open()
     loop.start(0.0)
     for k, (op, value) in enumerate(ops):
         held_off = loop.interlock.tripped or loop.arbiter.blocked
-        n = len(backend.writes)
+        n = len(backend.heater)
         apply(loop, backend, op, value, k)
         cfg = loop.interlock.config
-        for v in backend.writes[n:]:
+        for v in backend.heater[n:]:
             assert v == 0.0 or (math.isfinite(v) and cfg.output_min <= v <= cfg.output_max), v
             if held_off and (loop.interlock.tripped or loop.arbiter.blocked):
                 assert v == 0.0

@@ -15,14 +15,12 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: F401 - ROS messages importable
 from rclpy.node import Node
 
-from pt326_driver.bench.backends.base import BackendError
-from pt326_driver.bench.backends.simulated import SimulatedBackend
 from pt326_driver.bench.driver_node import DriverNode
 from pt326_driver.ros.in_process_graph import InProcessGraph
 from pt326_driver.ros.orderly_stop import FORCE_AFTER, StopSignals
-from pt326_sim.plant import PT326Plant
 
 from conftest import REPO
+from fakes import SpyBench
 
 PRELUDE = textwrap.dedent(f"""
     import signal, sys
@@ -168,30 +166,10 @@ def test_stop_signals_force_only_before_the_stop_has_begun():
         stop._on_signal(signal.SIGINT, None)  # never raises once the stop runs
 
 
-class Bench(SimulatedBackend):
-    """The simulated bench, with every call recorded; writes fail while ``broken``."""
-
-    def __init__(self):
-        super().__init__(PT326Plant())
-        self.calls = []
-        self.broken = False
-
-    def write_output(self, volts):
-        if self.broken:
-            self.calls.append(("write failed", volts))
-            raise BackendError("DAQ gone")
-        self.calls.append(("write", volts))
-        super().write_output(volts)
-
-    def close(self):
-        self.calls.append(("close",))
-        super().close()
-
-
 @pytest.fixture
 def driver_graph():
     graph = InProcessGraph()
-    bench = Bench()
+    bench = SpyBench()
     driver = graph.add(DriverNode, bench, use_sim_time=False, parameters={"lockstep": True})
     probe = graph.add(Node, "probe")
     yield graph, driver, bench, probe
