@@ -12,6 +12,7 @@ import time
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from mcap.reader import make_reader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys.stores.ros2_jazzy import std_msgs__msg__Float64 as Float64
 
@@ -44,6 +45,23 @@ def test_the_bag_opens_from_its_first_moment_and_after_every_flush(tmp_path):
             assert values(as_killed(writer.path, tmp_path / f"k{k}")) == list(range(k + 1))
     writer.close()
     assert values(writer.path) == list(range(300))
+
+
+def test_after_every_flush_the_file_is_whole_and_indexed_for_the_mcap_library_too(tmp_path):
+    writer = BagWriter(tmp_path / "bag", TOPICS, flush_period=0)
+    for flush in range(4):
+        for k in range(25 * flush, 25 * flush + 25):
+            writer.write("/voltage", 1_000 + k, cdr(k))
+        writer.flush()
+        with open(mcap_of(writer.path), "rb") as stream:
+            reader = make_reader(stream, validate_crcs=True)  # footer, summary and chunk CRCs
+            summary = reader.get_summary()
+            assert len(summary.chunk_indexes) == flush + 1  # a chunk per flush, indexed
+            assert summary.statistics.message_count == 25 * flush + 25
+            assert sorted(summary.channels[c].topic for c in summary.channels) == sorted(TOPICS)
+            got = [m.log_time - 1_000 for _, _, m in reader.iter_messages()]
+            assert got == list(range(25 * flush + 25))
+    writer.close()
 
 
 def test_between_flushes_the_file_holds_exactly_what_the_last_flush_took(tmp_path):
