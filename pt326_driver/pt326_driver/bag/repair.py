@@ -8,11 +8,12 @@ a power cut, a full disk): ``metadata.yaml`` (rosbag2 writes it on close only) a
 the MCAP file (its summary and footer, also written on close; rosbags cannot open an MCAP file
 without its footer). ``repair``
 
-1. opens the MCAP file as it is; if that fails, salvages it: reads record after record from
-   the start, keeps every schema, channel and message up to the first record that is cut off
-   or damaged (a chunk whose CRC or layout does not check out is dropped whole), writes them
-   to a new, indexed MCAP file in its place and keeps the original beside it as
-   ``<name>.mcap.damaged``;
+1. opens the MCAP file as it is (with rosbags, the reader every tool here uses); if that
+   fails, salvages it: reads record after record from the start with the ``mcap`` library's
+   stream reader, keeps every schema, channel and message up to the first record that is cut
+   off or damaged (a chunk whose CRC or layout does not check out is dropped whole), writes
+   them with ``mcap``'s writer to a new, indexed MCAP file in its place and keeps the
+   original beside it as ``<name>.mcap.damaged``;
 2. writes ``metadata.yaml`` from what the file holds (topics, types, QoS, message counts, time
    range), atomically; a good bag with its ``metadata.yaml`` is left alone unless ``--force``.
 
