@@ -150,6 +150,16 @@ def test_repair_salvages_every_whole_chunk_of_a_cut_file(tmp_path_factory, where
     assert (bag / "metadata.yaml").exists() and list(bag.glob("*.damaged"))
 
 
+def test_repair_says_what_it_found_in_a_file_cut_inside_its_last_chunk(tmp_path, capsys):
+    bag = cut_bag(tmp_path, 0.5)  # half of the last flush's chunk, no summary, no footer
+    assert bag_repair.main([str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert "salvaged 200 messages on 2 channels" in out and "record cut off" in out
+    assert "the original is kept as bag.mcap.damaged" in out
+    assert "200 messages on 2 topics" in out  # the rebuilt metadata.yaml
+    assert values(bag) == list(range(200))
+
+
 def test_repair_salvages_a_prefix_of_a_file_cut_anywhere(tmp_path):
     for k, fraction in enumerate((0.1, 0.3, 0.5, 0.7, 0.9)):
         writer = BagWriter(tmp_path / f"bag{k}", TOPICS, flush_period=0)

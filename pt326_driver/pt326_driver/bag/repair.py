@@ -93,7 +93,8 @@ def salvage(path: Path) -> Salvage:
         raw.seek(0)
         stream = _WholeReads(raw, size)
         out = Salvage()
-        records = StreamReader(stream, emit_chunks=True, record_size_limit=size).records
+        # no size limit: a record longer than the rest of the file is cut off (EndOfFile)
+        records = StreamReader(stream, emit_chunks=True, record_size_limit=None).records
         while True:
             out.stopped_at = stream.position
             try:
