@@ -65,7 +65,7 @@ MODULES = {
     "process_models": ("pt326_identification/identification/process_models.py",
                        ["test_identification_models.py", "test_process_models_exact.py"]),
     "input_steps": ("pt326_identification/identification/input_steps.py",
-                    ["test_boundaries_input_steps.py", "test_boundaries_identification.py"]),
+                    ["test_boundaries_input_steps.py", "test_identification_models.py"]),
     "step_metrics": ("pt326_control/step_metrics.py",
                      ["test_step_metrics.py", "test_boundaries_step_metrics.py"]),
     "fit_calibration": ("pt326_identification/calibration/fit_calibration.py",
