@@ -67,7 +67,8 @@ MODULES = {
     "input_steps": ("pt326_identification/identification/input_steps.py",
                     ["test_boundaries_input_steps.py", "test_identification_models.py"]),
     "step_metrics": ("pt326_control/step_metrics.py",
-                     ["test_step_metrics.py", "test_boundaries_step_metrics.py"]),
+                     ["test_step_metrics.py", "test_boundaries_step_metrics.py",
+                      "test_step_metrics_exact.py"]),
     "fit_calibration": ("pt326_identification/calibration/fit_calibration.py",
                         ["test_fit_calibration.py", "test_identification_calibration.py"]),
 }

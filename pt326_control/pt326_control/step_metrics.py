@@ -75,7 +75,7 @@ def step_metrics(t, y, r, smooth_s: float = 1.0, min_step: float = 0.5) -> list[
 
 def format_table(rows: list[StepMetrics]) -> str:
     def f(v, fmt):
-        return "-" if v is None else format(v, fmt)
+        return format("-", f">{fmt.split('.')[0]}") if v is None else format(v, fmt)
 
     lines = ["  step (degC)     start s  rise s  overshoot %  settling s  ss error degC  "
              "IAE degC.s",
