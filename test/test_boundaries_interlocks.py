@@ -75,3 +75,13 @@ def test_the_watchdog_expires_on_the_timeout_sample_and_a_command_restarts_it(sa
     assert il.watchdog_expired == off and il.output() == (0.0 if off else 2.0)
     il.accept_command(2.5)
     assert not il.watchdog_expired and il.output() == 2.5
+
+
+def test_a_fresh_interlock_is_not_blocked_so_an_unblock_changes_nothing():
+    il = HeaterInterlock(InterlockConfig())
+    assert il.commands_blocked is False
+    il.accept_command(2.0)
+    il.block_commands(False)  # the arbiter says "not blocked" at every poll
+    assert il.output() == 2.0
+    il.block_commands(True)
+    assert il.output() == 0.0
