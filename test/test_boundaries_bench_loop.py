@@ -9,7 +9,7 @@ import pytest
 
 from pt326_driver.bench.bench_loop import BenchLoop
 from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
-from pt326_driver.ros.health import OK, WARN
+from pt326_driver.ros.health import ERROR, OK, WARN
 
 from fakes import ScriptedBench
 
@@ -82,3 +82,32 @@ def test_the_watchdog_warns_on_exactly_the_timeout_sample_and_once(samples, warn
                         else [])
     assert loop.applied == (0.0 if warned else 2.0)
     assert loop.health().level == level
+
+
+# ---- the counts add up; the health of a stopped loop (against make mutation's survivors) -----
+def test_missed_periods_and_early_ticks_add_up_over_the_run():
+    loop = real_time(command_timeout_samples=10)
+    tick = loop.step(T0 + 3 * TS)  # two periods missed
+    assert tick.logs == [("warn", "2 sample period(s) went by without a tick (0.375 s since "
+                                  "the last): missed deadlines")]
+    loop.step(T0 + 5 * TS)  # one more
+    assert loop.missed_deadlines == 3
+    loop.step(T0 + 5 * TS + TS / 4)
+    loop.step(T0 + 5 * TS + TS / 4)
+    assert loop.early_ticks == 2
+
+
+def test_a_stopped_loop_says_whether_the_heater_is_confirmed_off():
+    loop = real_time()
+    assert loop.shutdown()[0]
+    health = loop.health()
+    assert (health.level, health.message) == (OK, "stopped: heater at 0 V")
+    failing = ScriptedBench()
+    loop = BenchLoop(failing, HeaterInterlock(), TS)
+    loop.open()
+    failing.fail = {"write", "close"}
+    assert not loop.shutdown()[0]
+    health = loop.health()
+    assert (health.level, health.message) == (ERROR, "stopped, but 0 V could not be "
+                                                     "confirmed: switch the heater off at the "
+                                                     "bench")
