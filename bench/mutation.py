@@ -166,6 +166,11 @@ def summary(modules: list[str]) -> str:
         lines += ["", f"Total: {checked} checked, {total['killed'] + total['timeout']} killed "
                       f"({100 * (total['killed'] + total['timeout']) / checked:.1f} %), "
                       f"{total['survived']} survived, {total['not checked']} not checked."]
+    untested = sorted({re.sub(r"__mutmut_\d+$", "", m) for m, s in status.items()
+                       if s == "no tests" and module_of(m) in modules})
+    if untested:
+        lines += ["", "Functions no selected test runs (their mutants: \"no tests\"): "
+                  + ", ".join(f"`{f}`" for f in untested) + "."]
     lines += ["", "## Surviving mutants", ""]
     for m, s in sorted(status.items()):
         if s != "survived" or module_of(m) not in modules:

@@ -21,9 +21,10 @@ def refusal(v, t, order):
 def test_a_curve_with_a_turning_point_in_range_is_refused_naming_that_voltage():
     v = np.linspace(0.0, 3.0, 13)
     t = 50.0 + 10.0 * (v - 1.25) ** 2  # falls to V = 1.25, then rises: slope 20 (V - 1.25)
-    message = refusal(v, t, 2)
-    assert "not strictly increasing over 0..3 V" in message
-    assert "(its slope is zero at V = 1.250)" in message
+    assert refusal(v, t, 2) == (
+        "the order-2 fit is not strictly increasing over 0..3 V (its slope is zero at "
+        "V = 1.250), so a measured voltage would not map to one temperature; use a lower "
+        "--order or check the table")
 
 
 def test_a_falling_curve_whose_slope_has_only_complex_roots_is_refused_with_its_slope():
