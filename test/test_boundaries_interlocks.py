@@ -84,4 +84,10 @@ def test_a_fresh_interlock_is_not_blocked_so_an_unblock_changes_nothing():
     il.block_commands(False)  # the arbiter says "not blocked" at every poll
     assert il.output() == 2.0
     il.block_commands(True)
+    assert il.commands_blocked is True and il.command == 0.0 and il.output() == 0.0
+    il.accept_command(3.0)  # commands that still arrive while blocked
     assert il.output() == 0.0
+    il.block_commands(False)  # the block lifted: off until a fresh command
+    assert il.command == 0.0 and il.output() == 0.0
+    il.accept_command(3.0)
+    assert il.output() == 3.0
