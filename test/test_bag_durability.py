@@ -4,7 +4,6 @@
 open (nothing of the writer's memory reaches the copy), or a file cut at some byte.
 """
 
-import itertools
 import os
 import shutil
 import struct
@@ -13,6 +12,7 @@ import time
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from mcap.reader import make_reader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys.stores.ros2_jazzy import std_msgs__msg__Float64 as Float64
 
@@ -47,17 +47,50 @@ def test_the_bag_opens_from_its_first_moment_and_after_every_flush(tmp_path):
     assert values(writer.path) == list(range(300))
 
 
-def test_the_writer_flushes_by_itself_within_its_period(tmp_path):
-    writer = BagWriter(tmp_path / "bag", TOPICS, flush_period=0.2)
-    try:
-        for k in range(50):
+def test_after_every_flush_the_file_is_whole_and_indexed_for_the_mcap_library_too(tmp_path):
+    writer = BagWriter(tmp_path / "bag", TOPICS, flush_period=0)
+    for flush in range(4):
+        for k in range(25 * flush, 25 * flush + 25):
             writer.write("/voltage", 1_000 + k, cdr(k))
-        deadline = time.monotonic() + 10.0  # a bounded wait for the flush thread
-        for attempt in itertools.count():
-            if values(as_killed(writer.path, tmp_path / f"c{attempt}")) == list(range(50)):
-                break
-            assert time.monotonic() < deadline, "nothing was flushed"
-            time.sleep(0.05)
+        writer.flush()
+        with open(mcap_of(writer.path), "rb") as stream:
+            reader = make_reader(stream, validate_crcs=True)  # footer, summary and chunk CRCs
+            summary = reader.get_summary()
+            assert len(summary.chunk_indexes) == flush + 1  # a chunk per flush, indexed
+            assert summary.statistics.message_count == 25 * flush + 25
+            assert sorted(summary.channels[c].topic for c in summary.channels) == sorted(TOPICS)
+            got = [m.log_time - 1_000 for _, _, m in reader.iter_messages()]
+            assert got == list(range(25 * flush + 25))
+    writer.close()
+
+
+def test_between_flushes_the_file_holds_exactly_what_the_last_flush_took(tmp_path):
+    writer = BagWriter(tmp_path / "bag", TOPICS, flush_period=0)
+    for k in range(150):
+        writer.write("/voltage", 1_000 + k, cdr(k))
+        if k == 99:
+            writer.flush()
+    # killed now: the 50 messages since the flush were in the writer's memory only
+    assert values(as_killed(writer.path, tmp_path / "k")) == list(range(100))
+    assert "message_count: 100" in (tmp_path / "k" / "metadata.yaml").read_text()
+    writer.close()
+    assert values(writer.path) == list(range(150))
+
+
+def test_once_the_flush_thread_has_flushed_every_message_written_before_is_on_disk(tmp_path):
+    writer = BagWriter(tmp_path / "bag", TOPICS, flush_period=0.05)
+    try:
+        for round_ in range(3):
+            for k in range(50 * round_, 50 * round_ + 50):
+                writer.write("/voltage", 1_000 + k, cdr(k))
+            # a flush counted after the writes returned took the lock after them: it has them
+            seen = writer.flushes
+            deadline = time.monotonic() + 30.0  # a bounded wait for the flush thread
+            while writer.flushes == seen:
+                assert time.monotonic() < deadline, "the flush thread did not flush"
+                time.sleep(0.01)
+            copy = as_killed(writer.path, tmp_path / f"c{round_}")
+            assert values(copy) == list(range(50 * round_ + 50))
     finally:
         writer.close()
 
@@ -115,6 +148,16 @@ def test_repair_salvages_every_whole_chunk_of_a_cut_file(tmp_path_factory, where
     assert got == list(range(len(got)))  # a prefix, nothing made up, nothing out of order
     assert len(got) >= 200  # everything flushed before the write that was cut
     assert (bag / "metadata.yaml").exists() and list(bag.glob("*.damaged"))
+
+
+def test_repair_says_what_it_found_in_a_file_cut_inside_its_last_chunk(tmp_path, capsys):
+    bag = cut_bag(tmp_path, 0.5)  # half of the last flush's chunk, no summary, no footer
+    assert bag_repair.main([str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert "salvaged 200 messages on 2 channels" in out and "record cut off" in out
+    assert "the original is kept as bag.mcap.damaged" in out
+    assert "200 messages on 2 topics" in out  # the rebuilt metadata.yaml
+    assert values(bag) == list(range(200))
 
 
 def test_repair_salvages_a_prefix_of_a_file_cut_anywhere(tmp_path):
@@ -202,4 +245,4 @@ def test_salvage_of_random_bytes_never_crashes(tmp_path_factory, blob, keep_head
         assert not keep_header
         return
     assert found.stopped_at <= path.stat().st_size
-    assert all(cid in found.channels for cid, _, _ in found.messages)
+    assert all(m.channel_id in found.channels for m in found.messages)

@@ -6,7 +6,6 @@ answer, the start and a lone late temperature never do."""
 import math
 
 import pytest
-from test_bench_loop_exact import Bench
 
 from pt326_driver.bench.bench_loop import BenchLoop
 from pt326_driver.bench.calibration import Calibration
@@ -17,6 +16,8 @@ from pt326_driver.bench.interlocks import (
     TemperatureCrossCheck,
 )
 from pt326_driver.ros.health import ERROR
+
+from fakes import ScriptedBench as Bench
 
 EQ1 = Calibration()
 OFFSET_5 = Calibration((0.072, -0.3033, 2.2459, 38.1792 + 5.0))
@@ -143,12 +144,12 @@ def test_the_loop_writes_0_v_at_once_and_its_status_names_both_values():
     tick = loop.temperature(OFFSET_5.temperature(1.0))
     assert [level for level, _ in tick.logs] == ["error"]
     assert "45.19 degC" in tick.logs[0][1] and "40.19 degC" in tick.logs[0][1]
-    assert bench.writes()[-1] == 0.0 and loop.applied == 0.0
+    assert bench.writes[-1] == 0.0 and loop.applied == 0.0
     health = loop.health()
     assert health.level == ERROR and health.message == tick.logs[0][1]
     assert health.values["published_temperature_degC"] == "45.19"
     assert health.values["temperature_degC"] == "40.19"
-    assert loop.command(3.0, 0.25).logs == [] and bench.writes()[-1] == 0.0
+    assert loop.command(3.0, 0.25).logs == [] and bench.writes[-1] == 0.0
 
 
 def test_nothing_is_checked_after_shutdown():
