@@ -162,6 +162,20 @@ class BenchLoop:
     def reset_trip(self) -> tuple[bool, str]:
         return self.interlock.reset_trip()
 
+    def hold_heater_off(self, hold: bool, by: str = "a hold_heater_off call"
+                        ) -> tuple[tuple[bool, str], Tick]:
+        """Hold 0 V until released, or release (the interlock's :meth:`~.interlocks.
+        HeaterInterlock.hold_heater_off`): 0 V written at once, not at the next sample; the
+        answer and a log line."""
+        tick = Tick()
+        was = self.interlock.held
+        answer = self.interlock.hold_heater_off(hold, by)
+        if self.interlock.held != was:
+            tick.log("warn" if hold else "info", answer[1])
+        if hold and not self.stopped:
+            self._write(HEATER_OFF, tick)
+        return answer, tick
+
     def temperature(self, degc: float) -> Tick:
         """A temperature from ``temperature`` (the calibration node's): the cross-check; when
         it fails, 0 V at once and an error line naming both values."""
@@ -341,6 +355,8 @@ class BenchLoop:
             level, message = ERROR, f"holding 0 V: {conflict}"
         elif il.tripped:
             level, message = ERROR, il.trip_reason
+        elif il.held:
+            level, message = WARN, f"holding 0 V: held by {il.held_by}"
         elif not self.started:
             level, message = WARN, "waiting for a controller to connect"
         elif il.watchdog_expired:
@@ -353,6 +369,7 @@ class BenchLoop:
             level, message = WARN, f"refused {il.refused} non-finite commands"
         values = {"samples": self.samples, "command_V": f"{il.command:.4f}",
                   "output_V": f"{self.applied:.4f}", "tripped": il.tripped,
+                  "held": il.held, "held_by": il.held_by or "-",
                   "temperature_degC": ("-" if il.last_temperature is None
                                        else f"{il.last_temperature:.2f}"),
                   "published_temperature_degC": (

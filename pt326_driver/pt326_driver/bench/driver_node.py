@@ -4,7 +4,9 @@ Subscribes ``actuator_command`` (std_msgs/Float64, DAQ output volts) and ``tempe
 (sensor_msgs/Temperature: cross-checked against the driver's own conversion); publishes ``voltage``
 (std_msgs/Float64, measured signal V), ``applied_command`` (std_msgs/Float64, the volts really
 held over the sample that passed), ``/diagnostics`` and, in lock-step, ``/clock``; serves
-its own ``~/reset_trip`` (std_srvs/Trigger; ``/bench2/driver/reset_trip`` in ``/bench2``).
+its own ``~/reset_trip`` (std_srvs/Trigger; ``/bench2/driver/reset_trip`` in ``/bench2``) and
+``~/hold_heater_off`` (std_srvs/SetBool: true holds 0 V until released, false releases; the
+status says "holding 0 V: held by ..." meanwhile).
 Parameters: ``driver_parameters.py`` and the backend's.
 
 The sequencing, the interlock and the fault/reopen state machine are the pure
@@ -24,7 +26,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Temperature
 from std_msgs.msg import Float64
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 
 from pt326_driver.bench.backends.base import Backend
 from pt326_driver.bench.bench_loop import BenchLoop, Tick
@@ -94,6 +96,7 @@ class DriverNode(Node):
         self._commanders_seen = -1  # publishers of actuator_command at the last poll
         self._commanders_matched = 0  # ... matched with our subscription, as DDS says
         self.create_service(Trigger, "~/reset_trip", self._on_reset_trip)
+        self.create_service(SetBool, "~/hold_heater_off", self._on_hold_heater_off)
         self.loop.open()  # writes 0 V; no device: BackendError with what to do
         self._start_timers()
         mode = "lock-step" if self.loop.lockstep else "real time"
@@ -231,6 +234,13 @@ class DriverNode(Node):
     def _on_reset_trip(self, request, response):
         response.success, response.message = self.loop.reset_trip()
         self.get_logger().info(f"reset_trip: {response.message}")
+        return response
+
+    def _on_hold_heater_off(self, request, response):
+        (response.success, response.message), tick = self.loop.hold_heater_off(
+            bool(request.data), "a ~/hold_heater_off call")
+        self._publish(tick)
+        self._publish_diagnostics()  # the fleet sees the hold now, not at the next second
         return response
 
     def _publish_diagnostics(self) -> None:

@@ -16,6 +16,9 @@
 * commands blocked (more than one commander, ``command_arbiter.py``) -> 0 V, and when they
   are obeyed again the heater stays off until a fresh command, as after a reset;
 * an unknown bench state (I/O error, not yet opened) -> 0 V;
+* held off (:meth:`hold_heater_off`: the driver's ``~/hold_heater_off``, an instructor's
+  "heater off" for one bench or the lab) -> 0 V whatever the command, until released; on
+  release the heater stays off until a fresh command arrives, as after a reset;
 * temperature cross-check (:class:`TemperatureCrossCheck`): the ``temperature`` the loop
   sees, against the driver's own conversion of the same samples; more than
   ``cross_check_margin`` apart in ``cross_check_samples`` samples in a row (one second) ->
@@ -165,6 +168,7 @@ class HeaterInterlock:
         self.cross_check = TemperatureCrossCheck(self.config.cross_check_margin,
                                                  self.config.cross_check_samples)
         self.trip_cause = ""  # "temperature", "sensor" or "cross-check" while tripped
+        self.held_by = ""  # who or why holds the heater at 0 V ("": not held)
 
     def configure(self, config: InterlockConfig, calibration: Calibration) -> None:
         """New settings (a parameter set): the cross-check keeps its history."""
@@ -254,6 +258,26 @@ class HeaterInterlock:
             self.command = HEATER_OFF
             self.samples_since_command = 0  # the watchdog counts from the change
 
+    @property
+    def held(self) -> bool:
+        return bool(self.held_by)
+
+    def hold_heater_off(self, hold: bool, by: str = "a hold_heater_off call"
+                        ) -> tuple[bool, str]:
+        """Hold 0 V until released (``hold``), or release; (done, explanation). Holding
+        drops the command, so after the release the heater stays off until a fresh one."""
+        if hold:
+            if self.held:
+                return True, f"already holding 0 V: held by {self.held_by}"
+            self.held_by = by or "a hold_heater_off call"
+            self.command = HEATER_OFF
+            return True, f"holding 0 V: held by {self.held_by}; release to heat again"
+        if not self.held:
+            return True, "not held"
+        was, self.held_by = self.held_by, ""
+        self.command = HEATER_OFF  # off until the controller sends a fresh command
+        return True, f"released (was held by {was}); heater off until the next command"
+
     # ---- output ---------------------------------------------------------------------------
     @property
     def watchdog_expired(self) -> bool:
@@ -261,7 +285,7 @@ class HeaterInterlock:
 
     def output(self) -> float:
         """The volts to hold over the coming sample."""
-        if self.tripped or self.watchdog_expired or self.commands_blocked:
+        if self.tripped or self.held or self.watchdog_expired or self.commands_blocked:
             return HEATER_OFF
         c = self.config
         return min(max(self.command, c.output_min), c.output_max)  # limits may have moved
