@@ -59,7 +59,8 @@ def make(bench=None, lockstep=False, timeout=0.5, arbiter=None, **interlock):
 
 
 FRESH_VALUES = {"samples": 0, "command_V": "0.0000", "output_V": "0.0000", "tripped": False,
-                "held": False, "held_by": "-",
+                "held": False, "held_by": "-", "trip_temperature_degC": "75",
+                "trip_reset_margin_degC": "5",
                 "temperature_degC": "-", "published_temperature_degC": "-",
                 "refused_commands": 0, "command_publishers": "-",
                 "ignored_commands": 0, "missed_lockstep_samples": 0, "missed_deadlines": 0,

@@ -12,7 +12,7 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.node import Node
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import Temperature
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 
 from pt326_control.console.hub import ConsoleHub
 from pt326_driver.ros import topics
@@ -49,6 +49,8 @@ class BenchLink:
         # the driver's service is becoming private (<ns>/driver/reset_trip): prefer that one
         self.reset_clients = [node.create_client(Trigger, absolute(ns, "driver/reset_trip")),
                               node.create_client(Trigger, absolute(ns, "reset_trip"))]
+        self.hold_client = node.create_client(SetBool, absolute(ns, "driver/hold_heater_off"))
+        self.profile = None  # a ProfileRun the console follows for this bench
         self.form_choices: list[str] | None = None
         self.parameters_known = False
         self.recorder = None
@@ -102,6 +104,6 @@ class BenchLink:
         self.set_full(False)
         for s in self.subscriptions:
             self.node.destroy_subscription(s)
-        for c in self.reset_clients:
+        for c in [*self.reset_clients, self.hold_client]:
             self.node.destroy_client(c)
         self.node.destroy_publisher(self.setpoint_pub)

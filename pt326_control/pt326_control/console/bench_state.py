@@ -44,6 +44,7 @@ class BenchState:
         self.recording: dict = {"active": False}
         self.last_run: dict | None = None
         self.replay = False  # a recorded run played back as a bench (play BAG)
+        self.profile: dict | None = None  # the profile the console follows here, if any
 
     # ---- messages ---------------------------------------------------------------------
     def on_temperature(self, t: float, value: float, now: float) -> bool:
@@ -154,6 +155,7 @@ class BenchState:
                                         lambda: self.window.rows, now),
             "recording": self.recording,
             "last_run": self.last_run,
+            "profile": self.profile,
         }
 
 

@@ -1,7 +1,7 @@
 """The ``console`` executable: the operator console for the benches on this ROS graph.
 
     console [--host 127.0.0.1] [--port 8326] [--namespace /bench2 ...] [--token T]
-            [--runs-dir runs] [--ros-args [-p port:=8401] [--params-file F] ...]
+            [--students FILE] [--runs-dir runs] [--ros-args [-p port:=8401] [--params-file F] ...]
 
 Every option but the token is also a ROS parameter (``-p port:=8401``, a params file's
 ``/**/console*`` section; :mod:`.console_parameters`); an option given on the command line
@@ -65,6 +65,8 @@ def parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--token", default=os.environ.get("PT326_CONSOLE_TOKEN"),
                    help="the token controls need when bound beyond the loopback (default: "
                         "$PT326_CONSOLE_TOKEN, or a new random one, printed)")
+    p.add_argument("--students", default=None, dest="students_file", metavar="FILE",
+                   help="NAMESPACE TOKEN lines: each student's token steers only that bench")
     p.add_argument("--runs-dir", default=None,
                    help="where recordings go and the last run is found (default runs)")
     args = p.parse_args(argv)
@@ -93,7 +95,7 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     options = {"host": args.host, "port": args.port, "namespaces": args.namespaces,
-               "runs_dir": args.runs_dir}
+               "runs_dir": args.runs_dir, "students_file": args.students_file}
     become_super_client()
     stop = StopSignals().install()  # before init: a signal during start-up is a stop request
     node = None

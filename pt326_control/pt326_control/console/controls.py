@@ -136,6 +136,13 @@ def parse_record(body) -> bool:
     return on
 
 
+def parse_hold(body) -> bool:
+    hold = _mapping(body).get("hold")
+    if not isinstance(hold, bool):
+        raise ControlError("give 'hold': true (heater off, held) or false (release)")
+    return hold
+
+
 def parse_bench(body, benches) -> str:
     name = _mapping(body).get("bench")
     if not isinstance(name, str) or name not in benches:

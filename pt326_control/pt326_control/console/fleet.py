@@ -55,6 +55,11 @@ def summary(state: BenchState, now: float) -> dict:
         "steering": None if steering in ("", "-") else steering,
         "last_sample_age_s": None if age is None else round(age, 2),
         "replay": state.replay,
+        "held": str(values.get("held", "")).lower() == "true",
+        "held_by": (values.get("held_by") if values.get("held_by") not in (None, "-")
+                    else None),
+        "recording": bool(state.recording.get("active")),
+        "profile": state.profile,
     }
 
 

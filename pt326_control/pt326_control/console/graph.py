@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import threading
+from pathlib import Path
 
 from rclpy.parameter import Parameter
 
-from pt326_control.console.access import AccessPolicy
+from pt326_control.console.access import AccessPolicy, read_students
 from pt326_control.console.hub import ConsoleHub
 from pt326_control.console.node import ConsoleNode
 from pt326_control.console.server import ConsoleServer
@@ -24,7 +25,7 @@ def start_console(make_node, token: str | None = None, **options
     node = make_node(ConsoleNode, hub, options=options)
     try:
         opts = node.options
-        access = AccessPolicy(opts["host"], token)
+        access = AccessPolicy(opts["host"], token, students_of(opts["students_file"]))
         try:
             server = ConsoleServer(hub, access, host=opts["host"], port=opts["port"],
                                    runs_dir=opts["runs_dir"]).start()
@@ -36,6 +37,18 @@ def start_console(make_node, token: str | None = None, **options
         raise
     node.shutdown_hooks.append(server.stop)
     return node, server
+
+
+def students_of(path: str) -> dict[str, str]:
+    """{token: namespace} from the students file (none: {}); ValueError saying why not."""
+    if not path:
+        return {}
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise ValueError(f"cannot read the students file {path}: {exc.strerror or exc}"
+                         ) from None
+    return read_students(text, str(path))
 
 
 def add_console(graph, use_sim_time: bool = True, own_thread: bool = True,
@@ -85,5 +98,8 @@ def announce(server: ConsoleServer) -> str:
     if server.access.token_required:
         lines.append(f"console: bound to {server.host}, beyond this machine: every control "
                      f"needs the token {server.access.token}")
+        if server.access.students:
+            lines.append(f"console: {len(server.access.students)} students' tokens, each "
+                         "steering its own bench")
         lines.append(f"console: open {server.url}?token={server.access.token}")
     return "\n".join(lines)

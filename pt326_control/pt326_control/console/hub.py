@@ -16,6 +16,8 @@ from typing import Protocol
 
 from pt326_control.console.bench_state import BenchState
 from pt326_control.console.fleet import fleet, tile_points
+from pt326_control.console.instructor import bench_limits_of
+from pt326_control.profile_limits import BenchLimits
 
 
 class ControlPort(Protocol):
@@ -118,6 +120,17 @@ class ConsoleHub:
             if state is None:
                 return [], seq, last_t
             return tile_points(state.window, seq, last_t, self.clock())
+
+    def limits(self, benches: list[str]) -> dict[str, BenchLimits | None]:
+        """Each bench's limits as far as the console knows them (a profile's check)."""
+        with self.lock:
+            out = {}
+            for b in benches:
+                state = self._benches.get(b)
+                driver = state.health.driver() if state is not None else None
+                out[b] = (None if driver is None else
+                          bench_limits_of(state.setpoint_limits, driver.values))
+            return out
 
     def submit(self, kind: str, bench: str, value) -> Future:
         if self.controls is None:

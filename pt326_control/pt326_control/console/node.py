@@ -5,7 +5,9 @@ sensor_msgs/Temperature, or named with ``namespaces``): ``temperature``, ``setpo
 ``actuator_command``, ``applied_command``, ``active_region``; and ``/diagnostics``,
 ``/parameter_events``. Publishes only ``<ns>/setpoint``. Calls the controller's parameter
 services (``<ns>/switching_pi``: its own validation decides) and the driver's
-``reset_trip`` (``<ns>/driver/reset_trip``, else ``<ns>/reset_trip``). Never publishes
+``reset_trip`` (``<ns>/driver/reset_trip``, else ``<ns>/reset_trip``) and
+``hold_heater_off`` (``<ns>/driver/hold_heater_off``); follows a profile for a bench by
+publishing each step's setpoint when it is due. Never publishes
 ``actuator_command``.
 
 Controls arrive from the web server's thread; they are queued and run on this node's
@@ -27,7 +29,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from std_msgs.msg import Float64
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 
 from pt326_control.console.bench_link import SHOWN_PARAMETERS, BenchLink, no_events
 from pt326_control.console.console_parameters import (
@@ -38,6 +40,7 @@ from pt326_control.console.console_parameters import (
 from pt326_control.console.controls import settable
 from pt326_control.console.health import Status, namespace_of
 from pt326_control.console.hub import ConsoleHub
+from pt326_control.console.instructor import ProfileRun
 from pt326_control.console.parameter_calls import fetch_parameters, set_parameters
 from pt326_control.console.recorder_control import start_recording, stop_recording
 from pt326_control.console.runs import describe, latest_run
@@ -177,6 +180,7 @@ class ConsoleNode(Node):
     def _run_queued(self) -> None:
         if self.hub.viewed_version != getattr(self, "_viewed_version", 0):
             self._choose_topics()  # a bench view opened or closed: at once, not at discovery
+        self._follow_profiles()
         while True:
             try:
                 kind, bench, value, future = self._queue.get_nowait()
@@ -192,7 +196,49 @@ class ConsoleNode(Node):
                 if not future.done():
                     future.set_result((False, f"{kind} failed: {exc}"))
 
+    def _follow_profiles(self) -> None:
+        now = time.monotonic()
+        for link in self.links.values():
+            run = link.profile
+            if run is None:
+                continue
+            value = run.due(now)
+            if value is not None:
+                self._publish_setpoint(link, value)
+            done = run.done(now)
+            if done:
+                link.profile = None
+            self.hub.update(link.namespace, lambda s, r=run, d=done: setattr(
+                s, "profile", None if d else r.describe(now)))
+
+    def _publish_setpoint(self, link: BenchLink, value: float) -> None:
+        link.setpoint_pub.publish(Float64(data=value))
+        link.hub.update(link.namespace, lambda s: s.setpoint_check.sent(value, time.time()))
+
+    def _do_profile(self, link: BenchLink, profile, future: Future) -> None:
+        link.profile = ProfileRun(profile, time.monotonic())
+        self._follow_profiles()  # the first step now
+        future.set_result((True, f"following a profile of {len(profile.times)} steps over "
+                                 f"{profile.end:g} s on {link.namespace}"))
+
+    def _do_heater_off(self, link: BenchLink, hold: bool, future: Future) -> None:
+        client = link.hold_client
+        if not client.service_is_ready():
+            future.set_result((False, "no hold_heater_off service: is the driver running?"))
+            return
+        if hold:
+            link.profile = None  # a held bench follows no profile
+
+        def done(f):
+            r = f.result()
+            link.hub.update(link.namespace, lambda s: s.set_result(
+                "heater_off", r.success, r.message, time.time()), wake=True)
+            future.set_result((bool(r.success), r.message))
+
+        client.call_async(SetBool.Request(data=hold)).add_done_callback(done)
+
     def _do_setpoint(self, link: BenchLink, value: float, future: Future) -> None:
+        link.profile = None  # a setpoint of its own ends the bench's profile
         link.setpoint_pub.publish(Float64(data=value))
         link.hub.update(link.namespace, lambda s: s.setpoint_check.sent(value, time.time()))
         future.set_result((True, f"published {value:g} °C on {link.namespace.rstrip('/')}"

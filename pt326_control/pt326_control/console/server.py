@@ -24,11 +24,23 @@ No rclpy here: it reads the :class:`~.hub.ConsoleHub` and hands controls to it.
     POST /api/parameters        {"bench", "parameters": {form, kp, ki}}
     POST /api/reset_trip        {"bench"}
     POST /api/record            {"bench", "on": true|false}
+    POST /api/profile           {"bench"|"benches", "steps": [{"time_s", "setpoint_degC"}, ...],
+                                "end_s"}: refused whole, with each bench's reasons, when a
+                                bench of the group cannot run it (console/instructor.py)
+    POST /api/heater_off        {"bench"|"benches", "hold": true|false}: the driver's
+                                ~/hold_heater_off (0 V held until released)
+    GET  /api/run.mcap?bench=/ns | /api/run.csv?bench=/ns   the bench's last console
+                                recording: its MCAP file (or the bag zipped), or a CSV of its
+                                samples (console/run_export.py)
+
+Every control takes ``"bench": "/ns"`` or ``"benches": [...]`` / ``"all"`` (a group: the
+answer then has each bench's {"ok", "message"} under "results").
     GET  /runs/<run>/closed_loop.png | metrics.json   the last run's figure and metrics
 
 A control needs ``Content-Type: application/json``, an ``Origin`` (if any) equal to this
-console's, the token when one is required (``Authorization: Bearer ...``), and room in the
-client's rate limit; otherwise 415, 403, 401 or 429 with {"ok": false, "error"}.
+console's, the token when one is required (``Authorization: Bearer ...``: the instructor's
+for any bench, a student's for that student's bench only, console/access.py), and room in
+the client's rate limit; otherwise 415, 403, 401 or 429 with {"ok": false, "error"}.
 """
 
 from __future__ import annotations
@@ -44,20 +56,23 @@ from aiohttp import WSMsgType, web
 from pt326_control.console.access import AccessPolicy
 from pt326_control.console.controls import (
     ControlError,
-    parse_bench,
+    parse_hold,
     parse_parameters,
     parse_record,
     parse_setpoint,
 )
 from pt326_control.console.fleet import FLEET_PERIOD_S, SUMMARY_PERIOD_S
 from pt326_control.console.hub import ConsoleHub
+from pt326_control.console.instructor import group_problems, parse_profile, selected_benches
 from pt326_control.console.rate_limit import RateLimiter
+from pt326_control.console.run_export import bag_csv, mcap_download
 from pt326_control.console.runs import run_file
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 ROW_FRAME_S, STATE_PERIOD_S, CONTROL_TIMEOUT_S = 0.05, 0.5, 10.0
 PARSERS = {"setpoint": parse_setpoint, "parameters": parse_parameters,
-           "reset_trip": lambda body: None, "record": parse_record}
+           "reset_trip": lambda body: None, "record": parse_record,
+           "profile": parse_profile, "heater_off": parse_hold}
 
 
 def _clean(obj):
@@ -118,6 +133,8 @@ class ConsoleServer:
         app.router.add_get("/api/fleet", self._fleet)
         app.router.add_get("/api/state", self._state)
         app.router.add_get("/api/rows", self._rows)
+        app.router.add_get("/api/run.mcap", self._download("mcap"))
+        app.router.add_get("/api/run.csv", self._download("csv"))
         for kind in PARSERS:
             app.router.add_post(f"/api/{kind}", self._control_handler(kind))
         app.router.add_get("/runs/{run}/{name}", self._run_file)
@@ -180,17 +197,50 @@ class ConsoleServer:
             return _error(404, "no such run file")
         return web.FileResponse(path)
 
+    def _download(self, kind: str):
+        async def download(request):
+            if not self.access.host_ok(request.host):
+                return _error(403, "this console answers only to this machine's name")
+            bench = request.query.get("bench")
+            if bench not in self.hub.benches():
+                return _error(404, f"unknown bench; benches: {self.hub.benches()}")
+            rec = (self.hub.view(bench) or {}).get("recording") or {}
+            if rec.get("active"):
+                return _error(409, "still recording: stop the recording first")
+            if not rec.get("dir") or not (Path(rec["dir"]) / "bag").is_dir():
+                return _error(404, f"no recording of {bench} by this console yet")
+            bag = Path(rec["dir"]) / "bag"
+            stem = f"{bench.strip('/') or 'bench'}-{Path(rec['dir']).name}"
+            try:
+                if kind == "csv":
+                    text = await asyncio.to_thread(bag_csv, bag, bench)
+                    body, name = text.encode(), f"{stem}.csv"
+                    ctype = "text/csv"
+                else:
+                    name, body = mcap_download(bag)
+                    name = f"{stem}{Path(name).suffix}"
+                    ctype = "application/zip" if name.endswith(".zip") else \
+                        "application/octet-stream"
+            except (OSError, ValueError) as exc:
+                return _error(500, f"cannot read the recording: {exc}")
+            headers = {"Content-Disposition": f'attachment; filename="{name}"'}
+            if isinstance(body, Path):
+                return web.FileResponse(body, headers={**headers, "Content-Type": ctype})
+            return web.Response(body=body, content_type=ctype, headers=headers)
+        return download
+
     # ---- controls -----------------------------------------------------------------------
     def _refusal(self, request) -> web.Response | None:
-        """Why this control request may not go ahead, as a response; None if it may."""
+        """Why this control request may not go ahead, as a response; None if it may (the
+        role's bench check follows, once the body names the benches)."""
         if not self.access.host_ok(request.host):
             return _error(403, "this console answers only to this machine's name")
         if not self.access.origin_ok(request.headers.get("Origin"), request.host):
             return _error(403, "controls are accepted only from the console's own page")
-        if not self.access.token_ok(request.headers.get("Authorization")):
+        if self.access.role(request.headers.get("Authorization")) is None:
             return _error(401, "this console is bound beyond this machine: every control "
-                               "needs the token printed at its start (Authorization: Bearer "
-                               "<token>)")
+                               "needs a token (the instructor's, printed at its start, or a "
+                               "student's; Authorization: Bearer <token>)")
         if request.content_type != "application/json":
             return _error(415, "send the control as JSON (Content-Type: application/json)")
         wait = self.limiter.check(request.remote or "?")
@@ -204,23 +254,41 @@ class ConsoleServer:
             refused = self._refusal(request)
             if refused is not None:
                 return refused
+            role = self.access.role(request.headers.get("Authorization"))
             try:
                 body = await request.json()
             except ValueError:
                 return _error(400, "the body is not valid JSON")
             try:
-                bench = parse_bench(body, self.hub.benches())
+                benches = selected_benches(body, self.hub.benches())
                 value = PARSERS[kind](body)
             except ControlError as exc:
                 return _error(400, str(exc))
-            future = self.hub.submit(kind, bench, value)
+            why = role.refusal(benches)
+            if why:
+                return _error(403, why, role=role.kind)
+            if kind == "profile":
+                problems = group_problems(value, self.hub.limits(benches))
+                if problems:
+                    return _error(400, "the profile was sent to no bench: "
+                                  + "; ".join(f"{b}: {p[0]}" for b, p in problems.items()),
+                                  problems=problems)
+            futures = {b: asyncio.wrap_future(self.hub.submit(kind, b, value))
+                       for b in benches}
             try:
-                ok, message = await asyncio.wait_for(asyncio.wrap_future(future),
-                                                     CONTROL_TIMEOUT_S)
+                answers = await asyncio.wait_for(asyncio.gather(*futures.values()),
+                                                 CONTROL_TIMEOUT_S)
             except TimeoutError:
                 return _error(504, f"no answer from the ROS side within {CONTROL_TIMEOUT_S} s")
             self.wake()
-            return web.json_response({"ok": ok, "message": message}, dumps=to_json)
+            results = {b: {"ok": ok, "message": m} for b, (ok, m) in zip(futures, answers)}
+            if "bench" in body:
+                return web.json_response(results[benches[0]], dumps=to_json)
+            failed = [b for b, r in results.items() if not r["ok"]]
+            message = (f"done on {len(results)} benches" if not failed else
+                       f"failed on {', '.join(failed)}: {results[failed[0]]['message']}")
+            return web.json_response({"ok": not failed, "message": message,
+                                      "results": results}, dumps=to_json)
         return handle
 
     # ---- live view ----------------------------------------------------------------------

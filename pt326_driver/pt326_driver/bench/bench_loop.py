@@ -370,6 +370,8 @@ class BenchLoop:
         values = {"samples": self.samples, "command_V": f"{il.command:.4f}",
                   "output_V": f"{self.applied:.4f}", "tripped": il.tripped,
                   "held": il.held, "held_by": il.held_by or "-",
+                  "trip_temperature_degC": f"{il.config.trip_temperature:g}",
+                  "trip_reset_margin_degC": f"{il.config.reset_margin:g}",
                   "temperature_degC": ("-" if il.last_temperature is None
                                        else f"{il.last_temperature:.2f}"),
                   "published_temperature_degC": (
