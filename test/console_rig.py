@@ -25,7 +25,8 @@ class ConsoleRig:
     ``console=False``: then :meth:`start_console`) a console watching them."""
 
     def __init__(self, runs_dir, driver_params=None, host="127.0.0.1", token=None,
-                 namespace="", namespaces=None, console=True, students_file=None):
+                 namespace="", namespaces=None, console=True, students_file=None,
+                 lab_dir=None):
         self.graph = g = InProcessGraph(namespace=namespace)
         self.runs_dir = runs_dir
         self.drivers, self.controllers = {}, {}
@@ -40,7 +41,8 @@ class ConsoleRig:
             self.driver = next(iter(self.drivers.values()))
             self.controller = next(iter(self.controllers.values()))
             if console:
-                self.start_console(host=host, token=token, students_file=students_file)
+                self.start_console(host=host, token=token, students_file=students_file,
+                                   lab_dir=lab_dir)
         except BaseException:
             g.close()
             raise
@@ -48,10 +50,11 @@ class ConsoleRig:
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
-    def start_console(self, host="127.0.0.1", token=None, students_file=None):
+    def start_console(self, host="127.0.0.1", token=None, students_file=None, lab_dir=None):
         self.console, self.server = add_console(self.graph, use_sim_time=False, host=host,
                                                 port=0, token=token, runs_dir=self.runs_dir,
-                                                students_file=students_file)
+                                                students_file=students_file,
+                                                lab_dir=lab_dir)
 
     def _spin(self) -> None:
         while not self._stop.is_set():

@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import urllib.error
 import urllib.request
 
 import pytest
 from console_rig import ConsoleRig
+from test_fleet_checks import commission_json
 
 from pt326_driver.bag.bag_io import bag_topics
 
@@ -29,8 +31,12 @@ def lab(tmp_path_factory):
     d = tmp_path_factory.mktemp("lab_controls")
     students = d / "students.txt"
     students.write_text(f"# NAMESPACE TOKEN\n/bench1 {ANNA}\n")
+    for ns, scale in [("bench1", 1.0), ("bench2", 1.05), ("bench3", 0.6)]:
+        (d / "lab" / ns / "run1").mkdir(parents=True)
+        (d / "lab" / ns / "run1" / "commission.json").write_text(json.dumps(
+            commission_json({"II": scale})))
     rig = ConsoleRig(d / "runs", namespaces=BENCHES, host="0.0.0.0", token=TEACHER,
-                     students_file=str(students))
+                     students_file=str(students), lab_dir=str(d / "lab"))
     try:
         for ns in BENCHES:
             rig.wait_for_bench(ns)
@@ -161,3 +167,12 @@ def test_a_recording_downloads_as_mcap_and_csv(lab, tmp_path):
     with pytest.raises(urllib.error.HTTPError) as err:
         urllib.request.urlopen(lab.url + "api/run.csv?bench=/bench3", timeout=10)
     assert err.value.code == 404
+
+
+def test_the_fleet_check_flags_the_bench_off_the_median(lab):
+    checks = lab.wait(lambda: (lambda b: b if all(x["check"]["commission"] for x in b)
+                               else None)(lab.get("api/fleet")["benches"]), timeout=10)
+    assert [b["check"]["flagged"] for b in checks] == [False, False, True]
+    assert checks[2]["check"]["off"] == [
+        "region II gain 5.04 degC/V is 40 % below the fleet's median 8.4 degC/V"]
+    assert checks[0]["check"]["median"]["II"] == {"K": 8.4, "tau": 14.5}

@@ -45,6 +45,7 @@ class BenchState:
         self.last_run: dict | None = None
         self.replay = False  # a recorded run played back as a bench (play BAG)
         self.profile: dict | None = None  # the profile the console follows here, if any
+        self.commission: dict | None = None  # its last commissioning (fleet_checks.py)
 
     # ---- messages ---------------------------------------------------------------------
     def on_temperature(self, t: float, value: float, now: float) -> bool:

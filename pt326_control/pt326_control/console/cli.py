@@ -1,7 +1,8 @@
 """The ``console`` executable: the operator console for the benches on this ROS graph.
 
     console [--host 127.0.0.1] [--port 8326] [--namespace /bench2 ...] [--token T]
-            [--students FILE] [--runs-dir runs] [--ros-args [-p port:=8401] [--params-file F] ...]
+            [--students FILE] [--lab-dir DIR] [--runs-dir runs]
+            [--ros-args [-p port:=8401] [--params-file F] ...]
 
 Every option but the token is also a ROS parameter (``-p port:=8401``, a params file's
 ``/**/console*`` section; :mod:`.console_parameters`); an option given on the command line
@@ -65,6 +66,9 @@ def parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--token", default=os.environ.get("PT326_CONSOLE_TOKEN"),
                    help="the token controls need when bound beyond the loopback (default: "
                         "$PT326_CONSOLE_TOKEN, or a new random one, printed)")
+    p.add_argument("--lab-dir", default=None,
+                   help="one folder per bench (lab/bench2 for /bench2) with its commission "
+                        "runs: each bench's last result beside the fleet's median")
     p.add_argument("--students", default=None, dest="students_file", metavar="FILE",
                    help="NAMESPACE TOKEN lines: each student's token steers only that bench")
     p.add_argument("--runs-dir", default=None,
@@ -95,7 +99,8 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     options = {"host": args.host, "port": args.port, "namespaces": args.namespaces,
-               "runs_dir": args.runs_dir, "students_file": args.students_file}
+               "runs_dir": args.runs_dir, "students_file": args.students_file,
+               "lab_dir": args.lab_dir}
     become_super_client()
     stop = StopSignals().install()  # before init: a signal during start-up is a stop request
     node = None

@@ -28,6 +28,10 @@ CONSOLE_SCHEMA = Schema((
           "type sensor_msgs/Temperature, or its <ns>/driver node)", read_only=True),
     Param("runs_dir", "runs", "Where recordings go and the last run is found",
           read_only=True),
+    Param("lab_dir", "", "The lab directory: one folder per bench, named as its namespace "
+          "(lab/bench2 for /bench2), holding its commission runs; the newest identified "
+          "commission.json there is set beside the fleet's median (\"\": no fleet checks)",
+          read_only=True),
     Param("students_file", "", "A file of NAMESPACE TOKEN lines: each student's token "
           "steers only that bench (the file, not the tokens, is the parameter; \"\": no "
           "students, the instructor's token alone)", read_only=True),

@@ -16,6 +16,7 @@ frame per :data:`SUMMARY_PERIOD_S`).
 from __future__ import annotations
 
 from pt326_control.console.bench_state import BenchState
+from pt326_control.console.fleet_checks import fleet_checks
 from pt326_control.console.samples import SampleWindow
 
 #: A bench whose last temperature sample is older than this (wall s) is "lost".
@@ -64,8 +65,11 @@ def summary(state: BenchState, now: float) -> dict:
 
 
 def fleet(states: list[BenchState], now: float) -> dict:
-    """``{"benches": [summary, ...]}``, by namespace."""
-    return {"benches": [summary(s, now) for s in sorted(states, key=lambda s: s.namespace)]}
+    """``{"benches": [summary, ...]}``, by namespace; each with its fleet check (its last
+    commissioning beside the fleet's median, ``fleet_checks.py``) under "check"."""
+    states = sorted(states, key=lambda s: s.namespace)
+    checks = fleet_checks({s.namespace: s.commission for s in states})
+    return {"benches": [{**summary(s, now), "check": checks[s.namespace]} for s in states]}
 
 
 def thin(rows: list[list], last_t: float | None, period: float = TILE_POINT_S

@@ -38,6 +38,7 @@ from pt326_control.console.console_parameters import (
     build_options,
 )
 from pt326_control.console.controls import settable
+from pt326_control.console.fleet_checks import latest_commission
 from pt326_control.console.health import Status, namespace_of
 from pt326_control.console.hub import ConsoleHub
 from pt326_control.console.instructor import ProfileRun
@@ -129,7 +130,11 @@ class ConsoleNode(Node):
             self.get_logger().info(f"bench {ns}: watching")
         self._choose_topics()
         last = describe(latest_run(self.runs_dir), self.runs_dir)
+        lab = self.options["lab_dir"]
         for ns, link in self.links.items():
+            if lab:
+                found = latest_commission(Path(lab), ns)
+                self.hub.update(ns, lambda s, f=found: setattr(s, "commission", f))
             if not link.parameters_known and link.parameters.services_are_ready():
                 link.parameters_known = True
                 fetch_parameters(link)
