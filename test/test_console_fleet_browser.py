@@ -8,7 +8,10 @@ depend on it. Skipped when chromium is not installed (.ci/run installs it)."""
 from __future__ import annotations
 
 import json
+import os
+import shutil
 import statistics
+from pathlib import Path
 
 import pytest
 from cdp_browser import CHROMIUM, HeadlessChromium
@@ -70,10 +73,11 @@ def test_every_bench_has_its_tile_and_a_tile_opens_its_bench(lab):
           f"{statistics.median(lat) * 1e3:.0f} ms, p95 {lat[int(0.95 * (len(lat) - 1))] * 1e3:.0f}"
           f" ms, max {lat[-1] * 1e3:.0f} ms (points thinned to one per 0.5 s)")
     # the tile opens today's bench view of that bench; its input starts at 37, not at 45
-    href = browser.evaluate("document.querySelector('.tile[data-namespace=\"/bench2\"]')"
+    href = browser.evaluate("document.querySelector('.tile[data-namespace=\"/bench2\"] .ns')"
                             ".getAttribute('href')")
     assert href == "/bench?bench=%2Fbench2"
-    browser.evaluate("document.querySelector('.tile[data-namespace=\"/bench2\"]').click()")
+    browser.evaluate("document.querySelector('.tile[data-namespace=\"/bench2\"] .ns')"
+                     ".click()")
     browser.wait_for("location.pathname === '/bench'")
     browser.wait_for("document.readyState === 'complete'")
     browser.wait_for("document.getElementById('setpoint-readout').textContent === '37.0 °C'")
@@ -83,3 +87,47 @@ def test_every_bench_has_its_tile_and_a_tile_opens_its_bench(lab):
                               ".map((r) => r.name))")
     assert all(u.startswith(rig.url.rstrip("/")) or u.startswith("ws")
                for u in json.loads(frames))  # nothing from elsewhere
+
+
+def pick(ns: str) -> str:
+    return (f"document.querySelector('.tile[data-namespace=\"{ns}\"] .select').click()")
+
+
+def test_the_instructor_sets_a_group_and_holds_every_heater_off_from_the_page(lab):
+    """Select two tiles, set 38 degC for them; heater off: all; release all: each seen on the
+    tiles (and on the benches). PT326_DOCS_SCREENSHOTS=1 writes docs/fleet.png (the page
+    with its controls, every heater held off)."""
+    rig, browser, tmp_path = lab
+    browser.open(rig.url + "fleet")
+    browser.wait_for("document.querySelectorAll('.tile').length === 3")
+    for ns in BENCHES:
+        browser.wait_for(f"{tile(ns, 'state')} === 'live'")
+    browser.evaluate(pick("/bench1"))
+    browser.evaluate(pick("/bench3"))
+    assert browser.text("selected-count") == "2 selected"
+    browser.set_value("group-setpoint", "38")
+    browser.click("group-setpoint-send")
+    browser.wait_for("document.getElementById('action-result').textContent === "
+                     "'setpoint: done on 2 benches'")
+    for ns in ("/bench1", "/bench3"):
+        browser.wait_for(f"{tile(ns, 'setpoint')} === '38.0 °C'", timeout=15)
+    assert browser.evaluate(tile("/bench2", "setpoint")) == "–"  # not selected
+    assert [rig.controllers[ns].loop.setpoint for ns in BENCHES] == [38.0, None, 38.0]
+    browser.click("heater-off-all")
+    browser.wait_for("document.getElementById('action-result').textContent === "
+                     "'heater_off: done on 3 benches'")
+    for ns in BENCHES:
+        browser.wait_for(f"!document.querySelector('.tile[data-namespace=\"{ns}\"] "
+                         ".held-badge').hidden", timeout=15)
+        browser.wait_for(f"{tile(ns, 'health')} === 'holding 0 V: held by a "
+                         "~/hold_heater_off call'", timeout=15)
+        assert rig.drivers[ns].interlock.held
+    rig.wait(lambda: all(rig.drivers[ns].loop.applied == 0.0 for ns in BENCHES), timeout=5)
+    shot = browser.screenshot(tmp_path / "fleet_actions.png")
+    if os.environ.get("PT326_DOCS_SCREENSHOTS"):
+        shutil.copy(shot, Path(__file__).resolve().parents[1] / "docs" / "fleet.png")
+    browser.click("release-all")
+    for ns in BENCHES:
+        browser.wait_for(f"document.querySelector('.tile[data-namespace=\"{ns}\"] "
+                         ".held-badge').hidden", timeout=15)
+        assert not rig.drivers[ns].interlock.held

@@ -60,6 +60,7 @@ def summary(state: BenchState, now: float) -> dict:
         "held_by": (values.get("held_by") if values.get("held_by") not in (None, "-")
                     else None),
         "recording": bool(state.recording.get("active")),
+        "recorded": bool(state.recording.get("dir")) and not state.recording.get("active"),
         "profile": state.profile,
     }
 

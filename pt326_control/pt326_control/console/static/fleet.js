@@ -2,6 +2,9 @@
 // bench's thinned temperature points (frames at most 5 a second) and every bench's summary
 // (twice a second). Sparklines are drawn on
 // small canvases, only for the tiles whose data changed, once per animation frame.
+// Instructor actions (select tiles, or all): a setpoint or a profile for the selection, heater
+// off (held by the driver until released) for the selection or all, reset trip, record and
+// download per bench; each a POST to /api/... with the token when the console asks for one.
 "use strict";
 
 const SPARK_S = 300;              // a sparkline shows the last 5 minutes
@@ -9,7 +12,8 @@ const REGION_NAME = {1: "I", 2: "II", 3: "III"};
 const LEVEL_NAME = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"};
 const $ = (id) => document.getElementById(id);
 
-const fleet = {tiles: new Map(), dirty: new Set(), frameQueued: false};
+const fleet = {tiles: new Map(), dirty: new Set(), frameQueued: false, selected: new Set(),
+               benches: []};
 // for tests and benchmarks: frames had, and sample-to-tile latency (s: the newest point's
 // stamp, wall time on a real-time bench, to the animation frame after the one that drew it)
 window.pt326fleet = {frames: 0, lastFrameAt: null, latencies: []};
@@ -22,9 +26,16 @@ function tileFor(ns) {
   let tile = fleet.tiles.get(ns);
   if (tile) return tile;
   const el = $("tile-template").content.firstElementChild.cloneNode(true);
-  el.href = "/bench?bench=" + encodeURIComponent(ns);
   el.dataset.namespace = ns;
-  el.querySelector(".ns").textContent = ns;
+  const link = el.querySelector(".ns");
+  link.href = "/bench?bench=" + encodeURIComponent(ns);
+  link.textContent = ns;
+  el.querySelector(".select").addEventListener("change", (e) => select(ns, e.target.checked));
+  el.querySelector(".record").addEventListener("click", (e) =>
+    control("record", {bench: ns, on: !e.target.classList.contains("on")}));
+  const q = "?bench=" + encodeURIComponent(ns);
+  el.querySelector(".mcap").href = "/api/run.mcap" + q;
+  el.querySelector(".csv").href = "/api/run.csv" + q;
   tile = {el, t: [], T: [], sp: null, ctx: el.querySelector(".spark").getContext("2d")};
   fleet.tiles.set(ns, tile);
   const tiles = $("tiles");
@@ -47,6 +58,15 @@ function showBench(b) {
   q(".trip").textContent = b.tripped ? "TRIPPED: " + b.trip_reason : "not tripped";
   q(".steering").textContent = b.steering || "nobody";
   q(".host").textContent = b.host || "–";
+  el.classList.toggle("held", !!b.held);
+  q(".held-badge").hidden = !b.held;
+  const check = b.check || {};
+  q(".check").textContent = check.flagged ? "FLAGGED: " + check.reason
+    : (check.commission ? check.reason : "not commissioned");
+  q(".check").classList.toggle("flagged", !!check.flagged);
+  q(".record").classList.toggle("on", !!b.recording);
+  q(".record").textContent = b.recording ? "stop recording" : "record";
+  q(".mcap").hidden = q(".csv").hidden = !b.recorded;
   if (tile.sp !== b.setpoint_degC) { tile.sp = b.setpoint_degC; fleet.dirty.add(b.namespace); }
 }
 
@@ -110,6 +130,8 @@ function drawDirty() {
 
 function onFleet(m) {
   if (m.benches) {  // the summaries come in every other frame or so; points in every one
+    fleet.benches = m.benches.map((b) => b.namespace);
+    $("token-box").hidden = !m.token_required;
     for (const b of m.benches) showBench(b);
     const live = m.benches.filter((b) => b.state === "live").length;
     $("fleet-count").textContent = `${m.benches.length} benches, ${live} live`;
@@ -120,6 +142,86 @@ function onFleet(m) {
   if (fleet.dirty.size && !fleet.frameQueued) {
     fleet.frameQueued = true; requestAnimationFrame(drawDirty);
   }
+}
+
+// ---- instructor actions ---------------------------------------------------------------------
+function select(ns, on) {
+  if (on) fleet.selected.add(ns); else fleet.selected.delete(ns);
+  const tile = fleet.tiles.get(ns);
+  if (tile) {
+    tile.el.classList.toggle("selected", on);
+    tile.el.querySelector(".select").checked = on;
+  }
+  $("selected-count").textContent = `${fleet.selected.size} selected`;
+}
+
+function chosen() {
+  const list = [...fleet.selected].sort();
+  if (!list.length) { say(false, "select one or more tiles first"); return null; }
+  return list;
+}
+
+function say(ok, text) {
+  const el = $("action-result");
+  el.textContent = text;
+  el.classList.toggle("failed", !ok);
+}
+
+async function control(kind, body) {
+  const headers = {"Content-Type": "application/json"};
+  const token = $("token-input").value.trim();
+  if (token) headers.Authorization = "Bearer " + token;
+  try {
+    const r = await fetch("/api/" + kind, {method: "POST", headers, body: JSON.stringify(body)});
+    const answer = await r.json();
+    say(!!answer.ok, `${kind}: ` + (answer.ok ? answer.message : answer.error || answer.message));
+    window.pt326fleet.lastAnswer = answer;
+    return answer;
+  } catch (err) {
+    say(false, `${kind}: ${err}`);
+    return null;
+  }
+}
+
+function profileSteps(text) {
+  // "0 35, 120 45": from 0 s 35 °C, from 120 s 45 °C
+  return text.split(",").map((pair) => pair.trim()).filter((p) => p).map((pair) => {
+    const [t, v] = pair.split(/\s+/).map(Number);
+    return {time_s: t, setpoint_degC: v};
+  });
+}
+
+function wireActions() {
+  const q = new URLSearchParams(location.search).get("token");
+  if (q) sessionStorage.setItem("pt326-token", q);
+  $("token-input").value = sessionStorage.getItem("pt326-token") || "";
+  $("token-input").addEventListener("change", (e) =>
+    sessionStorage.setItem("pt326-token", e.target.value.trim()));
+  $("select-all").onclick = () => fleet.benches.forEach((ns) => select(ns, true));
+  $("select-none").onclick = () => [...fleet.selected].forEach((ns) => select(ns, false));
+  $("group-setpoint-send").onclick = () => {
+    const benches = chosen();
+    if (benches) control("setpoint", {benches, value: Number($("group-setpoint").value)});
+  };
+  $("group-profile-send").onclick = () => {
+    const benches = chosen();
+    if (benches) control("profile", {benches, steps: profileSteps($("group-profile").value),
+                                     end_s: Number($("group-profile-end").value)});
+  };
+  $("heater-off-selected").onclick = () => {
+    const benches = chosen();
+    if (benches) control("heater_off", {benches, hold: true});
+  };
+  $("heater-off-all").onclick = () => control("heater_off", {benches: "all", hold: true});
+  $("release-selected").onclick = () => {
+    const benches = chosen();
+    if (benches) control("heater_off", {benches, hold: false});
+  };
+  $("release-all").onclick = () => control("heater_off", {benches: "all", hold: false});
+  $("reset-selected").onclick = () => {
+    const benches = chosen();
+    if (benches) control("reset_trip", {benches});
+  };
 }
 
 function setStatus(level, text) { const el = $("status"); el.className = "level-" + level; el.textContent = text; }
@@ -134,4 +236,5 @@ function connect() {
   };
 }
 
+wireActions();
 connect();
