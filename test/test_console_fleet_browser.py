@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 from cdp_browser import CHROMIUM, HeadlessChromium
 from console_rig import ConsoleRig
+from test_fleet_checks import commission_json
 
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed "
                                 "(apt-get install chromium)")
@@ -25,7 +26,11 @@ BENCHES = ["/bench1", "/bench2", "/bench3"]
 
 @pytest.fixture
 def lab(tmp_path):
-    rig = ConsoleRig(tmp_path / "runs", namespaces=BENCHES)
+    for ns, scale in [("bench1", 1.0), ("bench2", 1.05), ("bench3", 0.6)]:
+        (tmp_path / "lab" / ns / "run1").mkdir(parents=True)
+        (tmp_path / "lab" / ns / "run1" / "commission.json").write_text(json.dumps(
+            commission_json({"II": scale})))  # bench3: a heater 40 % weak in region II
+    rig = ConsoleRig(tmp_path / "runs", namespaces=BENCHES, lab_dir=str(tmp_path / "lab"))
     browser = None
     try:
         for ns in BENCHES:
@@ -105,6 +110,9 @@ def test_the_instructor_sets_a_group_and_holds_every_heater_off_from_the_page(la
     browser.evaluate(pick("/bench1"))
     browser.evaluate(pick("/bench3"))
     assert browser.text("selected-count") == "2 selected"
+    browser.wait_for(f"{tile('/bench3', 'check')}.startsWith('FLAGGED: region II gain 5.04 "
+                     "degC/V is 40 % below the fleet')")
+    assert browser.evaluate(tile("/bench1", "check")) == "within 25 % of the fleet's median"
     browser.set_value("group-setpoint", "38")
     browser.click("group-setpoint-send")
     browser.wait_for("document.getElementById('action-result').textContent === "
