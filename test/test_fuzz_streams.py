@@ -1,9 +1,9 @@
 """Fuzzing the pure cores with random streams (Hypothesis), non-finite values included.
 
 * BenchLoop + HeaterInterlock: commands, samples, measured signals (NaN, inf, rails, junk),
-  graph changes (several commanders), trip resets, limit changes and I/O faults in any
-  order: every value written to the DAQ is 0 V or finite within the limits in force, and
-  while tripped or blocked the heater gets 0 V.
+  graph changes (several commanders), trip resets, heater holds, limit changes and I/O
+  faults in any order: every value written to the DAQ is 0 V or finite within the limits
+  in force, and while tripped, blocked or held off the heater gets 0 V.
 * ControlLoop + every registered controller: setpoints, temperatures, applied values (NaN,
   inf, absurd magnitudes), gaps, gain changes: every command is finite within the output
   limits and the controller's state (integrator, filter, previous error) stays finite.
@@ -69,6 +69,7 @@ BENCH_OPS = st.one_of(
     st.tuples(st.just("limits"), st.tuples(st.floats(-1.0, 5.0), st.floats(-1.0, 5.0))),
     st.tuples(st.just("fail"), st.booleans()),
     st.tuples(st.just("reopen"), st.none()),
+    st.tuples(st.just("hold"), st.booleans()),
 )
 
 
@@ -84,6 +85,8 @@ def apply(loop, backend, op, value, k):
         loop.commanders(value)
     elif op == "reset":
         loop.reset_trip()
+    elif op == "hold":
+        loop.hold_heater_off(value, "the fuzzer")
     elif op == "limits":
         try:
             config = InterlockConfig(output_min=value[0], output_max=value[1])
@@ -104,13 +107,14 @@ def test_the_heater_never_leaves_its_limits_whatever_arrives(ops, lockstep):
     loop.open()
     loop.start(0.0)
     for k, (op, value) in enumerate(ops):
-        held_off = loop.interlock.tripped or loop.arbiter.blocked
+        held_off = loop.interlock.tripped or loop.arbiter.blocked or loop.interlock.held
         n = len(backend.writes)
         apply(loop, backend, op, value, k)
         cfg = loop.interlock.config
         for v in backend.writes[n:]:
             assert v == 0.0 or (math.isfinite(v) and cfg.output_min <= v <= cfg.output_max), v
-            if held_off and (loop.interlock.tripped or loop.arbiter.blocked):
+            if held_off and (loop.interlock.tripped or loop.arbiter.blocked
+                             or loop.interlock.held):
                 assert v == 0.0
     loop.shutdown()
     assert loop.command(4.0, 1e6).applied is None and loop.step(1e6).voltage is None
