@@ -143,3 +143,18 @@ def test_with_a_discovery_server_the_console_is_a_super_client():
     assert not become_super_client(env) and env["ROS_SUPER_CLIENT"] == "FALSE"  # theirs
     env = {}
     assert not become_super_client(env) and "ROS_SUPER_CLIENT" not in env  # multicast
+
+
+def test_a_bad_students_file_is_one_error_line_and_exit_2(env, tmp_path):
+    bad = tmp_path / "students.txt"
+    bad.write_text("/bench1 anna-token-1\n/bench2\n")
+    for args, words in [(["--students", str(tmp_path / "none.txt")],
+                         f"error: cannot read the students file {tmp_path / 'none.txt'}: "
+                         "No such file or directory"),
+                        (["--students", str(bad)],
+                         f"error: {bad} line 2: give NAMESPACE TOKEN, got '/bench2'")]:
+        proc = Proc("console", "--port", "0", *args, env=env)
+        assert proc.proc.wait(60) == 2, proc.output
+        errors = [line for line in proc.lines if line.startswith("error:")]
+        assert errors == [words], proc.output
+        assert "Traceback" not in proc.output
