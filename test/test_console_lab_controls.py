@@ -93,6 +93,8 @@ def test_a_student_steers_their_own_bench(lab):
     lab.wait(lambda: lab.controllers["/bench1"].loop.setpoint == 41.0, timeout=10)
     status, answer = post(lab, "heater_off", {"bench": "/bench1", "hold": True}, ANNA)
     assert status == 200 and answer["ok"] and "holding 0 V" in answer["message"]
+    lab.wait(lambda: summary(lab, "/bench1")["held_by"] == "the student /bench1 at the console",
+             timeout=10)
     status, answer = post(lab, "heater_off", {"bench": "/bench1", "hold": False}, ANNA)
     assert status == 200 and answer["ok"] and answer["message"].startswith("released")
     assert post(lab, "reset_trip", {"bench": "/bench1"}, ANNA)[1]["message"] == (
@@ -113,6 +115,7 @@ def test_the_instructor_sets_a_group_and_holds_every_heater_off(lab):
         assert lab.drivers[ns].interlock.held
     lab.wait(lambda: all(summary(lab, b)["held"] for b in BENCHES), timeout=10)
     assert summary(lab, "/bench2")["health"] == "holding 0 V: held by a ~/hold_heater_off call"
+    assert summary(lab, "/bench2")["held_by"] == "the instructor at the console"
     lab.wait(lambda: all(lab.drivers[b].loop.applied == 0.0 for b in BENCHES), timeout=5)
     status, answer = post(lab, "heater_off", {"benches": "all", "hold": False}, TEACHER)
     assert status == 200 and answer["ok"]

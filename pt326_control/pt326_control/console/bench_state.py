@@ -46,6 +46,7 @@ class BenchState:
         self.replay = False  # a recorded run played back as a bench (play BAG)
         self.profile: dict | None = None  # the profile the console follows here, if any
         self.commission: dict | None = None  # its last commissioning (fleet_checks.py)
+        self.held_by: str | None = None  # who held the heater off through this console
 
     # ---- messages ---------------------------------------------------------------------
     def on_temperature(self, t: float, value: float, now: float) -> bool:

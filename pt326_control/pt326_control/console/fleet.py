@@ -42,6 +42,7 @@ def summary(state: BenchState, now: float) -> dict:
     worst = max((s["level"] for s in statuses), default=3)
     trip = state.health.trip()
     steering = values.get("command_publishers", "-")
+    held = str(values.get("held", "")).lower() == "true"
     return {
         "namespace": state.namespace,
         "state": "live" if age is not None and age <= LIVE_WITHIN_S else "lost",
@@ -56,9 +57,9 @@ def summary(state: BenchState, now: float) -> dict:
         "steering": None if steering in ("", "-") else steering,
         "last_sample_age_s": None if age is None else round(age, 2),
         "replay": state.replay,
-        "held": str(values.get("held", "")).lower() == "true",
-        "held_by": (values.get("held_by") if values.get("held_by") not in (None, "-")
-                    else None),
+        "held": held,
+        # who asked, when it was through this console (the driver's SetBool cannot say)
+        "held_by": (state.held_by or values.get("held_by")) if held else None,
         "recording": bool(state.recording.get("active")),
         "recorded": bool(state.recording.get("dir")) and not state.recording.get("active"),
         "profile": state.profile,

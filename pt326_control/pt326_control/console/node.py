@@ -226,7 +226,8 @@ class ConsoleNode(Node):
         future.set_result((True, f"following a profile of {len(profile.times)} steps over "
                                  f"{profile.end:g} s on {link.namespace}"))
 
-    def _do_heater_off(self, link: BenchLink, hold: bool, future: Future) -> None:
+    def _do_heater_off(self, link: BenchLink, request: dict, future: Future) -> None:
+        hold, by = request["hold"], request["by"]
         client = link.hold_client
         if not client.service_is_ready():
             future.set_result((False, "no hold_heater_off service: is the driver running?"))
@@ -236,8 +237,12 @@ class ConsoleNode(Node):
 
         def done(f):
             r = f.result()
-            link.hub.update(link.namespace, lambda s: s.set_result(
-                "heater_off", r.success, r.message, time.time()), wake=True)
+            def record(s):
+                s.set_result("heater_off", r.success, r.message, time.time())
+                if r.success:
+                    s.held_by = by if hold else None
+
+            link.hub.update(link.namespace, record, wake=True)
             future.set_result((bool(r.success), r.message))
 
         client.call_async(SetBool.Request(data=hold)).add_done_callback(done)

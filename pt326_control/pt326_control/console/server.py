@@ -273,6 +273,8 @@ class ConsoleServer:
                     return _error(400, "the profile was sent to no bench: "
                                   + "; ".join(f"{b}: {p[0]}" for b, p in problems.items()),
                                   problems=problems)
+            if kind == "heater_off":  # the driver's SetBool cannot say who: the console can
+                value = {"hold": value, "by": f"the {role!r} at the console"}
             futures = {b: asyncio.wrap_future(self.hub.submit(kind, b, value))
                        for b in benches}
             try:

@@ -60,6 +60,7 @@ function showBench(b) {
   q(".host").textContent = b.host || "–";
   el.classList.toggle("held", !!b.held);
   q(".held-badge").hidden = !b.held;
+  q(".held-badge").title = b.held_by ? "held by " + b.held_by : "";
   const check = b.check || {};
   q(".check").textContent = check.flagged ? "FLAGGED: " + check.reason
     : (check.commission ? check.reason : "not commissioned");
