@@ -104,11 +104,24 @@ def trip_and_reset(rig, browser, tmp_path) -> None:
                      timeout=10)
 
 
+def hold_the_heater_off_and_release(rig, browser) -> None:
+    browser.click("hold-button")
+    browser.wait_for("document.getElementById('hold-result').textContent.startsWith("
+                     "'holding 0 V: held by')", timeout=10)
+    assert rig.driver.interlock.held
+    rig.wait(lambda: rig.driver.loop.applied == 0.0, timeout=5)
+    browser.click("release-button")
+    browser.wait_for("document.getElementById('hold-result').textContent.startsWith("
+                     "'released')", timeout=10)
+    assert not rig.driver.interlock.held
+
+
 def test_an_operator_session_in_a_real_browser(session):
     rig, browser, tmp_path = session
     read_the_temperature(browser)
     set_a_setpoint_and_see_it_reached(rig, browser)
     change_a_gain_then_try_a_negative_one(rig, browser)
+    hold_the_heater_off_and_release(rig, browser)
     trip_and_reset(rig, browser, tmp_path)
     shot = browser.screenshot(tmp_path / "console.png")
     assert shot.stat().st_size > 20_000

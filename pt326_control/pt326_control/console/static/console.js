@@ -331,6 +331,8 @@ function wireControls() {
     page.edited = false;
   };
   $("reset-button").onclick = () => control("reset_trip", {}, $("reset-result"));
+  $("hold-button").onclick = () => control("heater_off", {hold: true}, $("hold-result"));
+  $("release-button").onclick = () => control("heater_off", {hold: false}, $("hold-result"));
   $("record-button").onclick = () =>
     control("record", {on: !$("record-button").dataset.on}, $("record-state"));
   $("window-select").onchange = (e) => { page.windowS = Number(e.target.value); queueRender(); };
