@@ -150,3 +150,21 @@ def test_the_csv_holds_each_topic_s_last_value_at_each_sample():
     assert write_csv(header, rows[:2]).splitlines() == [
         "time_s,temperature,setpoint,actuator_command,active_region",
         "0,30,,1,", "0.1,30.5,40,1.5,"]
+
+
+def test_the_mcap_download_is_the_one_file_or_the_bag_zipped(tmp_path):
+    import io
+    import zipfile
+
+    from pt326_control.console.run_export import mcap_download
+
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    (bag / "bag_0.mcap").write_bytes(b"\x89MCAP0\r\n")
+    assert mcap_download(bag) == ("bag_0.mcap", bag / "bag_0.mcap")
+    (bag / "bag_1.mcap").write_bytes(b"\x89MCAP0\r\n")  # a split bag: all of it, zipped
+    name, data = mcap_download(bag)
+    assert name == "bag.zip"
+    assert sorted(zipfile.ZipFile(io.BytesIO(data)).namelist()) == [
+        "bag/bag_0.mcap", "bag/bag_1.mcap", "bag/metadata.yaml"]
