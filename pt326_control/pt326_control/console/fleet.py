@@ -16,6 +16,7 @@ frame per :data:`SUMMARY_PERIOD_S`).
 from __future__ import annotations
 
 from pt326_control.console.bench_state import BenchState
+from pt326_control.console.fleet_checks import fleet_checks
 from pt326_control.console.samples import SampleWindow
 
 #: A bench whose last temperature sample is older than this (wall s) is "lost".
@@ -41,6 +42,7 @@ def summary(state: BenchState, now: float) -> dict:
     worst = max((s["level"] for s in statuses), default=3)
     trip = state.health.trip()
     steering = values.get("command_publishers", "-")
+    held = str(values.get("held", "")).lower() == "true"
     return {
         "namespace": state.namespace,
         "state": "live" if age is not None and age <= LIVE_WITHIN_S else "lost",
@@ -55,12 +57,21 @@ def summary(state: BenchState, now: float) -> dict:
         "steering": None if steering in ("", "-") else steering,
         "last_sample_age_s": None if age is None else round(age, 2),
         "replay": state.replay,
+        "held": held,
+        # who asked, when it was through this console (the driver's SetBool cannot say)
+        "held_by": (state.held_by or values.get("held_by")) if held else None,
+        "recording": bool(state.recording.get("active")),
+        "recorded": bool(state.recording.get("dir")) and not state.recording.get("active"),
+        "profile": state.profile,
     }
 
 
 def fleet(states: list[BenchState], now: float) -> dict:
-    """``{"benches": [summary, ...]}``, by namespace."""
-    return {"benches": [summary(s, now) for s in sorted(states, key=lambda s: s.namespace)]}
+    """``{"benches": [summary, ...]}``, by namespace; each with its fleet check (its last
+    commissioning beside the fleet's median, ``fleet_checks.py``) under "check"."""
+    states = sorted(states, key=lambda s: s.namespace)
+    checks = fleet_checks({s.namespace: s.commission for s in states})
+    return {"benches": [{**summary(s, now), "check": checks[s.namespace]} for s in states]}
 
 
 def thin(rows: list[list], last_t: float | None, period: float = TILE_POINT_S
