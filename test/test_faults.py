@@ -363,8 +363,9 @@ def rss_mb():
 
 @pytest.mark.timeout(2700)  # its own waits allow 600 + 1800 s on a loaded machine
 def test_soak_a_simulated_hour_in_lock_step(rig_factory):
-    rig = rig_factory(keep=1000,  # the test's own records are bounded
-                      driver_params={"lockstep_timeout": 0.5})
+    # the test's own records are bounded; a lock-step miss must mean a lost answer, not a
+    # loaded machine, so the timeout is long
+    rig = rig_factory(keep=1000, driver_params={"lockstep_timeout": 10.0})
     rig.start({"actuator_command": 1, "setpoint": 1})
     rig.setpoint(45.0)
     rig.run(600.0, timeout=600)

@@ -204,7 +204,10 @@ def test_a_loop_is_a_restart_the_stamps_and_clock_go_back_for_a_node_on_sim_time
                          {"temperature": 1, topics.CLOCK.name: 1})
         window = [r for r in recorded_temperatures(run.bag) if 2.0e9 <= r[1] <= 3.0e9]
         assert len(window) == 11
-        assert graph.spin_until(lambda: len(probe.temperatures) >= 3 * 11 + 1, timeout=30)
+        # the fourth pass's first sample, and the third jump back (its /clock, best effort,
+        # may be taken a moment after that sample)
+        assert graph.spin_until(lambda: len(probe.temperatures) >= 3 * 11 + 1
+                                and len(backward) >= 3, timeout=30)
         passes = play.pass_index + 1
         assert play.exit_status is None  # looping: play goes on until stopped
     got = [(v, s) for v, s, _ in probe.temperatures]

@@ -173,10 +173,18 @@ def stop_node(node, executor=None) -> list[str]:
 
 
 def shut_down_ros(context, executor=None) -> None:
-    """Stop the executor, then the context (a no-op when already down)."""
+    """Stop the executor, then the context (a no-op when already down). The process's default
+    context is shut down through rclpy, which replaces it with a fresh one: a later
+    ``rclpy.init()`` in the same process (a test, a notebook) then starts ROS again instead of
+    failing with "Context.init() must only be called once"."""
     if executor is not None:
         executor.shutdown()
-    context.try_shutdown()
+    import rclpy  # here: the module stays importable without ROS (its pure parts)
+
+    if context is rclpy.get_default_context():
+        rclpy.try_shutdown()
+    else:
+        context.try_shutdown()
 
 
 def report(problems: list[str], stop: StopSignals) -> None:
