@@ -11,11 +11,16 @@ after a failure.
 As a script, what runs on a host::
 
     python test/lab_network.py bench /bench2       # one bench, real time, in one process
+    python test/lab_network.py bench /bench2 driver      # its driver and calibration only
+    python test/lab_network.py bench /bench2 controller  # its switching_pi only
     python test/lab_network.py probe URL           # GET URL every 0.2 s, print each answer
     python test/lab_network.py browser URL DIR N   # chromium on URL until N live tiles
 
 The bench prints ``bench {json}`` twice a second (samples, the watchdog, the setpoint, the
-temperature): the test reads the loop of a host it cannot reach over the network.
+temperature): the test reads the loop of a host it cannot reach over the network. A host with
+the driver also prints ``sample {json}`` after every sample the driver takes: the driver's own
+record (its sample count, the samples since the last command, the volts it holds over the
+coming sample), read from its loop on its own host, so a cut cable does not touch it.
 """
 
 from __future__ import annotations
@@ -158,7 +163,10 @@ class LabNetwork:
 
 
 # ---- what runs on a host ------------------------------------------------------------------
-def run_bench(namespace: str) -> int:
+def run_bench(namespace: str, role: str = "all") -> int:
+    """A bench's nodes on this host: all of them (``all``), the driver and calibration
+    (``driver``: the calibration beside the DAQ it converts), or switching_pi alone
+    (``controller``)."""
     sys.path.insert(0, str(HERE))
     from pt326_control.controller_node import ControllerNode
     from pt326_driver.bench.calibration_node import CalibrationNode
@@ -170,23 +178,40 @@ def run_bench(namespace: str) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
     graph = InProcessGraph(namespace=namespace, isolated=False, discovery="SUBNET",
                            domain_id=int(os.environ["ROS_DOMAIN_ID"]), executor="single")
+    driver = controller = None
     try:
-        driver = graph.add(DriverNode, use_sim_time=False, parameters={"lockstep": False})
-        graph.add(CalibrationNode, use_sim_time=False)
-        controller = graph.add(ControllerNode, use_sim_time=False)
-        controller.loop.offer_setpoint(float(os.environ.get("LAB_SETPOINT", "40.0")))
-        said = 0.0
+        if role in ("all", "driver"):
+            driver = graph.add(DriverNode, use_sim_time=False, parameters={"lockstep": False})
+            graph.add(CalibrationNode, use_sim_time=False)
+            il = driver.loop.interlock
+            print("driver " + json.dumps({
+                "sample_time": driver.loop.sample_time,
+                "command_timeout_samples": il.config.command_timeout_samples}), flush=True)
+        if role in ("all", "controller"):
+            controller = graph.add(ControllerNode, use_sim_time=False)
+            controller.loop.offer_setpoint(float(os.environ.get("LAB_SETPOINT", "40.0")))
+        said, recorded = 0.0, 0
         while not stop:
             graph.executor.spin_once(timeout_sec=0.05)
+            if driver is not None and role == "driver" and driver.loop.samples != recorded:
+                recorded = driver.loop.samples
+                il = driver.loop.interlock
+                print("sample " + json.dumps({
+                    "sample": recorded, "since_command": il.samples_since_command,
+                    "applied": driver.loop.applied, "watchdog": il.watchdog_expired}),
+                    flush=True)
             if time.monotonic() - said >= 0.5:
                 said = time.monotonic()
-                il = driver.loop.interlock
-                print("bench " + json.dumps({
-                    "samples": driver.loop.samples, "started": driver.loop.started,
-                    "watchdog": il.watchdog_expired,
-                    "since_command": il.samples_since_command,
-                    "setpoint": controller.loop.setpoint,
-                    "temperature": il.last_temperature}), flush=True)
+                state = {}
+                if driver is not None:
+                    il = driver.loop.interlock
+                    state.update(samples=driver.loop.samples, started=driver.loop.started,
+                                 watchdog=il.watchdog_expired,
+                                 since_command=il.samples_since_command,
+                                 temperature=il.last_temperature)
+                if controller is not None:
+                    state.update(setpoint=controller.loop.setpoint)
+                print("bench " + json.dumps(state), flush=True)
     finally:
         graph.close()
     return 0
@@ -237,7 +262,7 @@ def run_browser(url: str, out_dir: str, tiles: int) -> int:
 if __name__ == "__main__":
     kind = sys.argv[1]
     if kind == "bench":
-        raise SystemExit(run_bench(sys.argv[2]))
+        raise SystemExit(run_bench(*sys.argv[2:4]))
     if kind == "browser":
         raise SystemExit(run_browser(sys.argv[2], sys.argv[3], int(sys.argv[4])))
     raise SystemExit(run_probe(sys.argv[2]))

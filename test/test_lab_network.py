@@ -8,7 +8,11 @@ itself, lists all three in ``/api/fleet`` with the host each driver says it runs
 cable turns that bench ``"lost"`` within 5 s and ``"live"`` again within 15 s of its
 return, and while it is cut the bench goes on controlling (its loop is local: no watchdog,
 the commands keep coming). Chromium on the console's host sees every tile (where chromium is
-installed). Skipped without root or ``ip netns``.
+installed). And one bench split over two hosts (the driver and calibration on one,
+switching_pi on another): a cut cable to the controller holds the heater at 0 V from the
+driver's ``command_timeout_samples``-th sample without a command (3 of 0.1 s), read from the
+driver's own per-sample record, and it stays off until the mended cable brings a fresh command.
+Skipped without root or ``ip netns``.
 """
 
 from __future__ import annotations
@@ -130,3 +134,93 @@ def test_three_benches_on_three_hosts_one_console_and_a_cut_cable(lab):
     for proc in [probe, console, *benches.values(), ds]:
         assert proc.stop() == 0, proc.output
     assert all("heater at 0 V" in b.output for b in benches.values())
+
+
+# ---- the controller on another host than its driver --------------------------------------
+def driver_record(proc, after: int = 0) -> list[dict]:
+    """The driver's own per-sample record (``sample {json}`` lines of its host) from line
+    ``after`` on."""
+    return [json.loads(text[len("sample "):]) for _, text in proc.lines[after:]
+            if text.startswith("sample ")]
+
+
+@pytest.fixture
+def split_bench(tmp_path):
+    """One bench split over two hosts: the driver and calibration on ``drv`` (the calibration
+    beside the DAQ whose voltage it converts: the driver's temperature cross-check and the
+    bench's temperature do not depend on the cable, only the commands do), switching_pi on
+    ``ctl``; the discovery server on ``ds``."""
+    net = LabNetwork(f"pw{os.getpid() % 100000}")
+    try:
+        server = net.add_host("ds", 2)
+        net.add_host("drv", 31)
+        net.add_host("ctl", 32)
+        env = {**os.environ, "ROS_DOMAIN_ID": "43", "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
+               "ROS_DISCOVERY_SERVER": f"{server}:{SERVER_PORT}", "PYTHONUNBUFFERED": "1",
+               "ROS_LOG_DIR": str(tmp_path / "log"), "RCUTILS_COLORIZED_OUTPUT": "0"}
+        env.pop("ROS_SUPER_CLIENT", None)
+        yield net, env
+    finally:
+        net.close()
+
+
+def test_a_cut_cable_to_the_controller_puts_the_heater_at_0_V_through_the_watchdog(
+        split_bench):
+    """The promise in the driver's own terms: the first sample at 0 V is the
+    ``command_timeout_samples``-th without a command (3 samples of 0.1 s: 0.3 s), read from the
+    driver's record on its own host, not from the test's clock. While the cable is cut and
+    after it is mended, every sample with no fresh command holds 0 V; then control resumes."""
+    net, env = split_bench
+    ds = net.run("ds", [str(BIN / "discovery_server"), "-i", "0", "-l", net.hosts["ds"],
+                        "-p", str(SERVER_PORT)], env)
+    ds.wait_for(lambda line: "Server is running" in line, timeout=30)
+    bench = [sys.executable, str(HERE / "lab_network.py"), "bench", "/bench1"]
+    drv = net.run("drv", [*bench, "driver"], env)
+    ctl = net.run("ctl", [*bench, "controller"], env)
+    _, _, line = drv.wait_for(lambda line: line.startswith("driver "), timeout=60)
+    config = json.loads(line[len("driver "):])
+    timeout = config["command_timeout_samples"]
+    assert (config["sample_time"], timeout) == (0.1, 3)  # the promise: 0.3 s
+
+    def controlled(n):  # n samples in a row, each answered by a command, the heater on
+        def seen(_line):
+            rec = driver_record(drv)[-n:]
+            return len(rec) == n and all(r["since_command"] < timeout and not r["watchdog"]
+                                         and r["applied"] > 0.0 for r in rec)
+        return seen
+
+    # across the cable the loop runs: commands from ctl answer the driver's samples
+    drv.wait_for(controlled(20), timeout=120)
+
+    # the controller's cable is cut
+    cut, before = len(drv.lines), len(driver_record(drv))
+    net.link("ctl", up=False)
+    drv.wait_for(lambda _: sum(r["watchdog"] for r in driver_record(drv, cut)) >= 30,
+                 timeout=30, after=cut)
+    mend = len(drv.lines)
+    record = driver_record(drv)
+    first_off = next(i for i in range(before, len(record)) if record[i]["watchdog"])
+    off, lead = record[first_off], record[first_off - (timeout - 1):first_off + 1]
+    assert off["since_command"] == timeout and off["applied"] == 0.0, lead
+    # the samples before it still held the last command: it is the timeout-th without one
+    assert [r["since_command"] for r in lead] == list(range(1, timeout + 1)), lead
+    assert all(r["applied"] > 0.0 for r in lead[:-1]), lead
+    assert "heater held at 0 V" in drv.output
+
+    # the cable is mended: no command, no heat; the first fresh command, control again
+    net.link("ctl", up=True)
+    drv.wait_for(controlled(20), timeout=60, after=mend)
+    record = driver_record(drv)
+    idle = [r for r in record[before:] if r["since_command"] >= timeout]
+    assert idle and all(r["watchdog"] and r["applied"] == 0.0 for r in idle)
+    back = next(i for i, r in enumerate(record) if i > first_off and not r["watchdog"])
+    assert all(r["watchdog"] for r in record[first_off:back])
+    assert "actuator_command is back" in drv.output
+    print(f"\nwatchdog: 0 V at sample {off['since_command']} without a command "
+          f"({off['since_command'] * config['sample_time']:.1f} s); "
+          f"{back - first_off} samples at 0 V; control resumed at sample "
+          f"{record[back]['sample']}")
+
+    for proc in [ctl, drv, ds]:
+        assert proc.stop() == 0, proc.output
+    assert "heater at 0 V" in drv.output
