@@ -11,7 +11,12 @@ stamp, wall time, to the frame after it was drawn) is read at the end. The issue
 console ≤ 10 % of a core with 3 browsers, p95 ≤ 300 ms.
 
     .venv/bin/python bench/fleet_cost.py [--benches 30] [--processes 2] [--viewers 3]
-                                         [--seconds 30]
+                                         [--seconds 30] [--profile 20]
+    .venv/bin/python bench/run_all.py --only fleet_cost --update   # its RESULTS.md section
+
+``--profile S`` also samples the console's threads with py-spy (``pip install py-spy``; needs
+ptrace rights) for S seconds while the viewers watch and prints where its CPU goes: the
+functions most often on top of a stack (own time) and on a stack at all (inclusive).
 """
 
 from __future__ import annotations
@@ -37,8 +42,13 @@ sys.path.insert(0, str(C.REPO / "test"))
 CPU_GOAL_PCT, P95_GOAL_MS = 10.0, 300.0
 
 
-def lab_worker(namespaces: list[str], seconds: float) -> int:
-    """Some of the lab's benches in one process, real time, discoverable on this machine."""
+def lab_worker(namespaces: list[str], seconds: float, soak: bool = False) -> int:
+    """Some of the lab's benches in one process, real time, discoverable on this machine.
+
+    ``soak``: no sample before every bench's temperature has a subscriber (the console), so
+    the console can see every sample the drivers take; after ``seconds`` the drivers stop
+    (heater at 0 V, no further sample), the graph spins on for 3 s (the last samples
+    delivered) and the drivers' sample counters are printed as ``counts {json}``."""
     import rclpy.logging
 
     from pt326_control.controller_node import ControllerNode
@@ -47,12 +57,14 @@ def lab_worker(namespaces: list[str], seconds: float) -> int:
     from pt326_driver.bench.calibration_node import CalibrationNode
     from pt326_driver.bench.driver_node import DriverNode
     from pt326_driver.ros.in_process_graph import InProcessGraph
+    from pt326_driver.ros.topics import TEMPERATURE
 
+    drivers, calibrations = {}, {}
     with InProcessGraph(domain_id=int(os.environ["ROS_DOMAIN_ID"]), isolated=False) as g:
         for k, ns in enumerate(namespaces):
             g.namespace = ns
-            g.add(DriverNode, use_sim_time=False, parameters={"lockstep": False})
-            g.add(CalibrationNode, use_sim_time=False)
+            drivers[ns] = g.add(DriverNode, use_sim_time=False, parameters={"lockstep": False})
+            calibrations[ns] = g.add(CalibrationNode, use_sim_time=False)
             g.add(ControllerNode, use_sim_time=False)
             steps = (35.0 + k % 5, 45.0, 50.0 - k % 4, 40.0)  # the benches not in step
             g.add(SetpointProfileNode, SetpointProfile.from_steps(steps, [30.0]),
@@ -61,7 +73,18 @@ def lab_worker(namespaces: list[str], seconds: float) -> int:
                 rclpy.logging.set_logger_level(f"{ns.strip('/')}.{node}",
                                                rclpy.logging.LoggingSeverity.ERROR)
         print("ready", flush=True)
+        if not soak:
+            g.spin_for(seconds)
+            return 0
+        while not all(c.count_subscribers(TEMPERATURE.name) > 0 for c in calibrations.values()):
+            time.sleep(0.2)  # discovery runs without spinning; no sample is taken meanwhile
+        print("started", flush=True)
         g.spin_for(seconds)
+        for driver in drivers.values():
+            driver.loop.shutdown()
+        g.spin_for(3.0)
+        print("counts " + json.dumps({ns: d.loop.samples for ns, d in drivers.items()}),
+              flush=True)
     return 0
 
 
@@ -93,7 +116,52 @@ def measure(pid: int, seconds: float) -> dict:
             "rss_mb": round(rss_mb(pid), 1)}
 
 
-def run(benches: int, processes: int, viewers: int, seconds: float) -> dict:
+def run(quick: bool = False) -> dict:
+    """bench/run_all.py's entry: the issue's lab (30 benches, 2 processes, 3 viewers)."""
+    return fleet_run(30, 2, 3, 15.0 if quick else 30.0)
+
+
+def load_average() -> str:
+    return " ".join(Path("/proc/loadavg").read_text().split()[:3])
+
+
+def profile(pid: int, seconds: float, out: Path, top: int = 15) -> str:
+    """Where the console's CPU goes: py-spy's samples of all its threads (idle ones left out)
+    over ``seconds``, as a markdown table of the functions most often on top of a stack (own)
+    and anywhere on it (inclusive)."""
+    spy = Path(sys.executable).with_name("py-spy")
+    if not spy.exists():
+        return "(no profile: `.venv/bin/pip install py-spy`)"
+    raw = out / "console.pyspy"
+    done = subprocess.run([str(spy), "record", "-p", str(pid), "-d", str(int(seconds)),
+                           "-r", "100", "-f", "raw", "-o", str(raw), "--nonblocking"],
+                          capture_output=True, text=True)
+    if done.returncode != 0 or not raw.exists():
+        return f"(no profile: py-spy: {done.stderr.strip()[-300:]})"
+    own, inclusive, total = {}, {}, 0
+    for line in raw.read_text().splitlines():
+        stack, _, count = line.rpartition(" ")
+        frames = [f.rsplit(" (", 1) for f in stack.split(";")[1:]]  # the thread's name first
+        names = [f"{f[0]} ({f[1].rstrip(')').rsplit('/', 1)[-1]})" if len(f) == 2 else f[0]
+                 for f in frames]
+        if not names:
+            continue
+        n = int(count)
+        total += n
+        own[names[-1]] = own.get(names[-1], 0) + n
+        for name in set(names):
+            inclusive[name] = inclusive.get(name, 0) + n
+    rows = ["| function (file:line) | own % | inclusive % |", "|---|---|---|"]
+    for name, n in sorted(own.items(), key=lambda kv: -kv[1])[:top]:
+        rows.append(f"| `{name}` | {100 * n / total:.1f} | {100 * inclusive[name] / total:.1f} |")
+    rows += ["", "| most inclusive | % |", "|---|---|"]
+    for name, n in sorted(inclusive.items(), key=lambda kv: -kv[1])[:top]:
+        rows.append(f"| `{name}` | {100 * n / total:.1f} |")
+    return f"{total} busy samples of the console's threads at 100 Hz:\n\n" + "\n".join(rows)
+
+
+def fleet_run(benches: int, processes: int, viewers: int, seconds: float,
+              profile_s: float = 0.0) -> dict:
     from cdp_browser import CHROMIUM, HeadlessChromium
 
     if viewers and CHROMIUM is None:
@@ -103,7 +171,7 @@ def run(benches: int, processes: int, viewers: int, seconds: float) -> dict:
     names = [f"/bench{k + 1}" for k in range(benches)]
     port = free_port()
     url = f"http://127.0.0.1:{port}/"
-    procs, pages = [], []
+    procs, pages, where = [], [], None
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         try:
@@ -123,6 +191,7 @@ def run(benches: int, processes: int, viewers: int, seconds: float) -> dict:
             wait_for_lab(url, benches)
             time.sleep(2.0)  # past the start-up
             idle = measure(console.pid, seconds)
+            idle["load"] = load_average()
             for v in range(viewers):
                 page = HeadlessChromium(tmp / f"profile{v}")
                 pages.append(page)
@@ -133,10 +202,12 @@ def run(benches: int, processes: int, viewers: int, seconds: float) -> dict:
             for page in pages:  # the latencies of the measured phase only
                 page.evaluate("window.pt326fleet.latencies.length = 0")
             watched = measure(console.pid, seconds)
+            watched["load"] = load_average()
             watched["viewers_cpu_pct"] = round(100.0 * (sum(
                 family_cpu_seconds(p.proc.pid) for p in pages) - c0) / watched["seconds"], 1)
             lat = sorted(x for p in pages for x in p.evaluate("window.pt326fleet.latencies"))
             live = sum(b["state"] == "live" for b in fleet(url))
+            where = profile(console.pid, profile_s, tmp) if profile_s > 0 else None
         finally:
             for page in pages:
                 page.close()
@@ -150,7 +221,11 @@ def run(benches: int, processes: int, viewers: int, seconds: float) -> dict:
         "points": len(lat), "median_ms": round(1e3 * statistics.median(lat), 1),
         "p95_ms": round(1e3 * lat[int(0.95 * (len(lat) - 1))], 1),
         "max_ms": round(1e3 * lat[-1], 1)}
-    return report(benches, processes, viewers, seconds, idle, watched, latency, live)
+    result = report(benches, processes, viewers, seconds, idle, watched, latency, live)
+    if where:
+        result["profile"] = where
+        result["markdown"] += "\n\nWhere the console's CPU goes (py-spy):\n\n" + where
+    return result
 
 
 def report(benches, processes, viewers, seconds, idle, watched, latency, live) -> dict:
@@ -159,10 +234,11 @@ def report(benches, processes, viewers, seconds, idle, watched, latency, live) -
           f"`console` in its own, {viewers} headless chromium on the fleet page; {seconds:.0f} s "
           "per phase.", "",
           "| phase | console CPU (% of one core) | console RSS (MB) | viewers' CPU (%, all "
-          "their processes) |", "|---|---|---|---|",
-          f"| nobody watching | {idle['cpu_pct']:.1f} | {idle['rss_mb']:.0f} | – |",
+          "their processes) | load average after (1, 5, 15 min) |", "|---|---|---|---|---|",
+          f"| nobody watching | {idle['cpu_pct']:.1f} | {idle['rss_mb']:.0f} | – | "
+          f"{idle['load']} |",
           f"| {viewers} viewers | {watched['cpu_pct']:.1f} | {watched['rss_mb']:.0f} | "
-          f"{watched.get('viewers_cpu_pct', 0.0):.1f} |", "",
+          f"{watched.get('viewers_cpu_pct', 0.0):.1f} | {watched['load']} |", "",
           f"Live benches at the end: {live} of {benches}. Goal: the console ≤ "
           f"{CPU_GOAL_PCT:.0f} % of a core with the viewers: "
           f"{'met' if watched['cpu_pct'] <= CPU_GOAL_PCT else 'NOT met'}."]
@@ -183,14 +259,18 @@ def main(argv=None) -> int:
     p.add_argument("--processes", type=int, default=2)
     p.add_argument("--viewers", type=int, default=3)
     p.add_argument("--seconds", type=float, default=30.0, help="seconds per phase")
+    p.add_argument("--profile", type=float, default=0.0, metavar="S",
+                   help="also sample the console with py-spy for S seconds (viewers watching)")
     p.add_argument("--lab-worker", nargs=2, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--soak", action="store_true", help=argparse.SUPPRESS)  # with --lab-worker
     args = p.parse_args(argv)
     if args.lab_worker is not None:
-        return lab_worker(args.lab_worker[0].split(","), float(args.lab_worker[1]))
+        return lab_worker(args.lab_worker[0].split(","), float(args.lab_worker[1]), args.soak)
     if not (args.benches >= 1 and 1 <= args.processes <= args.benches and args.viewers >= 0
             and args.seconds > 0):
         p.error("need benches >= 1, 1 <= processes <= benches, viewers >= 0, seconds > 0")
-    print(run(args.benches, args.processes, args.viewers, args.seconds)["markdown"])
+    print(fleet_run(args.benches, args.processes, args.viewers, args.seconds,
+                    args.profile)["markdown"])
     return 0
 
 

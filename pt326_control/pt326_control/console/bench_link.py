@@ -45,10 +45,12 @@ class BenchLink:
         self.full = False  # the four topics of the bench view, beside the temperature
         self._view_subscriptions: list = []
         self.set_full(True)
-        self.parameters = AsyncParameterClient(node, self.controller_name)
-        # the driver's service is becoming private (<ns>/driver/reset_trip): prefer that one
-        self.reset_clients = [node.create_client(Trigger, absolute(ns, "driver/reset_trip")),
-                              node.create_client(Trigger, absolute(ns, "reset_trip"))]
+        # the service clients are made on first use: a lab of thirty benches nobody opens or
+        # resets then costs the console (and every bench's participant, which must match
+        # them) no 30 x 8 clients, 16 DDS endpoints a bench
+        self._parameters: AsyncParameterClient | None = None
+        self._reset_clients: list | None = None
+        self.clients_made_at: dict[str, float] = {}  # "parameters"/"reset_trip" -> monotonic
         self.form_choices: list[str] | None = None
         self.parameters_known = False
         self.recorder = None
@@ -91,17 +93,46 @@ class BenchLink:
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         self._update(lambda s: s.on_temperature(t, msg.temperature, time.time()))
 
+    @property
+    def parameters(self) -> AsyncParameterClient:
+        """The controller's parameter services (made on first use)."""
+        if self._parameters is None:
+            self._parameters = AsyncParameterClient(self.node, self.controller_name)
+            self.clients_made_at["parameters"] = time.monotonic()
+        return self._parameters
+
     def reset_client(self):
-        """The driver's reset_trip service that is up (the private name first), or None."""
-        for client in self.reset_clients:
+        """The driver's reset_trip service that is up (the private name first), or None;
+        the clients are made on first use."""
+        if self._reset_clients is None:
+            # the driver's service is becoming private (<ns>/driver/reset_trip): prefer it
+            ns = self.namespace
+            self._reset_clients = [
+                self.node.create_client(Trigger, absolute(ns, "driver/reset_trip")),
+                self.node.create_client(Trigger, absolute(ns, "reset_trip"))]
+            self.clients_made_at["reset_trip"] = time.monotonic()
+        for client in self._reset_clients:
             if client.service_is_ready():
                 return client
         return None
+
+    def ready_for(self, kind: str) -> bool:
+        """Whether a control of ``kind`` has its service up (True for those without one)."""
+        if kind == "parameters":
+            return self.parameters.services_are_ready()
+        if kind == "reset_trip":
+            return self.reset_client() is not None
+        return True
+
+    def new_clients(self, kind: str, within_s: float) -> bool:
+        """The clients for ``kind`` were made less than ``within_s`` ago (still matching)."""
+        made = self.clients_made_at.get(kind)
+        return made is not None and time.monotonic() - made < within_s
 
     def destroy(self) -> None:
         self.set_full(False)
         for s in self.subscriptions:
             self.node.destroy_subscription(s)
-        for c in self.reset_clients:
+        for c in self._reset_clients or []:
             self.node.destroy_client(c)
         self.node.destroy_publisher(self.setpoint_pub)

@@ -50,6 +50,9 @@ from pt326_driver.ros.node_tools import subscription
 FULL_WATCH_BENCHES = 4
 #: Wall seconds between two looks at the queue of controls from the web server.
 CONTROL_POLL_S = 0.05
+#: Wall seconds a control waits for its service when its clients were only just made (they are
+#: made on first use: :class:`.BenchLink`), before it is answered "no service".
+NEW_CLIENT_WAIT_S = 3.0
 #: A namespace with a node of this name is a bench.
 DRIVER_NODE = "driver"
 
@@ -95,6 +98,7 @@ class ConsoleNode(Node):
         self.before_shutdown: list = []  # e.g. stop the thread that spins this node
         self.shutdown_hooks: list = []
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._waiting: list[tuple] = []  # controls whose new clients are still matching
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         # the queue is looked at every CONTROL_POLL_S: a timer, not a guard condition, so the
         # console runs on the EventsExecutor too (it has no guard conditions)
@@ -127,7 +131,9 @@ class ConsoleNode(Node):
         self._choose_topics()
         last = describe(latest_run(self.runs_dir), self.runs_dir)
         for ns, link in self.links.items():
-            if not link.parameters_known and link.parameters.services_are_ready():
+            # the controller's parameters only for the benches a bench view may show (every
+            # topic taken): a tile needs none, so a large lab costs no parameter clients
+            if link.full and not link.parameters_known and link.parameters.services_are_ready():
                 link.parameters_known = True
                 fetch_parameters(link)
             self.hub.update(ns, lambda s: _keep_last_run(s, last))
@@ -177,20 +183,28 @@ class ConsoleNode(Node):
     def _run_queued(self) -> None:
         if self.hub.viewed_version != getattr(self, "_viewed_version", 0):
             self._choose_topics()  # a bench view opened or closed: at once, not at discovery
+        waiting, self._waiting = self._waiting, []
+        for item in waiting:
+            self._run_control(*item)
         while True:
             try:
                 kind, bench, value, future = self._queue.get_nowait()
             except queue.Empty:
                 return
-            link = self.links.get(bench)
-            try:
-                if link is None:
-                    future.set_result((False, f"unknown bench {bench}"))
-                else:
-                    getattr(self, f"_do_{kind}")(link, value, future)
-            except Exception as exc:
-                if not future.done():
-                    future.set_result((False, f"{kind} failed: {exc}"))
+            self._run_control(kind, bench, value, future)
+
+    def _run_control(self, kind: str, bench: str, value, future: Future) -> None:
+        link = self.links.get(bench)
+        try:
+            if link is None:
+                future.set_result((False, f"unknown bench {bench}"))
+            elif not link.ready_for(kind) and link.new_clients(kind, NEW_CLIENT_WAIT_S):
+                self._waiting.append((kind, bench, value, future))  # at the next look
+            else:
+                getattr(self, f"_do_{kind}")(link, value, future)
+        except Exception as exc:
+            if not future.done():
+                future.set_result((False, f"{kind} failed: {exc}"))
 
     def _do_setpoint(self, link: BenchLink, value: float, future: Future) -> None:
         link.setpoint_pub.publish(Float64(data=value))
