@@ -34,7 +34,7 @@ import urllib.request
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from console_cost import cpu_seconds, family_cpu_seconds, free_port, rss_mb
+from console_cost import TICK, cpu_seconds, family_cpu_seconds, free_port, rss_mb
 
 import _common as C
 
@@ -108,12 +108,34 @@ def wait_for_lab(url: str, n: int, timeout: float = 180.0) -> None:
                        f"(saw {sum(b['state'] == 'live' for b in last)} of {len(last)})")
 
 
+THREAD_GROUPS = ("executor", "web server", "Fast DDS")
+
+
+def thread_cpu(pid: int) -> dict[str, float]:
+    """CPU seconds of the console's threads by what they do: the main thread spins the ROS
+    executor (every callback and message conversion), Fast DDS names its own (``dds.*``),
+    the others are the web server's (aiohttp's loop and its helpers)."""
+    out = dict.fromkeys(THREAD_GROUPS, 0.0)
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            comm = (task / "comm").read_text().strip()
+            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # a thread that ended
+        group = ("executor" if task.name == str(pid) else
+                 "Fast DDS" if comm.startswith("dds.") else "web server")
+        out[group] += (int(fields[11]) + int(fields[12])) / TICK
+    return out
+
+
 def measure(pid: int, seconds: float) -> dict:
-    c0, t0 = cpu_seconds(pid), time.monotonic()
+    c0, t0, th0 = cpu_seconds(pid), time.monotonic(), thread_cpu(pid)
     time.sleep(seconds)
-    c1, t1 = cpu_seconds(pid), time.monotonic()
+    c1, t1, th1 = cpu_seconds(pid), time.monotonic(), thread_cpu(pid)
     return {"cpu_pct": round(100.0 * (c1 - c0) / (t1 - t0), 1), "seconds": round(t1 - t0, 1),
-            "rss_mb": round(rss_mb(pid), 1)}
+            "rss_mb": round(rss_mb(pid), 1),
+            "threads_pct": {g: round(100.0 * (th1[g] - th0[g]) / (t1 - t0), 1)
+                            for g in THREAD_GROUPS}}
 
 
 def run(quick: bool = False) -> dict:
@@ -126,15 +148,16 @@ def load_average() -> str:
 
 
 def profile(pid: int, seconds: float, out: Path, top: int = 15) -> str:
-    """Where the console's CPU goes: py-spy's samples of all its threads (idle ones left out)
-    over ``seconds``, as a markdown table of the functions most often on top of a stack (own)
-    and anywhere on it (inclusive)."""
+    """Where the console's CPU goes: py-spy's samples of all its threads (idle ones left out;
+    native frames too: rclpy's and Fast DDS's C++; after the measured phases, as py-spy stops
+    the process for each sample) over ``seconds``, as a markdown table of the functions most
+    often on top of a stack (own) and anywhere on it (inclusive)."""
     spy = Path(sys.executable).with_name("py-spy")
     if not spy.exists():
         return "(no profile: `.venv/bin/pip install py-spy`)"
     raw = out / "console.pyspy"
     done = subprocess.run([str(spy), "record", "-p", str(pid), "-d", str(int(seconds)),
-                           "-r", "100", "-f", "raw", "-o", str(raw), "--nonblocking"],
+                           "-r", "100", "-f", "raw", "-o", str(raw), "--native"],
                           capture_output=True, text=True)
     if done.returncode != 0 or not raw.exists():
         return f"(no profile: py-spy: {done.stderr.strip()[-300:]})"
@@ -142,8 +165,8 @@ def profile(pid: int, seconds: float, out: Path, top: int = 15) -> str:
     for line in raw.read_text().splitlines():
         stack, _, count = line.rpartition(" ")
         frames = [f.rsplit(" (", 1) for f in stack.split(";")[1:]]  # the thread's name first
-        names = [f"{f[0]} ({f[1].rstrip(')').rsplit('/', 1)[-1]})" if len(f) == 2 else f[0]
-                 for f in frames]
+        names = [(f"{f[0]} ({f[1].rstrip(')').rsplit('/', 1)[-1]})" if len(f) == 2 else f[0])
+                 [:100] for f in frames]
         if not names:
             continue
         n = int(count)
@@ -228,17 +251,23 @@ def fleet_run(benches: int, processes: int, viewers: int, seconds: float,
     return result
 
 
+def threads(phase: dict) -> str:
+    return " / ".join(f"{phase['threads_pct'][g]:.1f}" for g in THREAD_GROUPS)
+
+
 def report(benches, processes, viewers, seconds, idle, watched, latency, live) -> dict:
     m = C.machine()
     md = [f"{benches} real-time simulated benches at 10 Hz in {processes} processes, the "
           f"`console` in its own, {viewers} headless chromium on the fleet page; {seconds:.0f} s "
           "per phase.", "",
-          "| phase | console CPU (% of one core) | console RSS (MB) | viewers' CPU (%, all "
-          "their processes) | load average after (1, 5, 15 min) |", "|---|---|---|---|---|",
-          f"| nobody watching | {idle['cpu_pct']:.1f} | {idle['rss_mb']:.0f} | – | "
-          f"{idle['load']} |",
-          f"| {viewers} viewers | {watched['cpu_pct']:.1f} | {watched['rss_mb']:.0f} | "
-          f"{watched.get('viewers_cpu_pct', 0.0):.1f} | {watched['load']} |", "",
+          "| phase | console CPU (% of one core) | of which executor / web server / Fast DDS "
+          "threads | console RSS (MB) | viewers' CPU (%, all their processes) | load average "
+          "after (1, 5, 15 min) |", "|---|---|---|---|---|---|",
+          f"| nobody watching | {idle['cpu_pct']:.1f} | {threads(idle)} | "
+          f"{idle['rss_mb']:.0f} | – | {idle['load']} |",
+          f"| {viewers} viewers | {watched['cpu_pct']:.1f} | {threads(watched)} | "
+          f"{watched['rss_mb']:.0f} | {watched.get('viewers_cpu_pct', 0.0):.1f} | "
+          f"{watched['load']} |", "",
           f"Live benches at the end: {live} of {benches}. Goal: the console ≤ "
           f"{CPU_GOAL_PCT:.0f} % of a core with the viewers: "
           f"{'met' if watched['cpu_pct'] <= CPU_GOAL_PCT else 'NOT met'}."]
@@ -249,6 +278,10 @@ def report(benches, processes, viewers, seconds, idle, watched, latency, live) -
                   f"{latency['max_ms']} ms ({latency['points']} points; goal p95 ≤ "
                   f"{P95_GOAL_MS:.0f} ms: {met}).")
     md += ["", C.LOAD_NOTE, "", C.machine_line(m)]
+    soak = C.BENCH_DIR / "fleet_soak.md"
+    if soak.is_file():
+        md += ["", "### The soak (`bench/fleet_soak.py --write`, its last run)", "",
+               soak.read_text().strip()]
     return {"name": "fleet_cost", "machine": m, "idle": idle, "watched": watched,
             "latency": latency, "live": live, "markdown": "\n".join(md)}
 

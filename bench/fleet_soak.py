@@ -10,7 +10,10 @@ samples it received, without gaps) how many it got. Lost = the driver's count - 
 The console's RSS (/proc) is read every ``--every`` seconds.
 
     .venv/bin/python bench/fleet_soak.py [--minutes 30] [--benches 30] [--processes 2]
-                                         [--viewers 3] [--every 60]
+                                         [--viewers 3] [--every 60] [--write]
+
+``--write`` keeps the figures in bench/fleet_soak.md, with the command; bench/fleet_cost.py's
+section of bench/RESULTS.md includes them.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ import _common as C
 
 sys.path.insert(0, str(C.REPO / "test"))
 FLEET_COST = C.BENCH_DIR / "fleet_cost.py"
+SOAK_MD = C.BENCH_DIR / "fleet_soak.md"
 
 
 def received(url: str, bench: str, expected: int) -> int:
@@ -141,13 +145,17 @@ def main(argv=None) -> int:
     p.add_argument("--processes", type=int, default=2)
     p.add_argument("--viewers", type=int, default=3)
     p.add_argument("--every", type=float, default=60.0, help="seconds between RSS readings")
+    p.add_argument("--write", action="store_true", help=f"keep the figures in {SOAK_MD.name}")
     args = p.parse_args(argv)
     if not (args.benches >= 1 and 1 <= args.processes <= args.benches and args.viewers >= 0
             and args.minutes > 0 and args.every > 0):
         p.error("need benches >= 1, 1 <= processes <= benches, viewers >= 0, minutes > 0, "
                 "every > 0")
-    print(soak(args.benches, args.processes, args.viewers, args.minutes, args.every)
-          ["markdown"])
+    md = soak(args.benches, args.processes, args.viewers, args.minutes, args.every)["markdown"]
+    print(md)
+    if args.write:
+        command = " ".join([".venv/bin/python bench/fleet_soak.py", *(argv or sys.argv[1:])])
+        SOAK_MD.write_text(f"Written by `{command}`.\n\n{md}\n")
     return 0
 
 
