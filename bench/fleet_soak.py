@@ -119,6 +119,10 @@ def soak(benches: int, processes: int, viewers: int, minutes: float, every: floa
 
 
 def report(benches, processes, viewers, minutes, counts, got, memory, cpu_pct) -> dict:
+    from pt326_control.console.hub import ConsoleHub
+
+    span = ConsoleHub().span_s  # each bench's samples the console keeps (sample time, s)
+    full = [m for t, m, _ in memory if t >= span + 30.0]
     lost = {ns: counts[ns] - got[ns] for ns in counts}
     total, total_lost = sum(counts.values()), sum(lost.values())
     steady = [m for _, m, _ in memory[1:]] or [memory[0][1]]
@@ -133,7 +137,14 @@ def report(benches, processes, viewers, minutes, counts, got, memory, cpu_pct) -
           *[f"| {t} | {m:.1f} | {load} |" for t, m, load in memory], "",
           f"RSS from the first reading after start-up to the last: {steady[0]:.1f} → "
           f"{steady[-1]:.1f} MB ({steady[-1] - steady[0]:+.1f} MB; min {min(steady):.1f}, max "
-          f"{max(steady):.1f}).", "", C.LOAD_NOTE, "", C.machine_line(C.machine())]
+          f"{max(steady):.1f}). The console keeps the last {span:.0f} s of every bench's "
+          "samples (the bench view's history), so its memory grows by design until that "
+          "window is full; " + (f"from then on ({len(full)} readings): {full[0]:.1f} → "
+                                f"{full[-1]:.1f} MB ({full[-1] - full[0]:+.1f} MB)."
+                                if len(full) >= 2 else "this soak ended before it was full: "
+                                "run it for at least "
+                                f"{(span + 300) / 60:.0f} minutes to see the plateau."),
+          "", C.LOAD_NOTE, "", C.machine_line(C.machine())]
     return {"name": "fleet_soak", "counts": counts, "received": got, "lost": lost,
             "memory": memory, "cpu_pct": cpu_pct, "markdown": "\n".join(md)}
 

@@ -14,6 +14,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import Temperature
 from std_srvs.srv import Trigger
 
+from pt326_control.console.fleet import TILE_POINT_S
 from pt326_control.console.hub import ConsoleHub
 from pt326_driver.ros import topics
 from pt326_driver.ros.node_tools import publisher, subscription
@@ -56,6 +57,7 @@ class BenchLink:
         self.recorder = None
         self.recording_dir = None
         self.recording_setpoint: float | None = None
+        self._tile_slot: int | None = None  # the TILE_POINT_S slot of the last sample's time
 
     def _sub(self, topic, callback):
         return subscription(self.node, topic, callback, topic.in_namespace(self.namespace),
@@ -91,7 +93,12 @@ class BenchLink:
 
     def _on_temperature(self, msg: Temperature) -> None:
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        self._update(lambda s: s.on_temperature(t, msg.temperature, time.time()))
+        # wake the server when a sample starts a new tile-point slot (one in TILE_POINT_S of
+        # sample time): a fleet frame then goes out as soon as its period allows, instead of
+        # at the server's idle timeout; the other samples wait for it (no wake, no cost)
+        slot = int(t // TILE_POINT_S)
+        wake, self._tile_slot = slot != self._tile_slot, slot
+        self._update(lambda s: s.on_temperature(t, msg.temperature, time.time()), wake)
 
     @property
     def parameters(self) -> AsyncParameterClient:
