@@ -48,7 +48,9 @@ def lab_worker(namespaces: list[str], seconds: float, soak: bool = False) -> int
     ``soak``: no sample before every bench's temperature has a subscriber (the console), so
     the console can see every sample the drivers take; after ``seconds`` the drivers stop
     (heater at 0 V, no further sample), the graph spins on for 3 s (the last samples
-    delivered) and the drivers' sample counters are printed as ``counts {json}``."""
+    delivered) and the drivers' sample counters are printed as ``counts {json}``, and the
+    stamps of the temperatures the calibrations published as ``stamps {json}`` (which samples
+    the console should have: those from its first one on)."""
     import rclpy.logging
 
     from pt326_control.controller_node import ControllerNode
@@ -76,6 +78,16 @@ def lab_worker(namespaces: list[str], seconds: float, soak: bool = False) -> int
         if not soak:
             g.spin_for(seconds)
             return 0
+        stamps: dict[str, list[float]] = {ns: [] for ns in namespaces}
+
+        def counted(ns, publish):
+            def publish_and_count(msg):
+                stamps[ns].append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+                publish(msg)
+            return publish_and_count
+
+        for ns, c in calibrations.items():
+            c._pub.publish = counted(ns, c._pub.publish)
         while not all(c.count_subscribers(TEMPERATURE.name) > 0 for c in calibrations.values()):
             time.sleep(0.2)  # discovery runs without spinning; no sample is taken meanwhile
         print("started", flush=True)
@@ -83,6 +95,7 @@ def lab_worker(namespaces: list[str], seconds: float, soak: bool = False) -> int
         for driver in drivers.values():
             driver.loop.shutdown()
         g.spin_for(3.0)
+        print("stamps " + json.dumps(stamps), flush=True)
         print("counts " + json.dumps({ns: d.loop.samples for ns, d in drivers.items()}),
               flush=True)
     return 0

@@ -4,9 +4,13 @@ stay flat?
 The lab of bench/fleet_cost.py (N real-time simulated benches at 10 Hz in P worker processes,
 the ``console`` in its own, V headless Chromiums on the fleet page), for ``--minutes``. The
 workers take no sample before every bench's temperature has the console as a subscriber, and
-at the end stop their drivers (no further sample) and print each driver's sample counter; the
-console's hub is then asked (``GET /api/rows``: the seq of a bench's newest row counts the
-samples it received, without gaps) how many it got. Lost = the driver's count - the hub's.
+at the end stop their drivers (no further sample) and print each driver's sample counter and
+the stamps of the temperatures published. The console's hub is asked (``GET /api/rows``; its
+rows are numbered without gaps) for each bench's first row once all are live, and its newest
+at the end: received = newest seq - first seq + 1; expected = the published samples from the
+first row's stamp on (DDS discovery may match the console's reader a few seconds after the
+publisher saw it: the samples before its first are not the console's to lose); lost =
+expected - received. The drivers' counters say how many samples were taken at all.
 The console's RSS (/proc) is read every ``--every`` seconds.
 
     .venv/bin/python bench/fleet_soak.py [--minutes 30] [--benches 30] [--processes 2]
@@ -40,14 +44,26 @@ FLEET_COST = C.BENCH_DIR / "fleet_cost.py"
 SOAK_MD = C.BENCH_DIR / "fleet_soak.md"
 
 
-def received(url: str, bench: str, expected: int) -> int:
-    """How many samples of ``bench`` the console's hub took: its newest row's seq."""
-    for after in (max(0, expected - 50), 0):
-        with urllib.request.urlopen(f"{url}api/rows?bench={bench}&after={after}",
-                                    timeout=30) as r:
-            answer = json.loads(r.read())
-        if answer["rows"]:  # "seq" is then the newest row's
-            return int(answer["seq"])
+def rows(url: str, bench: str, after: int = 0) -> tuple[list[list], int]:
+    """The console's ready rows of ``bench`` after row ``after`` ([t, T, ...]) and the newest
+    row's seq."""
+    with urllib.request.urlopen(f"{url}api/rows?bench={bench}&after={after}", timeout=30) as r:
+        answer = json.loads(r.read())
+    return answer["rows"], int(answer["seq"])
+
+
+def first_row(url: str, bench: str) -> tuple[int, float]:
+    """(seq, stamp) of the first row the console's hub has of ``bench``."""
+    got, newest = rows(url, bench)
+    return newest - len(got) + 1, float(got[0][0])
+
+
+def newest_seq(url: str, bench: str, near: int) -> int:
+    """The seq of the console's newest row of ``bench`` (asking for few rows: after ``near``)."""
+    for after in (max(0, near - 50), 0):
+        got, newest = rows(url, bench, after)
+        if got:
+            return newest
     return 0
 
 
@@ -64,6 +80,7 @@ def soak(benches: int, processes: int, viewers: int, minutes: float, every: floa
     seconds = 60.0 * minutes
     procs, workers, pages, memory = [], [], [], []
     counts: dict[str, int] = {}
+    stamps: dict[str, list[float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         try:
@@ -85,6 +102,8 @@ def soak(benches: int, processes: int, viewers: int, minutes: float, every: floa
                 assert worker.stdout.readline().strip() == "started"
             began = time.monotonic()
             wait_for_lab(url, benches)
+            time.sleep(1.0)  # the first rows ready
+            first = {ns: first_row(url, ns) for ns in names}
             for v in range(viewers):
                 page = HeadlessChromium(tmp / f"profile{v}")
                 pages.append(page)
@@ -101,9 +120,14 @@ def soak(benches: int, processes: int, viewers: int, minutes: float, every: floa
             for worker in workers:
                 line = worker.stdout.readline()
                 while line and not line.startswith("counts "):
+                    if line.startswith("stamps "):
+                        stamps.update(json.loads(line[len("stamps "):]))
                     line = worker.stdout.readline()
                 counts.update(json.loads(line[len("counts "):]))
-            got = {ns: received(url, ns, n) for ns, n in counts.items()}
+            got, expected = {}, {}
+            for ns, (seq0, t0) in first.items():
+                got[ns] = newest_seq(url, ns, seq0 + len(stamps[ns])) - seq0 + 1
+                expected[ns] = sum(t >= t0 - 0.01 for t in stamps[ns])  # rows say t to 0.01
             memory.append((round(time.monotonic() - began), round(rss_mb(console.pid), 1),
                            load_average()))
         finally:
@@ -115,23 +139,27 @@ def soak(benches: int, processes: int, viewers: int, minutes: float, every: floa
                     p.wait(30)
                 except subprocess.TimeoutExpired:
                     p.kill()
-    return report(benches, processes, viewers, minutes, counts, got, memory, cpu_pct)
+    return report(benches, processes, viewers, minutes, counts, expected, got, memory,
+                  cpu_pct)
 
 
-def report(benches, processes, viewers, minutes, counts, got, memory, cpu_pct) -> dict:
+def report(benches, processes, viewers, minutes, counts, expected, got, memory,
+           cpu_pct) -> dict:
     from pt326_control.console.hub import ConsoleHub
 
     span = ConsoleHub().span_s  # each bench's samples the console keeps (sample time, s)
     full = [m for t, m, _ in memory if t >= span + 30.0]
-    lost = {ns: counts[ns] - got[ns] for ns in counts}
-    total, total_lost = sum(counts.values()), sum(lost.values())
+    lost = {ns: expected[ns] - got[ns] for ns in expected}
+    total, total_lost = sum(expected.values()), sum(lost.values())
     steady = [m for _, m, _ in memory[1:]] or [memory[0][1]]
     md = [f"Soak: {benches} real-time simulated benches at 10 Hz in {processes} processes, the "
           f"`console` in its own, {viewers} headless chromium on the fleet page, "
           f"{minutes:g} min.", "",
-          f"Samples: the drivers took {total}, the console's hub received {sum(got.values())}: "
-          f"{total_lost} lost ({sum(v > 0 for v in lost.values())} benches with a loss; "
-          f"largest {max(lost.values(), default=0)}). The console's CPU over the soak: "
+          f"Samples: the drivers took {sum(counts.values())}; from each bench's first sample "
+          f"in the console on, {total} were published and the console's hub received "
+          f"{sum(got.values())}: {total_lost} lost ({sum(v != 0 for v in lost.values())} "
+          f"benches with a difference; largest {max(lost.values(), default=0)}). "
+          "The console's CPU over the soak: "
           f"{cpu_pct:.1f} % of a core.", "",
           "| time (s) | console RSS (MB) | load average (1, 5, 15 min) |", "|---|---|---|",
           *[f"| {t} | {m:.1f} | {load} |" for t, m, load in memory], "",
@@ -145,7 +173,8 @@ def report(benches, processes, viewers, minutes, counts, got, memory, cpu_pct) -
                                 "run it for at least "
                                 f"{(span + 300) / 60:.0f} minutes to see the plateau."),
           "", C.LOAD_NOTE, "", C.machine_line(C.machine())]
-    return {"name": "fleet_soak", "counts": counts, "received": got, "lost": lost,
+    return {"name": "fleet_soak", "counts": counts, "expected": expected, "received": got,
+            "lost": lost,
             "memory": memory, "cpu_pct": cpu_pct, "markdown": "\n".join(md)}
 
 

@@ -6,6 +6,7 @@ absolute, built from the bench's namespace, so one console node serves many benc
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
@@ -22,6 +23,13 @@ from pt326_driver.ros.node_tools import publisher, subscription
 #: The loop's parameters the page shows (it sets form); the active law's own come from the
 #: law's schema (``controls.law_schema``).
 SHOWN_PARAMETERS = ("form", "setpoint_limits")
+
+
+#: The console's own queue for a bench's temperature: 5 s of samples at 10 Hz, so a console
+#: whose executor falls behind for a moment (a loaded PC, thirty benches) drops none; the
+#: topic's keep-last 10 is 1 s. Depth is not a QoS the publisher must match.
+TEMPERATURE = dataclasses.replace(topics.TEMPERATURE,
+                                  qos=dataclasses.replace(topics.TEMPERATURE.qos, depth=50))
 
 
 def no_events(kind=SubscriptionEventCallbacks):
@@ -42,7 +50,7 @@ class BenchLink:
         self.setpoint_pub = publisher(node, topics.SETPOINT, topics.SETPOINT.in_namespace(ns),
                                       event_callbacks=no_events(PublisherEventCallbacks))
 
-        self.subscriptions = [self._sub(topics.TEMPERATURE, self._on_temperature)]
+        self.subscriptions = [self._sub(TEMPERATURE, self._on_temperature)]
         self.full = False  # the four topics of the bench view, beside the temperature
         self._view_subscriptions: list = []
         self.set_full(True)
