@@ -6,6 +6,7 @@ absolute, built from the bench's namespace, so one console node serves many benc
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
@@ -14,6 +15,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import Temperature
 from std_srvs.srv import SetBool, Trigger
 
+from pt326_control.console.fleet import TILE_POINT_S
 from pt326_control.console.hub import ConsoleHub
 from pt326_driver.ros import topics
 from pt326_driver.ros.node_tools import publisher, subscription
@@ -21,6 +23,13 @@ from pt326_driver.ros.node_tools import publisher, subscription
 #: The loop's parameters the page shows (it sets form); the active law's own come from the
 #: law's schema (``controls.law_schema``).
 SHOWN_PARAMETERS = ("form", "setpoint_limits")
+
+
+#: The console's own queue for a bench's temperature: 5 s of samples at 10 Hz, so a console
+#: whose executor falls behind for a moment (a loaded PC, thirty benches) drops none; the
+#: topic's keep-last 10 is 1 s. Depth is not a QoS the publisher must match.
+TEMPERATURE = dataclasses.replace(topics.TEMPERATURE,
+                                  qos=dataclasses.replace(topics.TEMPERATURE.qos, depth=50))
 
 
 def no_events(kind=SubscriptionEventCallbacks):
@@ -41,21 +50,24 @@ class BenchLink:
         self.setpoint_pub = publisher(node, topics.SETPOINT, topics.SETPOINT.in_namespace(ns),
                                       event_callbacks=no_events(PublisherEventCallbacks))
 
-        self.subscriptions = [self._sub(topics.TEMPERATURE, self._on_temperature)]
+        self.subscriptions = [self._sub(TEMPERATURE, self._on_temperature)]
         self.full = False  # the four topics of the bench view, beside the temperature
         self._view_subscriptions: list = []
         self.set_full(True)
-        self.parameters = AsyncParameterClient(node, self.controller_name)
-        # the driver's service is becoming private (<ns>/driver/reset_trip): prefer that one
-        self.reset_clients = [node.create_client(Trigger, absolute(ns, "driver/reset_trip")),
-                              node.create_client(Trigger, absolute(ns, "reset_trip"))]
-        self.hold_client = node.create_client(SetBool, absolute(ns, "driver/hold_heater_off"))
+        # the service clients are made on first use: a lab of thirty benches nobody opens or
+        # resets then costs the console (and every bench's participant, which must match
+        # them) no 30 x 8 clients, 16 DDS endpoints a bench
+        self._parameters: AsyncParameterClient | None = None
+        self._reset_clients: list | None = None
+        self._hold_client = None
+        self.clients_made_at: dict[str, float] = {}  # a control's kind -> monotonic
         self.profile = None  # a ProfileRun the console follows for this bench
         self.form_choices: list[str] | None = None
         self.parameters_known = False
         self.recorder = None
         self.recording_dir = None
         self.recording_setpoint: float | None = None
+        self._tile_slot: int | None = None  # the TILE_POINT_S slot of the last sample's time
 
     def _sub(self, topic, callback):
         return subscription(self.node, topic, callback, topic.in_namespace(self.namespace),
@@ -91,19 +103,65 @@ class BenchLink:
 
     def _on_temperature(self, msg: Temperature) -> None:
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        self._update(lambda s: s.on_temperature(t, msg.temperature, time.time()))
+        # wake the server when a sample starts a new tile-point slot (one in TILE_POINT_S of
+        # sample time): a fleet frame then goes out as soon as its period allows, instead of
+        # at the server's idle timeout; the other samples wait for it (no wake, no cost)
+        slot = int(t // TILE_POINT_S)
+        wake, self._tile_slot = slot != self._tile_slot, slot
+        self._update(lambda s: s.on_temperature(t, msg.temperature, time.time()), wake)
+
+    @property
+    def parameters(self) -> AsyncParameterClient:
+        """The controller's parameter services (made on first use)."""
+        if self._parameters is None:
+            self._parameters = AsyncParameterClient(self.node, self.controller_name)
+            self.clients_made_at["parameters"] = time.monotonic()
+        return self._parameters
 
     def reset_client(self):
-        """The driver's reset_trip service that is up (the private name first), or None."""
-        for client in self.reset_clients:
+        """The driver's reset_trip service that is up (the private name first), or None;
+        the clients are made on first use."""
+        if self._reset_clients is None:
+            # the driver's service is becoming private (<ns>/driver/reset_trip): prefer it
+            ns = self.namespace
+            self._reset_clients = [
+                self.node.create_client(Trigger, absolute(ns, "driver/reset_trip")),
+                self.node.create_client(Trigger, absolute(ns, "reset_trip"))]
+            self.clients_made_at["reset_trip"] = time.monotonic()
+        for client in self._reset_clients:
             if client.service_is_ready():
                 return client
         return None
+
+    @property
+    def hold_client(self):
+        """The driver's ``hold_heater_off`` service (made on first use)."""
+        if self._hold_client is None:
+            self._hold_client = self.node.create_client(
+                SetBool, absolute(self.namespace, "driver/hold_heater_off"))
+            self.clients_made_at["heater_off"] = time.monotonic()
+        return self._hold_client
+
+    def ready_for(self, kind: str) -> bool:
+        """Whether a control of ``kind`` has its service up (True for those without one)."""
+        if kind == "parameters":
+            return self.parameters.services_are_ready()
+        if kind == "reset_trip":
+            return self.reset_client() is not None
+        if kind == "heater_off":
+            return self.hold_client.service_is_ready()
+        return True
+
+    def new_clients(self, kind: str, within_s: float) -> bool:
+        """The clients for ``kind`` were made less than ``within_s`` ago (still matching)."""
+        made = self.clients_made_at.get(kind)
+        return made is not None and time.monotonic() - made < within_s
 
     def destroy(self) -> None:
         self.set_full(False)
         for s in self.subscriptions:
             self.node.destroy_subscription(s)
-        for c in [*self.reset_clients, self.hold_client]:
+        for c in [*(self._reset_clients or []), *([self._hold_client] if self._hold_client
+                                                  else [])]:
             self.node.destroy_client(c)
         self.node.destroy_publisher(self.setpoint_pub)
