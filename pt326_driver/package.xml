@@ -16,7 +16,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>pt326_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <!-- Also needed, from PyPI (no rosdep key; pinned in requirements.txt): rosbags, hidapi -->
+  <!-- Also needed, from PyPI (no rosdep key; pinned in requirements.txt): rosbags, mcap, hidapi -->
 
   <test_depend>python3-pytest</test_depend>
 

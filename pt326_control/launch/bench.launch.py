@@ -44,8 +44,11 @@ from launch_ros.substitutions import FindPackageShare
 from pt326_driver.ros.orderly_stop import driver_exit_line
 
 
-def _bench_down(event, _context):
-    """The driver exited: one line saying why, and the whole bench stops."""
+def _bench_down(event, context):
+    """The driver exited: one line saying why, and the whole bench stops. Not when the launch
+    is already stopping (Ctrl-C): the driver's exit is then the stop, not its cause."""
+    if context.is_shutdown:
+        return None
     line = driver_exit_line(event.returncode)
     # the Shutdown event itself: launch's Shutdown action would add a line of its own
     # ("process[driver-1] was required: shutting down launched system")
