@@ -43,6 +43,7 @@ import numpy as np
 from pt326_control.setpoint_profile import (
     PAPER_EXPERIMENT_SETPOINTS,
     SetpointProfile,
+    paper_experiment,
 )
 from pt326_driver.bench.backends.simulated import PARAMETERS as SIM_PARAMETERS
 from pt326_driver.bench.backends.simulated import backend_from_parameters
@@ -50,19 +51,28 @@ from pt326_driver.bench.calibration import Calibration
 from pt326_driver.bench.interlocks import InterlockConfig
 from pt326_driver.ros.params_files import ParamsFileError, node_values, read_params_file
 from pt326_identification.cli_support import InputError, rounded, run_command, write_yaml
-from pt326_identification.commissioning.deploy import with_identified_model
+from pt326_identification.commissioning import report_page
+from pt326_identification.commissioning.deploy import complete_params, with_identified_model
 from pt326_identification.commissioning.experiment import (
     paper_prior,
     run_identification_experiment,
     scaled_prior,
 )
 from pt326_identification.commissioning.open_loop import run_schedule
+from pt326_identification.commissioning.tuning_phase import tune_on_twin
+from pt326_identification.commissioning.verification import (
+    REST_TIME_CONSTANTS,
+    VerificationInterrupted,
+    verify,
+)
 from pt326_identification.identification.heater_derived import (
     predictive_parameters,
     region_models,
     twin_params,
 )
 from pt326_identification.identification.heater_fit import fit_heater_model
+from pt326_identification.tuning.tuner import law_parameters
+from pt326_identification.tuning.twin_tuner import config_of
 from pt326_sim.plant_file import PlantFileError, read_plant_file, write_plant_file
 
 TS = 0.1
@@ -70,7 +80,8 @@ REST_CHECK_S = 5.0
 REST_SLOPE = 0.05  # degC/s: steadier than this is at rest
 PLAUSIBLE_REST = (5.0, 45.0)  # degC: a PT326 at rest with the heater off
 REACH_MARGIN = 1.0  # degC above the profile's top the heater must reach
-PHASES = ("pre-checks", "experiment", "identification", "twin")
+PHASES = ("pre-checks", "experiment", "identification", "twin", "tuning", "verification",
+          "deploy", "report")
 
 
 class Interrupted(Exception):
@@ -107,12 +118,6 @@ class Progress:
         if self.live:
             print(file=self.stream)
         print(f"  {text}", file=self.stream, flush=True)
-
-
-def tune_on_twin(twin, models: dict, params: dict) -> dict | None:
-    """Phase 5, the seam: tuning on the twin through the controller registry's tuner
-    interface (not yet in the registry). None: not run."""
-    return None
 
 
 # ---- the bench --------------------------------------------------------------------------------
@@ -194,6 +199,12 @@ class Bench:
     def phase(self) -> None:
         """A new phase: its progress times start at zero."""
         self._t0 = self.now
+
+    def record_run(self, run) -> None:
+        """A closed-loop run on this bench (verification) joins the record."""
+        start = self.now
+        for t, u, y in zip(run.t, run.applied, run.temperature):
+            self._on_sample(start + t, float(u), float(y))
 
     def write_csv(self, path: Path) -> None:
         with path.open("w", newline="") as f:
@@ -365,10 +376,9 @@ def commission(args, progress: Progress) -> dict:
                           "predictive's map, time constants, lags); gains as they were, not "
                           "tuned yet\nclosed_loop_experiment --params-file this")
         result["phases"]["twin"]["params_file"] = str(out / "params_model.yaml")
-        result["phases"]["tuning"] = tune_on_twin(twin, models, data) or {
-            "run": False, "why": "tuning on the twin needs the controller registry's tuner "
-                                 "interface (issue 20, phase 5): not yet"}
-        result["status"] = "identified"
+        late_phases(args, bench, progress, out, result, twin, models, data, sim,
+                    interlock, calibration, e)
+        result["status"] = "commissioned"
     except Interrupted:
         result["status"] = "interrupted"
         progress.say("interrupted (Ctrl-C): heater at 0 V")
@@ -376,12 +386,83 @@ def commission(args, progress: Progress) -> dict:
         result["status"] = "refused"
         result["reason"] = str(exc)
         raise
+    except Exception as exc:  # a fault: the heater off, the record kept, one line
+        result["status"] = "fault"
+        result["reason"] = f"{type(exc).__name__}: {exc}"
+        raise InputError(f"commission stopped by a fault in phase {progress.phase}: "
+                         f"{type(exc).__name__}: {exc} (heater at 0 V; recorded: "
+                         f"{out / 'experiment.csv'}, {out / 'commission.json'})") from None
     finally:
+        backend.write_output(0.0)
+        result["phase_reached"] = progress.phase
         bench.write_csv(out / "experiment.csv")
         result["experiment_csv"] = str(out / "experiment.csv")
         result["bench_time_s"] = bench.now
         (out / "commission.json").write_text(json.dumps(_plain(result), indent=1) + "\n")
+        if not (out / "report.html").exists():
+            _write_report(out, result, None, None, "")
     return result
+
+
+def late_phases(args, bench, progress, out, result, twin, models, data, sim, interlock,
+                calibration, e) -> None:
+    """Phases 5-8: tuning on the twin, verification on the bench, deploy, the report."""
+    ph = result["phases"]
+    progress.begin(4)
+    tuning = tune_on_twin(twin, models, data, args.setpoints, paper_experiment(),
+                          progress.say)
+    ph["tuning"] = {k: v for k, v in tuning.items()}
+    rest = REST_TIME_CONSTANTS * float(models["predictive"]["model_time_constants"][0])
+    progress.begin(5, 2 * (rest + 40.0 * len(args.setpoints)))
+    bench.phase()
+    try:
+        ver = verify(bench, twin, {"new": tuning["values"], "old": tuning["old_values"]},
+                     args.setpoints, [_bound(b) for b in tuning["bound"]], rest)
+    except VerificationInterrupted:
+        raise Interrupted() from None
+    for name, r in ver["runs"].items():
+        progress.say(f"{name} parameters on the bench: worst step at "
+                     f"{r['measured_score']:.2f} of the goals (predicted "
+                     f"{r['predicted_score']:.2f})")
+    progress.say(f"kept: {ver['kept']} ({ver['why']})")
+    runs = ver["runs"]
+    ph["verification"] = {**ver, "runs": {n: {k: v for k, v in r.items()
+                                              if k not in ("run", "predicted_run")}
+                                          for n, r in runs.items()}}
+    progress.begin(6)
+    values = tuning["values"] if ver["kept"] == "new" else tuning["old_values"]
+    section = law_parameters(config_of(values), values["form"])
+    sim_values = {k: v for k, v in sim.items()  # a NaN or empty value is the default's
+                  if v not in (None, "") and not (isinstance(v, float) and math.isnan(v))}
+    params = complete_params(data, section, sim_values, interlock, calibration)
+    path = write_yaml(out / "params.yaml", _plain(params),
+                      header="The complete params file commission deployed (driver, "
+                             f"calibration, controller: the {ver['kept']} parameters)\n"
+                             "closed_loop_experiment --params-file this; ros2 launch "
+                             "pt326_control bench.launch.py params_file:=this")
+    ph["deploy"] = {"params_file": str(path), "kept": ver["kept"]}
+    progress.say(f"deployed: {path}")
+    progress.begin(7)
+    ph["report"] = {"html": str(out / "report.html")}
+    result["status"] = "commissioned"
+    result["bench_time_s"] = bench.now
+    _write_report(out, result, e, runs, Path(path).read_text())
+
+
+def _bound(d: dict):
+    from pt326_control.minimum_time import BoundStep
+
+    return BoundStep(**d)
+
+
+def _write_report(out: Path, result: dict, e, runs, deployed_text: str) -> None:
+    figures = {}
+    if e is not None:
+        figures["experiment"] = report_page.experiment_figure(
+            np.arange(len(e.y)) * TS, e.u, e.y, e.fit.y_hat)
+    if runs:
+        figures["verification"] = report_page.verification_figure(runs)
+    (out / "report.html").write_text(report_page.page(_plain(result), figures, deployed_text))
 
 
 def _plain(v):
@@ -412,8 +493,9 @@ def main(argv=None) -> int:
             print(f"stopped at {result['bench_time_s']:.1f} s of bench time; recorded: "
                   f"{out / 'experiment.csv'}, {out / 'commission.json'}")
             return 130
-        print(f"commissioned in {result['bench_time_s']:.0f} s of bench time: "
-              f"{out / 'twin.yaml'}, {out / 'models.yaml'}, {out / 'commission.json'}")
+        print(f"commissioned in {result['bench_time_s']:.0f} s of bench time: deployed "
+              f"{out / 'params.yaml'} ({result['phases']['deploy']['kept']} parameters); "
+              f"report {out / 'report.html'}, {out / 'commission.json'}")
         return 0
 
     return run_command(body)

@@ -35,3 +35,40 @@ def with_identified_model(data: dict | None, model_values: dict) -> dict:
             params = {"form": "predictive", **params}
         out = {SECTION: {"ros__parameters": params}, **out}
     return out
+
+
+def complete_params(data: dict | None, controller: dict, sim: dict, interlock,
+                    calibration) -> dict:
+    """Phase 7: a complete params file (``/**/node:`` keys): the user's file (or none) with
+    the driver's bench and limits, the calibration (driver and calibration node equal), the
+    controller's complete section (``controller``: the ``/**/switching_pi`` section
+    ``tuner.law_parameters`` wrote) without the values the ``/**`` section sets once
+    (``sample_time``, ``output_limits``), and that section. Everything else as it was."""
+    out = copy.deepcopy(data or {})
+    coefficients = [float(c) for c in calibration.coefficients]
+
+    def section(name: str) -> dict:
+        for key in out:
+            if str(key) in (name, f"/{name}", f"/**/{name}"):
+                return out[key].setdefault("ros__parameters", {})
+        out[f"/**/{name}"] = {"ros__parameters": {}}
+        return out[f"/**/{name}"]["ros__parameters"]
+
+    driver = section("driver")
+    driver.setdefault("backend", "simulated")
+    driver["trip_temperature"] = float(interlock.trip_temperature)
+    driver["trip_reset_margin"] = float(interlock.reset_margin)
+    driver["calibration_coefficients"] = coefficients
+    if driver["backend"] == "simulated":
+        given = driver.get("sim") if isinstance(driver.get("sim"), dict) else {}
+        driver["sim"] = {**given, **{k: v for k, v in sim.items() if v not in (None, "")}}
+    section("calibration")["coefficients"] = coefficients
+    values = dict(next(iter(controller.values()))["ros__parameters"])
+    shared = {k: values.pop(k) for k in ("sample_time", "output_limits") if k in values}
+    control = section("switching_pi")
+    control.clear()
+    control.update(values)
+    root = out.pop("/**", None) or {"ros__parameters": {}}
+    root.setdefault("ros__parameters", {}).update(shared)
+    out["/**"] = root  # last: rcl applies sections in the order their keys first appear
+    return out

@@ -151,6 +151,7 @@ class TuningResult:
     ratios: dict = field(default_factory=dict)
     where: str = "simulated bench"
     form: str = DESIGN_FORM  # the controller law the gains were checked with
+    details: object | None = None  # a tuner's own account (the twin search's TwinTuning)
 
     @property
     def met(self) -> bool:

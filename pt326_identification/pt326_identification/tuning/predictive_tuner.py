@@ -16,6 +16,10 @@ Kept simple and honest, for commissioning to improve on:
   predictor is given the regions' mean theta as ``transport_delay`` and no separate
   ``sensor_lag`` (0);
 * everything else (learning, brake, filter): the law's defaults.
+
+A request with a digital twin (commissioning, ``tune --twin``) is tuned on the twin instead:
+:mod:`.twin_tuner` (the gains and the brake searched in closed loop against the twin's
+minimum-time bound, with margin for its uncertainty and for noise).
 """
 
 from __future__ import annotations
@@ -73,7 +77,22 @@ def predictive_config(models: ModelsFile, base: SwitchingPIConfig) -> Predictive
                           f"config: {exc}") from None
 
 
+def tune_on_twin(request: TuneRequest) -> TuningResult:
+    """Form predictive tuned on ``request.twin`` (:mod:`.twin_tuner`)."""
+    from pt326_identification.tuning import twin_tuner
+
+    found = twin_tuner.search(request.twin, request.base_values, request.setpoints,
+                              request.uncertainty or twin_tuner.Uncertainty())
+    problems = [] if found.met else [
+        f"on the twin the best parameters reach {found.score:.2f} of the goals (1 = at them; "
+        "worst step, worst of the perturbed twins and seeds)"]
+    return TuningResult([], problems, None, twin_tuner.config_of(found.values), {}, "twin",
+                        FORM, found)
+
+
 def tune_predictive(request: TuneRequest) -> TuningResult:
+    if request.twin is not None:
+        return tune_on_twin(request)
     if not request.feedforward or not feedforward_map(request.models.regions)[0]:
         predictive_config(request.models, SwitchingPIConfig())  # refused: no map
     positional = tune_switching(request.for_form("positional"))

@@ -4,11 +4,16 @@ The :mod:`.tuner` interface; no ROS."""
 
 from __future__ import annotations
 
+from pt326_identification.tuning.models_check import TuningError
 from pt326_identification.tuning.pi_design import TuningResult, tune
 from pt326_identification.tuning.tuner import TuneRequest
 
 
 def tune_switching(request: TuneRequest) -> TuningResult:
     models = request.models
+    if models is None:
+        raise TuningError(f"form {request.form} is tuned from region models (tune MODELS "
+                          f"--form {request.form}: eq. (2)'s regions, as commission writes "
+                          "them in region_models.yaml), not on a twin")
     return tune(models.regions, models.bounds, request.spec, request.check,
                 request.controller())

@@ -4,7 +4,8 @@ A law that is tunable names its tuner in its class (``Controller.tuner = "module
 ``pt326_control.controllers``); the registry finds it (``tuner_of(form)``). A tuner is a
 function ``(TuneRequest) -> TuningResult``:
 
-* :class:`TuneRequest`: the models ``identify`` wrote (:class:`~.models_check.ModelsFile`),
+* :class:`TuneRequest`: the models ``identify`` wrote (:class:`~.models_check.ModelsFile`; or
+  a digital twin, ``twin``),
   the specification, where the closed-loop check runs (:class:`~.pi_design.PlantCheck`, None:
   linear only), the law's name and the loop's settings (actuator limits, hysteresis, whether
   to use the steady-state map);
@@ -36,13 +37,21 @@ NODE = "switching_pi"
 class TuneRequest:
     """Everything a tuner is given (see the module)."""
 
-    models: ModelsFile
+    models: ModelsFile | None
     spec: Specification
     check: PlantCheck | None
     form: str
     output_limits: tuple[float, float]
     hysteresis: float
     feedforward: bool = True
+    #: tuning on a digital twin (commissioning, ``tune --twin``): the twin (a PlantParams),
+    #: the complete controller values to start from (the identified model in them), the
+    #: twin's uncertainty (``twin_tuner.Uncertainty``) and the profile's setpoints; a tuner
+    #: that cannot tune on a twin refuses such a request
+    twin: object | None = None
+    base_values: dict | None = None
+    uncertainty: object | None = None
+    setpoints: tuple[float, ...] = ()
 
     def controller(self) -> dict:
         """The loop's settings as the switching design takes them."""
