@@ -1,118 +1,160 @@
-"""What the identified model alone does for the main job's law, before any tuning.
+"""Issue 20's goals: commission once, then the main job with the deployed params file.
 
-For each named plant (``pt326_sim.units``): commission's identification experiment and fit
-on the simulated bench (noise seed 0), then the main job (params/pt326.yaml's law, form
-``predictive``, the paper's gains) run twice on the same plant with another noise seed (1):
-with the shipped plant model (the paper's eq. 2 and staircase) and with the identified one
-(``heater_derived.predictive_parameters``: feedforward map, ``model_time_constants``,
-``sensor_lag``, ``transport_delay``); per step, rise / 2 % settling as multiples of the
-minimum-time bound (``bench/minimum_time_bound.py``) and the overshoot, over noise seeds
-1..``--seeds``: per step, in how many seeds every goal is met. Issue 20's goals: rise <=
-1.1x, settling <= 1.25x, overshoot <= 1 %, in at least 9 of 10 seeds. ``--family N``: also
-N random units of the family (their bound is computed here, about a minute each). No gain
-is tuned here (that is the commissioning's tuning phase, still to come): this isolates what
-the model is worth.
+For each unit (the three named plants of ``pt326_sim.units`` and ``--family N`` random units
+of ``unit_family(N, 0)``): ``commission --plant-file UNIT --seed 0`` on the simulated bench in
+lock-step (its wall time measured), then the main job's law with the deployed
+``params.yaml``'s controller section on the same unit (``closed_loop.simulate``, the main
+job's profile 35/45/55/45/35 degC x 100 s) with noise seeds 1..``--seeds`` (never the
+commissioning's 0). Per step: rise / 2 % settling as multiples of the unit's own minimum-time
+bound (``pt326_control.minimum_time``) and the overshoot. Goals: every step rise <= 1.1x,
+settling <= 1.25x, overshoot <= 1 % in at least 9 of 10 seeds; no step of the family worse
+than 1.5x settling or 2 % overshoot; on the default plant the commissioned law's IAE per step
+within 3 % of params/pt326.yaml's (same seeds); the whole commission <= 30 s wall.
 
-    .venv/bin/python bench/commissioning_quality.py [--bound-cache FILE] [--seeds 10]
-        [--family N]
+Parallel-safe (``--jobs``: one process per unit, each in its own temporary directory).
+
+    .venv/bin/python bench/commissioning_quality.py [--family 20] [--seeds 10] [--jobs 2]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import math
 import sys
-from dataclasses import fields
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from commissioning_accuracy import TS
-from control_quality import bounds, make, metrics, misses, with_ratios
-from minimum_time_bound import minimum_time_response
+from control_quality import main_job_values
 
+from pt326_control import controllers
 from pt326_control.closed_loop import simulate
-from pt326_control.setpoint_profile import SetpointProfile, paper_experiment
+from pt326_control.minimum_time import minimum_time_bound
+from pt326_control.setpoint_profile import paper_experiment
 from pt326_driver.bench.backends.simulated import SimulatedBackend
-from pt326_identification.commissioning.experiment import run_identification_experiment
-from pt326_identification.commissioning.open_loop import run_schedule
-from pt326_identification.identification.heater_derived import predictive_parameters
+from pt326_driver.ros.params_files import node_values, read_params_file
+from pt326_identification.tuning.twin_tuner import GOALS, controller_values, step_rows
 from pt326_sim.plant import PT326Plant
+from pt326_sim.plant_file import write_plant_file
 from pt326_sim.units import NAMED_UNITS, unit_family
 
 import _common  # noqa: F401  (the packages on the path)
 
-RUN_SEED = 1
-
-
-def identified(unit) -> dict:
-    backend = SimulatedBackend(PT326Plant(unit, seed=0))
-
-    def run(levels, durations):
-        r = run_schedule(backend, SetpointProfile.from_steps(levels, durations), TS)
-        return r.applied, r.temperature
-
-    e = run_identification_experiment(run, unit.ambient_temperature)
-    values = predictive_parameters(e.fit.model)
-    values.pop("use_feedforward")
-    return values
-
-
-def cells(rows) -> str:
-    return " | ".join(f"x{m['rise_ratio'] or 0:.2f} / x{m['settling_ratio'] or 0:.2f} / "
-                      f"{m['overshoot_pct'] or 0:.2f} %" for m in rows)
-
-
-def step_misses(m) -> bool:
-    return bool(misses([m]))
-
-
-def seeds_row(unit, changes, bound, seeds) -> dict:
-    """Over the noise seeds: per step, the seeds meeting every goal; the worst ratios."""
-    met = None
-    worst = {"settling": 0.0, "overshoot": 0.0, "rise": 0.0}
-    for seed in seeds:
-        run = simulate(SimulatedBackend(PT326Plant(unit, seed=seed)), make("ours", **changes),
-                       PROFILE)
-        rows = with_ratios(metrics(run, PROFILE), bound)
-        ok = [not step_misses(m) for m in rows]
-        met = ok if met is None else [a + b for a, b in zip(met, ok)]
-        for m in rows:
-            worst["settling"] = max(worst["settling"], m["settling_ratio"] or math.inf)
-            worst["rise"] = max(worst["rise"], m["rise_ratio"] or math.inf)
-            worst["overshoot"] = max(worst["overshoot"], m["overshoot_pct"] or 0.0)
-    return {"met": met, **worst}
-
-
 PROFILE = paper_experiment()
+FAMILY_LIMITS = {"settling": 1.5, "overshoot_pct": 2.0}
+IAE_TOLERANCE = 0.03
+
+
+def step_ok(m: dict) -> bool:
+    return (m["rise_ratio"] is not None and m["rise_ratio"] <= GOALS["rise"]
+            and m["settling_ratio"] is not None and m["settling_ratio"] <= GOALS["settling"]
+            and m["overshoot_pct"] is not None and m["overshoot_pct"] <= GOALS["overshoot_pct"])
+
+
+def seeds_runs(unit, values: dict, bound, seeds) -> list[list[dict]]:
+    out = []
+    for seed in seeds:
+        run = simulate(SimulatedBackend(PT326Plant(unit, seed=seed)),
+                       controllers.make_controller(values["form"], values), PROFILE)
+        out.append(step_rows(run, PROFILE, bound))
+    return out
+
+
+def commission_unit(key: str, unit, seeds: tuple[int, ...], compare_hand_set: bool) -> dict:
+    from pt326_identification.commissioning import commission
+
+    bound = minimum_time_bound(unit, PROFILE)
+    with tempfile.TemporaryDirectory() as tmp:
+        plant_file = write_plant_file(Path(tmp) / "unit.yaml", unit)
+        t0 = time.perf_counter()
+        with contextlib.redirect_stdout(io.StringIO()):
+            code = commission.main(["--output-dir", str(Path(tmp) / "c"), "--plant-file",
+                                    str(plant_file), "--seed", "0"])
+        wall = time.perf_counter() - t0
+        if code != 0:
+            return {"key": key, "error": f"commission exit {code}", "wall_s": wall}
+        data = read_params_file(Path(tmp) / "c" / "params.yaml")
+    values = controller_values(node_values(data, "switching_pi"), {})
+    runs = seeds_runs(unit, values, bound, seeds)
+    met = [sum(step_ok(r[i]) for r in runs) for i in range(len(bound))]
+    flat = [m for r in runs for m in r]
+    row = {"key": key, "wall_s": wall, "met": met,
+           "worst_rise": max(m["rise_ratio"] or math.inf for m in flat),
+           "worst_settling": max(m["settling_ratio"] or math.inf for m in flat),
+           "worst_overshoot": max(m["overshoot_pct"] or 0.0 for m in flat),
+           "brake_lookahead": values["brake_lookahead"], "kp": values["kp"]}
+    if compare_hand_set:
+        hand = seeds_runs(unit, main_job_values(), bound, seeds)
+        row["iae_ratio"] = [sum(r[i]["iae_degC_s"] for r in runs)
+                            / sum(r[i]["iae_degC_s"] for r in hand) for i in range(len(bound))]
+    return row
+
+
+def _fmt_row(r: dict, seeds: int) -> str:
+    if "error" in r:
+        return f"| {r['key']} | {r['error']} | | | | | {r['wall_s']:.1f} |"
+    good = sum(1 for v in r["met"] if v >= 0.9 * seeds)
+    return (f"| {r['key']} | {' / '.join(str(v) for v in r['met'])} | {good} of "
+            f"{len(r['met'])} | {r['worst_rise']:.2f} | {r['worst_settling']:.2f} | "
+            f"{r['worst_overshoot']:.2f} | {r['wall_s']:.1f} |")
+
+
+def run(quick: bool = False, family: int | None = None, seeds: int | None = None,
+        jobs: int = 1) -> dict:
+    family = (2 if quick else 20) if family is None else family
+    seeds = (3 if quick else 10) if seeds is None else seeds
+    seed_list = tuple(range(1, seeds + 1))
+    units = [(u.key, u.params, u.key == "default") for u in NAMED_UNITS]
+    units += [(f"unit {i + 1}", u, False) for i, u in enumerate(unit_family(family, 0))]
+    t0 = time.perf_counter()
+    if jobs > 1:
+        with ProcessPoolExecutor(jobs) as pool:
+            rows = list(pool.map(commission_unit, [k for k, _, _ in units],
+                                 [u for _, u, _ in units], [seed_list] * len(units),
+                                 [c for _, _, c in units]))
+    else:
+        rows = [commission_unit(k, u, seed_list, c) for k, u, c in units]
+    lines = [f"Command: `.venv/bin/python bench/commissioning_quality.py --family {family} "
+             f"--seeds {seeds} --jobs {jobs}`; {time.perf_counter() - t0:.0f} s.", "",
+             "Per unit: commission once (noise seed 0, lock-step), then the main job with "
+             "the deployed params.yaml on the same unit, noise seeds "
+             f"1-{seeds}. Goals per step: rise <= {GOALS['rise']}x, settling <= "
+             f"{GOALS['settling']}x the unit's minimum-time bound, overshoot <= "
+             f"{GOALS['overshoot_pct']} %, in >= 90 % of the seeds.", "",
+             f"| unit | seeds (of {seeds}) meeting every goal, per step | steps in >= 90 % | "
+             "worst rise x | worst settling x | worst overshoot % | commission wall s |",
+             "|---|---|---|---|---|---|---|"]
+    lines += [_fmt_row(r, seeds) for r in rows]
+    ok = [r for r in rows if "error" not in r]
+    steps_met = sum(sum(1 for v in r["met"] if v >= 0.9 * seeds) for r in ok)
+    fam = [r for r in ok if r["key"].startswith("unit")]
+    lines += ["", f"Steps meeting the goals in >= 90 % of seeds: {steps_met} of "
+              f"{5 * len(ok)}; family worst settling "
+              f"{max((r['worst_settling'] for r in fam), default=0):.2f}x (limit "
+              f"{FAMILY_LIMITS['settling']}), worst overshoot "
+              f"{max((r['worst_overshoot'] for r in fam), default=0):.2f} % (limit "
+              f"{FAMILY_LIMITS['overshoot_pct']}); commission wall time "
+              f"{min(r['wall_s'] for r in rows):.1f}-{max(r['wall_s'] for r in rows):.1f} s "
+              f"(goal 30 s; {jobs} job(s) on a shared machine)."]
+    default = next((r for r in ok if "iae_ratio" in r), None)
+    if default:
+        lines.append("Default plant, the commissioned law's IAE per step / params/pt326.yaml's "
+                     "(same seeds; goal <= 1.03): "
+                     + ", ".join(f"{v:.3f}" for v in default["iae_ratio"]))
+    return {"rows": rows, "markdown": "\n".join(lines)}
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--bound-cache", type=Path)
     p.add_argument("--seeds", type=int, default=10, help="noise seeds 1..N (default 10)")
-    p.add_argument("--family", type=int, default=0, help="also this many random units")
+    p.add_argument("--family", type=int, default=20, help="random units (default 20)")
+    p.add_argument("--jobs", type=int, default=1, help="processes (default 1)")
     args = p.parse_args(argv)
-    bound = bounds(PROFILE, args.bound_cache)
-    units = [(u.key, u.params, bound[u.label]) for u in NAMED_UNITS]
-    for i, unit in enumerate(unit_family(args.family, 0)):
-        overrides = {f.name: getattr(unit, f.name) for f in fields(unit)
-                     if f.name not in ("noise_base", "noise_per_degree")}  # the bound's: off
-        units.append((f"unit {i + 1}", unit, [s.as_dict() for s in
-                                              minimum_time_response(overrides, PROFILE)["steps"]]))
-    seeds = range(1, args.seeds + 1)
-    lines = [f"| plant | model | seeds (of {args.seeds}) meeting every goal, per step | "
-             "steps in >= 90 % of seeds | worst rise x | worst settling x | worst overshoot % |",
-             "|---|---|---|---|---|---|---|"]
-    for key, unit, unit_bound in units:
-        for name, changes in (("shipped", {}), ("identified", identified(unit))):
-            r = seeds_row(unit, changes, unit_bound, seeds)
-            good = sum(1 for v in r["met"] if v >= 0.9 * args.seeds)
-            lines.append(f"| {key} | {name} | {' / '.join(str(v) for v in r['met'])} | "
-                         f"{good} of {len(r['met'])} | {r['rise']:.2f} | {r['settling']:.2f} "
-                         f"| {r['overshoot']:.2f} |")
-            print(lines[-1], flush=True)
-    print("\nGoals per step: rise <= 1.1x, settling <= 1.25x the bound, overshoot <= 1 %.")
-    print("\n".join(lines))
+    print(run(family=args.family, seeds=args.seeds, jobs=args.jobs)["markdown"])
     return 0
 
 

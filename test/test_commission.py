@@ -25,9 +25,20 @@ def test_it_commissions_the_third_plant_and_leaves_a_twin(tmp_path, capsys):
         assert phase in text
     out = tmp_path / "c"
     report = json.loads((out / "commission.json").read_text())
-    assert report["status"] == "identified"
-    assert report["phases"]["tuning"]["run"] is False  # the seam, said so
-    assert report["bench_time_s"] < 120
+    assert report["status"] == "commissioned"
+    assert report["bench_time_s"] < 600  # experiment and verification: 10 minutes at most
+    tuning = report["phases"]["tuning"]
+    assert tuning["run"] and tuning["form"] == "predictive" and len(tuning["bound"]) == 5
+    assert tuning["paper_form"]["form"] == "positional"
+    ver = report["phases"]["verification"]
+    assert set(ver["runs"]) == {"new", "old"} and ver["kept"] in ("new", "old")
+    for r in ver["runs"].values():
+        assert len(r["measured"]) == len(r["predicted"]) == 5  # per step
+        assert all(m["bound_settling_s"] > 0 for m in r["measured"])
+    kept = ver["runs"][ver["kept"]]
+    assert kept["measured_score"] <= min(r["measured_score"] for r in ver["runs"].values())
+    _check_deployed(out, tuning["values"] if ver["kept"] == "new" else tuning["old_values"])
+    _check_report(out / "report.html")
     twin = read_plant_file(out / "twin.yaml")
     a, b = PT326Plant(unit, seed=None), PT326Plant(twin, seed=None)
     for u in (0.0, 1.0, 2.0, 3.0):
@@ -38,6 +49,91 @@ def test_it_commissions_the_third_plant_and_leaves_a_twin(tmp_path, capsys):
     assert all(r["K_std_error"] > 0 and r["tau_std_error"] > 0 for r in regions)
     rows = list(csv.reader((out / "experiment.csv").open()))
     assert rows[0] == ["t_s", "u_V", "y_degC"] and len(rows) > 500
+
+
+def _check_deployed(out, values):
+    """params.yaml: complete, read as it is by the params-file reader and the main job."""
+    from pt326_control import experiment
+    from pt326_driver.ros.params_files import node_values, read_params_file
+
+    data = read_params_file(out / "params.yaml")
+    assert list(data)[-1] == "/**" and {"/**/driver", "/**/calibration",
+                                        "/**/switching_pi"} <= set(data)
+    control = node_values(data, "switching_pi")
+    assert control["kp"] == pytest.approx(values["kp"]) and control["form"] == "predictive"
+    assert node_values(data, "driver")["calibration_coefficients"] == \
+        node_values(data, "calibration")["coefficients"]
+    assert experiment.main(["--params-file", str(out / "params.yaml"), "--output-dir",
+                            str(out / "main_job"), "--step-duration", "5"]) == 0
+
+
+def _check_report(path):
+    """Self-contained: no external reference, both figures inline."""
+    from html.parser import HTMLParser
+
+    refs, imgs = [], []
+
+    class Page(HTMLParser):
+        def handle_starttag(self, tag, attrs):
+            for k, v in attrs:
+                if k in ("src", "href") and v and not v.startswith("data:"):
+                    refs.append(v)
+            if tag == "img":
+                imgs.append(dict(attrs))
+
+    text = path.read_text()
+    Page().feed(text)
+    assert refs == []
+    assert sorted(i["alt"] for i in imgs) == ["experiment", "verification"]
+    assert all(i["src"].startswith("data:image/png;base64,") and len(i["src"]) > 5000
+               for i in imgs)
+    for part in ("models and their uncertainty", "The gains", "minimum-time bound",
+                 "What was deployed"):
+        assert part in text
+
+
+@pytest.mark.parametrize("where", ["pre_checks", "identification_phase", "tune_on_twin",
+                                   "verify"])
+def test_a_fault_in_any_phase_stops_with_the_heater_off_and_the_record_kept(
+        tmp_path, monkeypatch, capsys, where):
+    written = []
+
+    def fault(*args, **kwargs):
+        raise RuntimeError("injected")
+    monkeypatch.setattr(commission, where, fault)
+    from pt326_driver.bench.backends.simulated import SimulatedBackend
+
+    original_write = SimulatedBackend.write_output
+
+    def spy(self, volts):
+        written.append(volts)
+        original_write(self, volts)
+    monkeypatch.setattr(SimulatedBackend, "write_output", spy)
+    assert _run(tmp_path) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: commission stopped by a fault in phase") and "injected" in err
+    assert len(err.splitlines()) == 1
+    report = json.loads((tmp_path / "c" / "commission.json").read_text())
+    assert report["status"] == "fault" and "injected" in report["reason"]
+    assert written and written[-1] == 0.0  # the heater's last command
+    assert (tmp_path / "c" / "experiment.csv").exists()
+    assert (tmp_path / "c" / "report.html").exists()
+
+
+def test_tune_on_a_twin_and_an_untunable_form(tmp_path, capsys):
+    from pt326_identification.tuning import tune
+
+    assert _run(tmp_path, "--seed", "2") == 0
+    out = tmp_path / "c"
+    capsys.readouterr()
+    assert tune.main([str(out / "models.yaml"), "--twin", str(out / "twin.yaml"),
+                      "--form", "velocity"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: form velocity is tuned from region models")
+    assert len(err.splitlines()) == 1
+    code = tune.main([str(out / "models.yaml"), "--twin", str(out / "twin.yaml")])
+    text = capsys.readouterr()
+    assert code in (0, 1) and "tune on the twin" in text.out
 
 
 def test_a_weak_heater_is_told_the_profile_it_can_reach(tmp_path, capsys):

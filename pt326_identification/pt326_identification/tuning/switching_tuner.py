@@ -13,7 +13,7 @@ def tune_switching(request: TuneRequest) -> TuningResult:
     models = request.models
     if models is None:
         raise TuningError(f"form {request.form} is tuned from region models (tune MODELS "
-                          f"--form {request.form}: eq. (2)'s regions, as commission writes "
-                          "them in region_models.yaml), not on a twin")
+                          f"--form {request.form}, MODELS written by identify), not on a "
+                          "twin")
     return tune(models.regions, models.bounds, request.spec, request.check,
                 request.controller())

@@ -55,7 +55,12 @@ def _parse(argv):
                     "(python-control) and in closed loop with actuator saturation, on the "
                     "simulated PT326 for a PT326 recording, on the identified models "
                     "otherwise. Writes the switching_pi node's --params-file.")
-    p.add_argument("models", help="models YAML written by identify -o")
+    p.add_argument("models", help="models YAML written by identify -o (with --twin: the "
+                                  "models.yaml commission wrote)")
+    p.add_argument("--twin", metavar="PLANT_FILE", default=None,
+                   help="tune on this digital twin (commission's twin.yaml) against its "
+                        "minimum-time bound: the main job's law (form predictive, the default "
+                        "then), from the models file commission wrote")
     d = Specification()
     p.add_argument("--rise-time", type=float, default=d.rise_time,
                    help="closed-loop 10-90 %% rise time limit, s (default: %(default)s)")
@@ -72,10 +77,10 @@ def _parse(argv):
     p.add_argument("--hysteresis", type=float, default=c.hysteresis,
                    help="region switching hysteresis, V (default: %(default)s)")
     tunable = tunable_forms()
-    p.add_argument("--form", default=DESIGN_FORM, metavar="{" + ",".join(tunable) + "}",
+    p.add_argument("--form", default=None, metavar="{" + ",".join(tunable) + "}",
                    help="controller law to tune, one of the tunable: " + ", ".join(tunable)
-                        + f" (default: %(default)s, the switching design's own; the main "
-                          f"job's law is {DEFAULT_FORM})")
+                        + f" (default: {DESIGN_FORM}, the switching design's own; with "
+                          f"--twin {DEFAULT_FORM}, the main job's law)")
     p.add_argument("--no-feedforward", action="store_true",
                    help="do not give the controller the steady-state map (temperature -> "
                         "input) from the identified steps")
@@ -140,16 +145,61 @@ def _write(args, result, spec, forced: list[str]) -> None:
     print(f"wrote {path}")
 
 
+def _tune_on_twin(args, spec: Specification) -> int:
+    """``tune --twin``: the law's tuner given the twin (see --twin)."""
+    from pt326_control.setpoint_profile import PAPER_EXPERIMENT_SETPOINTS
+    from pt326_identification.cli_support import read_yaml
+    from pt326_identification.tuning.twin_tuner import Uncertainty, controller_values
+    from pt326_sim.plant_file import PlantFileError, read_plant_file
+
+    try:
+        twin = read_plant_file(args.twin)
+    except PlantFileError as exc:
+        raise InputError(f"--twin {exc}") from None
+    data = read_yaml(args.models)
+    if not isinstance(data.get("predictive"), dict) or \
+            not isinstance(data.get("heater_model"), dict):
+        raise InputError(f"{args.models}: no 'predictive' and 'heater_model' (tune --twin "
+                         "takes the models.yaml commission wrote)")
+    try:
+        base = controller_values({}, data["predictive"])
+    except ValueError as exc:
+        raise InputError(f"{args.models}: its predictive model: {exc}") from None
+    request = TuneRequest(None, spec, None, args.form, tuple(args.output_limits),
+                          args.hysteresis, True, twin=twin, base_values=base,
+                          uncertainty=Uncertainty.from_heater_model(data["heater_model"]),
+                          setpoints=tuple(PAPER_EXPERIMENT_SETPOINTS))
+    result = run_tuner(request)
+    found = result.details
+    print(f"tune on the twin {args.twin} (form {args.form}): worst step at {found.score:.2f} "
+          f"of the goals (1 = at them), changes {found.changes}")
+    if not result.met:
+        print("the goals cannot be met on the twin with margin; no parameters written:",
+              file=sys.stderr)
+        for problem in result.problems:
+            print(f"  {problem}", file=sys.stderr)
+        return EXIT_NOT_MET
+    if args.output:
+        path = write_yaml(args.output, law_parameters(result.config, result.form),
+                          header=f"form {result.form}: tuned on the twin {args.twin}")
+        print(f"wrote {path}")
+    return 0
+
+
 def main(argv=None) -> int:
     args = _parse(sys.argv[1:] if argv is None else argv)
 
     def body() -> int:
+        if args.form is None:
+            args.form = DEFAULT_FORM if args.twin else DESIGN_FORM
         try:
             tuner_of(args.form)  # an unknown or untunable form: refused before any work
         except ConfigError as exc:
             raise InputError(str(exc)) from None
         spec = Specification(args.rise_time, args.overshoot, args.max_gain_ratio,
                              args.sample_time)
+        if args.twin:
+            return _tune_on_twin(args, spec)
         models = load_models(args.models)
         _gate(models, args)
         check = _plant_check(models, args)
