@@ -6,7 +6,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from pt326_control.controllers.predictive_config import PARAMETERS as PREDICTIVE_PARAMETERS
 from pt326_control.controllers.predictive_config import PredictiveConfig
 from pt326_control.setpoint_profile import SetpointProfile
 from pt326_driver.bench.backends.simulated import SimulatedBackend
@@ -171,8 +170,9 @@ def test_the_whiteness_note_fires_only_above_the_noise():
 def test_the_predictive_law_takes_the_identified_model(experiments):
     _, e, _ = experiments["third"]
     values = predictive_parameters(e.fit.model)
+    schema = PredictiveConfig.parameter_schema()
     config = PredictiveConfig.from_parameters(
-        PREDICTIVE_PARAMETERS.check({**PREDICTIVE_PARAMETERS.defaults(), **values}))
+        schema.check({**schema.defaults(), **{k: v for k, v in values.items() if k in schema}}))
     assert config.problem() is None
     truth = PT326Plant(named_unit("third").params, seed=None)
     for u in (0.5, 1.5, 2.5):  # the law's linear map between its points: within 0.5 %

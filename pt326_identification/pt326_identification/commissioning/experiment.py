@@ -26,8 +26,9 @@ from pt326_identification.identification.experiment_design import (
 )
 from pt326_identification.identification.heater_fit import HeaterFit, fit_heater_model
 from pt326_identification.identification.heater_model import HeaterModel, model_of_plant
+from pt326_sim.facts import REGION_BOUNDS, SAMPLE_TIME
 
-STAGE1_LEVELS = (1.0, 2.0)
+STAGE1_LEVELS = REGION_BOUNDS  # 1 V, 2 V: the paper's region bounds
 STAGE1_HOLD = 1.5  # time constants of the prior
 STAGE2_SAFETY = (1.1, 0.85)
 #: a top level held shorter than this many of its time constants is a pulse: its time
@@ -62,7 +63,7 @@ def scaled_prior(first: HeaterModel, paper: HeaterModel, level: float = 2.0) -> 
 
 def run_identification_experiment(run: Callable, ambient: float,
                                   highest_temperature: float = 70.0,
-                                  sample_time: float = 0.1,
+                                  sample_time: float = SAMPLE_TIME,
                                   progress: Callable[[str], None] | None = None,
                                   ) -> IdentificationExperiment:
     ts = float(sample_time)

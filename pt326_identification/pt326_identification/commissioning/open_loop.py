@@ -18,6 +18,7 @@ from pt326_driver.bench.backends.base import Backend
 from pt326_driver.bench.bench_loop import BenchLoop
 from pt326_driver.bench.calibration import Calibration
 from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
+from pt326_sim.facts import SAMPLE_TIME
 
 
 @dataclass(frozen=True)
@@ -30,7 +31,7 @@ class OpenLoopRecord:
     interrupted: bool = False  # Ctrl-C: the record ends where it came (heater at 0 V)
 
 
-def run_schedule(backend: Backend, schedule: SetpointProfile, sample_time: float = 0.1,
+def run_schedule(backend: Backend, schedule: SetpointProfile, sample_time: float = SAMPLE_TIME,
                  interlock: InterlockConfig | None = None,
                  calibration: Calibration | None = None, on_sample=None,
                  t0: float = 0.0) -> OpenLoopRecord:

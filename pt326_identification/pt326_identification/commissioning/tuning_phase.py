@@ -20,6 +20,7 @@ from pt326_identification.tuning import twin_tuner
 from pt326_identification.tuning.models_check import ModelsFile, RegionModel, TuningError
 from pt326_identification.tuning.pi_design import PlantCheck, Specification
 from pt326_identification.tuning.tuner import TuneRequest, run_tuner
+from pt326_sim.facts import REGION_BOUNDS
 
 PAPER_FORM = "positional"
 
@@ -37,7 +38,7 @@ def region_models_file(models: dict) -> ModelsFile:
     """Eq. (2)'s region models as the switching tuner takes them."""
     regions = [RegionModel(r["region"], FirstOrderModel(r["K"], r["tau"], r["theta"]), None)
                for r in models["region_models"]]
-    return ModelsFile("region models (commission)", regions, (1.0, 2.0), "pt326", (), "V",
+    return ModelsFile("region models (commission)", regions, REGION_BOUNDS, "pt326", (), "V",
                       "degC")
 
 

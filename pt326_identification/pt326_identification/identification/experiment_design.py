@@ -37,7 +37,7 @@ import numpy as np
 from pt326_control.setpoint_profile import SetpointProfile
 from pt326_identification.identification.heater_model import HeaterModel
 from pt326_identification.identification.output_error_fit import jacobian
-from pt326_sim.facts import REGION_BOUNDS
+from pt326_sim.facts import REGION_BOUNDS, SAMPLE_TIME
 
 RISING = (1.0, 2.0, 3.0)  # below the top, one level per region (eq. 2's steps end there)
 FALLING = (1.0, 0.0)
@@ -159,7 +159,7 @@ def _meets_targets(se: dict[str, float], cut=()) -> bool:
 
 
 def design_experiment(prior: HeaterModel, highest_temperature: float = 70.0,
-                      sample_time: float = 0.1, noise_std: float = NOISE_STD,
+                      sample_time: float = SAMPLE_TIME, noise_std: float = NOISE_STD,
                       hold: float | None = None, rising: tuple[float, ...] | None = None,
                       falling: tuple[float, ...] = FALLING,
                       prefix: tuple[tuple[float, ...], tuple[float, ...]] = ((0.0,), (REST_S,)),
