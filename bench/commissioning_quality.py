@@ -104,7 +104,7 @@ def _fmt_row(r: dict, seeds: int) -> str:
 
 
 def run(quick: bool = False, family: int | None = None, seeds: int | None = None,
-        jobs: int = 1) -> dict:
+        jobs: int = 2) -> dict:
     family = (2 if quick else 20) if family is None else family
     seeds = (3 if quick else 10) if seeds is None else seeds
     seed_list = tuple(range(1, seeds + 1))

@@ -5,7 +5,7 @@ a ``markdown`` key): ``control_quality`` (the controllers against the minimum-ti
 bench/minimum_time_bound.py on the default, the mismatched and an untuned plant),
 ``graph_speed`` (the graph beside a bare three-node graph on the same executor),
 ``events_executor_timers``, ``latency``, ``scale``, ``identification``,
-``commissioning_accuracy``. A benchmark that
+``commissioning_accuracy``, ``commissioning_quality``. A benchmark that
 fails is reported in its section (with the error) and the others still run. Prints the machine
 (CPU model from /proc/cpuinfo, cores, Python, rclpy, RMW) and writes bench/RESULTS.md: the
 machine, the date, the command, one section per benchmark with its table, and how long each
@@ -38,6 +38,7 @@ BENCHMARKS = [
     ("scale", "Scale: N benches in real time at 10 Hz"),
     ("identification", "Identification on the real PT326 record"),
     ("commissioning_accuracy", "Commissioning: identification accuracy on a family of units"),
+    ("commissioning_quality", "Commissioning: the goals with the deployed params file"),
 ]
 RESULTS = C.BENCH_DIR / "RESULTS.md"
 #: Section titles of earlier versions, so --update replaces them instead of adding a second.
