@@ -90,6 +90,27 @@ def _check_report(path):
     for part in ("models and their uncertainty", "The gains", "minimum-time bound",
                  "What was deployed"):
         assert part in text
+    _check_report_in_chromium(path)
+
+
+def _check_report_in_chromium(path):
+    """Where Debian's chromium is installed: the page opened offline shows every figure
+    (each image decoded, a real size) and fetched nothing but itself."""
+    from cdp_browser import CHROMIUM, HeadlessChromium
+
+    if CHROMIUM is None:
+        return
+    browser = HeadlessChromium(path.parent / "chromium-profile")
+    try:
+        browser.open(path.resolve().as_uri())
+        sizes = browser.evaluate("Array.from(document.images).map(i => [i.alt, i.complete, "
+                                 "i.naturalWidth])")
+        fetched = browser.evaluate("performance.getEntriesByType('resource').map(e => e.name)")
+    finally:
+        browser.close()
+    assert sorted(alt for alt, _, _ in sizes) == ["experiment", "verification"]
+    assert all(done and width >= 400 for _, done, width in sizes)
+    assert [u for u in fetched if not u.startswith("data:")] == []
 
 
 @pytest.mark.parametrize("where", ["pre_checks", "identification_phase", "tune_on_twin",
