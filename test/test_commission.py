@@ -221,6 +221,31 @@ def test_ctrl_c_keeps_what_was_recorded(tmp_path, monkeypatch, capsys):
     assert len(rows) == 400
 
 
+def test_ctrl_c_in_the_verification_stops_with_the_heater_off(tmp_path, monkeypatch, capsys):
+    from pt326_driver.bench.backends.simulated import SimulatedBackend
+    from pt326_identification.commissioning import verification
+
+    written = []
+    original_write = SimulatedBackend.write_output
+
+    def spy(self, volts):
+        written.append(volts)
+        original_write(self, volts)
+
+    def ctrl_c(*args, **kwargs):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(SimulatedBackend, "write_output", spy)
+    monkeypatch.setattr(verification, "simulate", ctrl_c)
+    assert _run(tmp_path) == 130
+    assert "heater at 0 V" in capsys.readouterr().out
+    report = json.loads((tmp_path / "c" / "commission.json").read_text())
+    assert report["status"] == "interrupted" and "verification" in report["phase_reached"]
+    assert report["phases"]["tuning"]["run"]  # what was done before is kept
+    assert written[-1] == 0.0
+    rows = list(csv.reader((tmp_path / "c" / "experiment.csv").open()))[1:]
+    assert len(rows) > 500  # the experiment and the rest before the run
+
+
 def test_help():
     with pytest.raises(SystemExit) as exit_:
         commission.main(["--help"])
