@@ -10,21 +10,26 @@ Phases, each with a live progress line (phase, elapsed and remaining time, tempe
    heater, a hot room) is told so, with the profile it can reach, and the heater goes off;
 3. **identification**: the heater model with standard errors, eq. (2)'s region models and
    form ``predictive``'s plant model (:mod:`..identification.heater_derived`);
-4. **twin**: the plant file fitted from the experiment.
+4. **twin**: the plant file fitted from the experiment;
+5. **tuning**: the main job's law (form ``predictive``) tuned on the twin through the
+   registry's tuner interface (:mod:`.tuning_phase`), the paper's form for the report;
+6. **verification**: the new and the old parameters in closed loop on the same bench,
+   measured against the twin's prediction per step; the better kept (:mod:`.verification`);
+7. **deploy**: ``params.yaml``, a complete params file (:func:`.deploy.complete_params`);
+8. **report**: ``report.html``, one self-contained page (:mod:`.report_page`).
 
 Written to ``--output-dir`` (a new directory; nothing is overwritten): ``experiment.csv``
-(t, u, y), ``twin.yaml`` (a plant file: ``closed_loop_experiment --plant-file``),
-``models.yaml`` (the heater model, the region models, the predictive law's model),
-``params_model.yaml`` (the user's params file with that model in the controller's section;
-gains untouched) and ``commission.json`` (all of it, machine-readable).
+(t, u, y: everything the bench recorded), ``twin.yaml`` (a plant file:
+``closed_loop_experiment --plant-file``), ``models.yaml`` (the heater model, the region
+models, the predictive law's model), ``params_model.yaml`` (the user's params file with that
+model in the controller's section), ``params.yaml`` (deployed), ``report.html`` and
+``commission.json`` (all of it, machine-readable).
 
-Not yet (the issue's phases 5-8): tuning on the twin goes through the controller registry's
-tuner interface (a law says whether it is tunable and with which tuner; being added beside
-this): :func:`tune_on_twin` is the seam, and commission.json says the phase was not run.
 The phases run on the simulated bench's cores in one Python loop (the driver's
 ``BenchLoop`` and interlock, the calibration), lock-step or ``--real-time``; the real bench
-(``--backend usb1208fs``, through the ROS graph) is refused in one line until then.
-Ctrl-C at any phase: heater at 0 V, what was recorded is written, exit status 130.
+(``--backend usb1208fs``, through the ROS graph) is refused in one line for now.
+Ctrl-C at any phase: heater at 0 V, what was recorded is written, exit status 130; a fault
+in any phase: heater at 0 V, the same files, one ``error:`` line, exit status 2.
 """
 
 from __future__ import annotations
@@ -256,12 +261,13 @@ def _parse(argv):
     p = argparse.ArgumentParser(
         prog="commission",
         description="Commission a PT326 bench in one command: pre-checks, a designed "
-                    "identification experiment, identification with standard errors, and a "
-                    "digital twin (a plant file). Simulated bench (lock-step, or "
-                    "--real-time); tuning, verification and deployment follow.")
+                    "identification experiment, identification with standard errors, a "
+                    "digital twin (a plant file), the main job's law tuned on the twin, "
+                    "verification on the bench, a complete params file and an HTML report. "
+                    "Simulated bench (lock-step, or --real-time).")
     p.add_argument("--output-dir", required=True,
                    help="a new directory for experiment.csv, twin.yaml, models.yaml, "
-                        "commission.json (never overwritten)")
+                        "params.yaml, report.html, commission.json (never overwritten)")
     p.add_argument("--params-file", default=None,
                    help="the bench's ROS parameter YAML (e.g. params/pt326.yaml): its trip "
                         "limit, calibration and simulated bench")

@@ -5,8 +5,8 @@ in its ``switching_pi`` section, form ``predictive``'s plant model identified by
 commissioning (``heater_derived.predictive_parameters``: the feedforward map,
 ``model_time_constants``, ``sensor_lag``, ``transport_delay``, ``heater_input_max``); every
 other parameter (the gains, the driver's, the calibration's) stays as the user had it.
-The gains are not tuned here (commissioning's tuning phase, still to come): this is the
-model alone, which ``bench/commissioning_quality.py`` measures against the shipped one.
+That file is the model alone (``params_model.yaml``); :func:`complete_params` is phase 7's
+deployed file, with the tuned (or the kept) controller values.
 """
 
 from __future__ import annotations
