@@ -21,20 +21,6 @@ from pt326_control.profile_limits import BenchLimits
 
 
 class ControlPort(Protocol):
-    def fleet(self) -> dict:
-        """Every bench's summary (``GET /api/fleet``)."""
-        with self.lock:
-            return fleet(list(self._benches.values()), self.clock())
-
-    def tile_points(self, namespace: str, seq: int, last_t: float | None
-                    ) -> tuple[list[list], int, float | None]:
-        """A bench's new sparkline points after ``seq``, thinned (:func:`.fleet.tile_points`)."""
-        with self.lock:
-            state = self._benches.get(namespace)
-            if state is None:
-                return [], seq, last_t
-            return tile_points(state.window, seq, last_t, self.clock())
-
     def submit(self, kind: str, bench: str, value) -> Future:
         """Run a control ('setpoint', 'parameters', 'reset_trip', 'record') for a bench;
         the future's result is (ok: bool, message: str)."""
