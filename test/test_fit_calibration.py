@@ -43,7 +43,7 @@ def test_a_falling_line_is_refused_with_its_slope():
 
 # ---- every refusal's bound, read on and beside it, and its message word for word ----------
 LINE_V = [1.0, 2.0, 3.0, 4.0]
-LINE_T = [30.0, 40.0, 50.0, 60.0]
+LINE_T = [40.0, 42.0, 44.0, 46.0]  # plausible over the sensor's whole -3..8 V
 
 
 def test_the_order_is_a_whole_number_of_at_least_one():
@@ -66,7 +66,7 @@ def test_a_non_finite_point_is_named_by_its_number_from_one():
 @pytest.mark.parametrize("points,accepted", [(3, False), (4, True), (5, True)])
 def test_an_order_two_fit_needs_four_points(points, accepted):
     v = np.linspace(1.0, 3.0, points)
-    t = 30.0 + 5.0 * v + v ** 2
+    t = 40.0 + 3.0 * v + 0.1 * v ** 2  # rising and plausible over the sensor's -3..8 V
     if accepted:
         assert fit_calibration(v, t, order=2).order == 2
     else:
@@ -77,7 +77,7 @@ def test_an_order_two_fit_needs_four_points(points, accepted):
 @pytest.mark.parametrize("v,accepted", [([1.0, 1.0, 2.0, 2.0], False),
                                         ([1.0, 1.0, 2.0, 3.0], True)])
 def test_an_order_two_fit_needs_three_distinct_voltages(v, accepted):
-    t = [30.0 + 5.0 * x + x ** 2 for x in v]
+    t = [40.0 + 3.0 * x + 0.1 * x ** 2 for x in v]
     if accepted:
         assert fit_calibration(v, t, order=2).order == 2
     else:
@@ -91,7 +91,7 @@ BEYOND = "values beyond any bench's: |V| must be at most 1000 V and |T| at most 
                                           (np.nextafter(1e3, 2e3), False)])
 def test_voltages_up_to_a_thousand_volts_are_plausible(top, accepted):
     v = [0.0, 1.0, 2.0, top]
-    t = [x * 2.0 for x in v]
+    t = [40.0 + 0.05 * x for x in v]  # flat enough to stay in the plausible band up to top
     if accepted:
         fit_calibration(v, t, order=1)
     else:
@@ -104,27 +104,29 @@ def test_voltages_up_to_a_thousand_volts_are_plausible(top, accepted):
                                           (np.nextafter(1e4, 2e4), False)])
 def test_temperatures_up_to_ten_thousand_degrees_are_plausible(top, accepted):
     v, t = [0.0, 1.0, 2.0, 3.0], [0.0, 1.0, 2.0, top]
-    if accepted:
-        fit_calibration(v, t, order=1)
+    if accepted:  # past the table's check, refused by the curve's plausible band instead
+        message = refusal(v, t, 1)
+        assert message != BEYOND and "outside the plausible" in message
     else:
         assert refusal(v, t, 1) == BEYOND
 
 
 def test_a_given_signal_range_is_the_one_checked_and_kept():
     v = np.linspace(1.0, 3.0, 9)
-    t = 30.0 + (v - 0.5) ** 2  # rises over the table, falls below 0.5 V
+    t = 40.0 + 2.0 * v - 0.1 * v ** 2  # rises over the sensor's -3..8 V, turns at 10 V
     assert fit_calibration(v, t, order=2).signal_range == (1.0, 3.0)
     assert fit_calibration(v, t, order=2, signal_range=(0.75, 4.0)).signal_range == (0.75, 4.0)
-    with pytest.raises(CalibrationFitError, match=r"over 0\.25\.\.3 V \(its slope is zero at "
-                                                  r"V = 0\.500\)"):
-        fit_calibration(v, t, order=2, signal_range=(0.25, 3.0))
+    with pytest.raises(CalibrationFitError, match=r"over -3\.\.12 V \(its slope is zero at "
+                                                  r"V = 10\.000\)"):
+        fit_calibration(v, t, order=2, signal_range=(-3.0, 12.0))
 
 
-def test_the_calibration_holds_over_the_table_even_where_eq1s_range_is_wider():
-    # increasing over 0..1 V only: accepted for that range, not checked over eq. (1)'s
+def test_a_curve_that_rises_over_its_table_but_not_over_the_sensor_range_is_refused():
+    # increasing over the table's 0..1 V only: a calibration node would refuse it, so the fit
+    # does too (it is checked over eq. (1)'s whole signal range as well)
     v = np.linspace(0.0, 1.0, 6)
-    fit = fit_calibration(v, 30.0 + (v + 1.0) ** 2, order=2)
-    assert fit.signal_range == (0.0, 1.0) and fit.calibration().signal_range == (0.0, 1.0)
+    with pytest.raises(CalibrationFitError, match=r"not strictly increasing over -3\.0\.\.8\.0 V"):
+        fit_calibration(v, 30.0 + (v + 1.0) ** 2, order=2)
 
 
 @pytest.mark.parametrize("signal_range", [(2.0, 2.0), (2.0, 1.0), (float("nan"), 3.0),
