@@ -21,6 +21,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_parameter_events,
 )
+from rclpy.subscription import Subscription
 
 from pt326_driver.bag.bag_io import GRAPH_TOPICS, TYPESTORE
 from pt326_driver.ros import topics
@@ -139,7 +140,13 @@ def test_every_endpoint_of_every_node_is_a_row_of_the_table_with_its_type_and_qo
     for node, endpoint in built_nodes:
         topic = _row(endpoint.topic_name)
         assert endpoint.msg_type is topic.message_class(), (node, endpoint.topic_name)
-        assert endpoint.qos_profile == qos_profile(topic.qos), (node, endpoint.topic_name)
+        # the table's QoS; a subscriber may keep a deeper queue of its own (depth is local:
+        # no publisher has to match it), never a shallower one
+        got, want = endpoint.qos_profile, qos_profile(topic.qos)
+        assert (got.reliability, got.durability, got.history) == (
+            want.reliability, want.durability, want.history), (node, endpoint.topic_name)
+        deeper_own_queue = got.depth > want.depth and isinstance(endpoint, Subscription)
+        assert got.depth == want.depth or deeper_own_queue, (node, endpoint.topic_name)
         seen.add(topic.name)
     assert seen == set(topics.BY_NAME)  # and the table holds no topic nobody uses
 
