@@ -50,6 +50,8 @@ IAE_TOLERANCE = 0.03
 
 
 def step_ok(m: dict) -> bool:
+    if not m.get("judged", True):  # smaller than minimum_time.SMALLEST_JUDGED_STEP
+        return True
     return (m["rise_ratio"] is not None and m["rise_ratio"] <= GOALS["rise"]
             and m["settling_ratio"] is not None and m["settling_ratio"] <= GOALS["settling"]
             and m["overshoot_pct"] is not None and m["overshoot_pct"] <= GOALS["overshoot_pct"])
@@ -81,7 +83,7 @@ def commission_unit(key: str, unit, seeds: tuple[int, ...], compare_hand_set: bo
     values = controller_values(node_values(data, "switching_pi"), {})
     runs = seeds_runs(unit, values, bound, seeds)
     met = [sum(step_ok(r[i]) for r in runs) for i in range(len(bound))]
-    flat = [m for r in runs for m in r]
+    flat = [m for r in runs for m in r if m.get("judged", True)]
     row = {"key": key, "wall_s": wall, "met": met,
            "worst_rise": max(m["rise_ratio"] or math.inf for m in flat),
            "worst_settling": max(m["settling_ratio"] or math.inf for m in flat),

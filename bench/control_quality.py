@@ -51,6 +51,7 @@ from pt326_control.closed_loop import simulate
 from pt326_control.control_loop import loop_parameters
 from pt326_control.controllers.switching_pi import SwitchingPIConfig
 from pt326_control.controllers.velocity_pi import VelocitySwitchingPI
+from pt326_control.minimum_time import GOALS
 from pt326_control.setpoint_profile import paper_experiment
 from pt326_control.step_metrics import step_metrics
 from pt326_driver.bench.backends.simulated import PARAMETERS as SIM_PARAMETERS
@@ -59,7 +60,6 @@ from pt326_driver.ros.params_files import node_values, read_params_file
 
 PARAMS_FILE = REPO / "params" / "pt326.yaml"
 SEED = 0
-GOALS = {"rise": 1.1, "settling": 1.25, "overshoot_pct": 1.0}
 GOAL_PLANTS = tuple(PLANTS)[:2]  # the goals hold on the default and the mismatched plant
 NOISE_SETPOINTS = (35.0, 45.0, 55.0)
 NOISE_WINDOW_S = (60.0, 100.0)  # of a step: steady state
@@ -135,6 +135,7 @@ def _ratio(a, b):
 
 def with_ratios(rows: list[dict], bound: list[dict]) -> list[dict]:
     for m, b in zip(rows, bound):
+        m["judged"] = b.get("judged", True)
         m["rise_ratio"] = _ratio(m["rise_time_s"], b["rise_time_s"])
         m["settling_ratio"] = _ratio(m["settling_time_s"], b["settling_time_s"])
     return rows
@@ -144,6 +145,8 @@ def misses(rows: list[dict]) -> list[str]:
     """What misses the goals, step by step."""
     out = []
     for m in rows:
+        if not m.get("judged", True):  # smaller than minimum_time.SMALLEST_JUDGED_STEP
+            continue
         step = f"{m['from_degC']:.0f}->{m['to_degC']:.0f}"
         if m["rise_ratio"] is None or m["rise_ratio"] > GOALS["rise"]:
             out.append(f"{step} rise x{_fmt(m['rise_ratio'], '.2f')}")

@@ -65,6 +65,16 @@ from pt326_sim.plant import PlantParams, PT326Plant, plant_with
 TS = 0.1
 OVERSHOOT_PCT = 1.0
 RESOLUTION = 0.01
+#: A setpoint step smaller than this (degC) is not judged against the bound: its 2 % band
+#: (0.04 degC at 2 degC) and its 1 % overshoot are then within a few standard deviations of
+#: the smoothed measurement noise and the ADC's resolution (about 0.015 degC a count near
+#: ambient), so rise, settling and overshoot would read the noise, not the response. Such a
+#: step (a profile whose first setpoint is just above a warm room's ambient) is held: its
+#: bound is the holding input from the start, and its ``judged`` is False.
+SMALLEST_JUDGED_STEP = 2.0
+#: The main job's goals per judged step, against this bound: rise (10-90 %) within ``rise`` x
+#: and 2 % settling within ``settling`` x the bound's, overshoot at most ``overshoot_pct`` %.
+GOALS = {"rise": 1.1, "settling": 1.25, "overshoot_pct": 1.0}
 
 
 @dataclass(frozen=True)
@@ -83,6 +93,7 @@ class BoundStep:
     overshoot_pct: float | None  # step_metrics (smoothed), as the controllers are read
     raw_overshoot_pct: float  # the raw noise-free samples
     evaluations: int
+    judged: bool = True  # False: smaller than SMALLEST_JUDGED_STEP, no goals for it
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -189,6 +200,8 @@ def minimum_time_step(overrides: dict, r0: float | None, r1: float, *, duration:
     plant = settled_at(overrides, r0)
     start = plant.params.ambient_temperature if r0 is None else r0
     s = _Step(plant, start, r1, r0 is None, duration, overshoot_pct, raw_limit)
+    if abs(r1 - start) < SMALLEST_JUDGED_STEP:
+        return _held_step(s, start, r1)
     best: dict = {}
 
     def consider(t1, t2):
@@ -267,6 +280,16 @@ def minimum_time_step(overrides: dict, r0: float | None, r1: float, *, duration:
                      overshoot_pct=m.overshoot_pct, raw_overshoot_pct=raw,
                      evaluations=s.evaluations)
     return step, y
+
+
+def _held_step(s: _Step, start: float, r1: float) -> tuple[BoundStep, np.ndarray]:
+    """A step too small to judge: the holding input from the start, no time metrics."""
+    s.bang = s.brake = s.hold
+    y = s.simulate(0.0, 0.0, s.n_full)
+    return BoundStep(from_degC=float(start), to_degC=r1, bang_V=s.hold, bang_s=0.0,
+                     brake_V=s.hold, brake_s=0.0, hold_V=s.hold, rise_time_s=None,
+                     settling_time_s=None, overshoot_pct=None, raw_overshoot_pct=0.0,
+                     evaluations=1, judged=False), y
 
 
 def minimum_time_response(overrides: dict, profile: SetpointProfile, **kwargs) -> dict:

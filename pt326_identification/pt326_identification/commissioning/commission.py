@@ -85,6 +85,7 @@ REST_CHECK_S = 5.0
 REST_SLOPE = 0.05  # degC/s: steadier than this is at rest
 PLAUSIBLE_REST = (5.0, 45.0)  # degC: a PT326 at rest with the heater off
 REACH_MARGIN = 1.0  # degC above the profile's top the heater must reach
+FLOOR_MARGIN = 0.1  # degC (a few noise deviations): the profile's lowest setpoint above the room
 PHASES = ("pre-checks", "experiment", "identification", "twin", "tuning", "verification",
           "deploy", "report")
 
@@ -238,6 +239,17 @@ def pre_checks(bench: Bench, limit: float, profile_top: float) -> float:
     return float(np.mean(y))
 
 
+def floor_check(ambient: float, setpoints, limit: float) -> None:
+    """Phase 1: a heater can only heat: every setpoint must be above the room's ambient."""
+    low = min(setpoints)
+    if low < ambient + FLOOR_MARGIN:
+        top = math.floor(min(max(setpoints), limit))
+        raise InputError(f"the bench is at {ambient:.1f} degC at rest: the profile's "
+                         f"{low:g} degC cannot be held (the heater only heats); a profile it "
+                         f"can serve starts at least {FLOOR_MARGIN:g} degC above the room (e.g. "
+                         f"--setpoints {' '.join(str(v) for v in _reachable(top, ambient))})")
+
+
 def reach_check(first_u, first_y, ambient: float, profile_top: float, limit: float) -> None:
     """After stage 1: can the heater at its limit reach the profile's top?"""
     prior = scaled_prior(fit_heater_model(first_u, first_y, TS).model, paper_prior(ambient))
@@ -359,6 +371,7 @@ def commission(args, progress: Progress) -> dict:
         progress.begin(0, REST_CHECK_S)
         bench.phase()
         ambient = pre_checks(bench, limit, top)
+        floor_check(ambient, args.setpoints, limit)
         progress.say(f"at rest at {ambient:.2f} degC; limit {limit:g} degC")
         result["phases"]["pre-checks"] = {"ambient_degC": ambient, "ok": True}
 

@@ -38,14 +38,13 @@ import numpy as np
 from pt326_control import controllers
 from pt326_control.closed_loop import simulate
 from pt326_control.control_loop import loop_parameters
-from pt326_control.minimum_time import BoundStep, minimum_time_bound
+from pt326_control.minimum_time import GOALS, BoundStep, minimum_time_bound
 from pt326_control.setpoint_profile import SetpointProfile
 from pt326_control.step_metrics import step_metrics
 from pt326_driver.bench.backends.simulated import SimulatedBackend
 from pt326_sim.plant import PlantParams, PT326Plant
 
 FORM = "predictive"
-GOALS = {"rise": 1.1, "settling": 1.25, "overshoot_pct": 1.0}
 GAIN_SCALES = (1.0, 1.5, 2.2)
 LOOKAHEADS = (0.05, 0.1, 0.2)
 STEP_S = 40.0
@@ -133,6 +132,7 @@ def step_rows(run, profile: SetpointProfile, bound: list[BoundStep]) -> list[dic
     r = np.array([profile.value_at(t) for t in run.t])
     rows = [m.as_dict() for m in step_metrics(run.t[1:], run.temperature[1:], r[1:])]
     for m, b in zip(rows, bound):
+        m["judged"] = b.judged
         m["bound_rise_s"], m["bound_settling_s"] = b.rise_time_s, b.settling_time_s
         m["rise_ratio"] = _ratio(m.get("rise_time_s"), b.rise_time_s)
         m["settling_ratio"] = _ratio(m.get("settling_time_s"), b.settling_time_s)
@@ -144,7 +144,10 @@ def _ratio(a, b):
 
 
 def step_score(m: dict) -> float:
-    """The step's worst ratio to its goal (inf: a metric that could not be read)."""
+    """The step's worst ratio to its goal (inf: a metric that could not be read; 0: a step
+    too small to judge, ``minimum_time.SMALLEST_JUDGED_STEP``)."""
+    if not m.get("judged", True):
+        return 0.0
     parts = (m.get("rise_ratio"), GOALS["rise"]), (m.get("settling_ratio"), GOALS["settling"]), \
         (m.get("overshoot_pct"), GOALS["overshoot_pct"])
     return max((math.inf if v is None else max(float(v), 0.0) / g) for v, g in parts)
