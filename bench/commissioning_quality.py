@@ -88,7 +88,7 @@ def commission_unit(key: str, unit, seeds: tuple[int, ...], compare_hand_set: bo
            "worst_rise": max(m["rise_ratio"] or math.inf for m in flat),
            "worst_settling": max(m["settling_ratio"] or math.inf for m in flat),
            "worst_overshoot": max(m["overshoot_pct"] or 0.0 for m in flat),
-           "brake_lookahead": values["brake_lookahead"], "kp": values["kp"]}
+           "brake_pulse": values["brake_pulse"], "kp": values["kp"]}
     if compare_hand_set:
         hand = seeds_runs(unit, main_job_values(), bound, seeds)
         row["iae_ratio"] = [sum(r[i]["iae_degC_s"] for r in runs)

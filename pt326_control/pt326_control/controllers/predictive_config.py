@@ -84,6 +84,14 @@ class PredictiveConfig(SwitchingPIConfig):
     brake_lookahead: float = param(0.1, "The brake ends when y_p + lookahead x dx^/dt "
                                    "reaches the setpoint (s; the command acts over the next "
                                    "sample)", bounds=(0.0, 10.0))
+    brake_pulse: bool = param(
+        False, "End a bang where the model, rolled forward, says a pulse at the opposite "
+        "limit and then the holding input reach the setpoint within pulse_overshoot; then "
+        "that pulse (bang, brake, hold: the minimum-time structure, which a slow sensor "
+        "needs). Off: the bang ends at y_p + brake_lookahead dx^/dt = r (form predictive)")
+    pulse_overshoot: float = param(0.3, "What the brake pulse's rollout may overshoot (% of "
+                                   "the step; form predictive, brake_pulse)",
+                                   bounds=(0.0, 5.0))
 
     def problem(self) -> str | None:
         reason = super().problem()

@@ -49,6 +49,11 @@ from pt326_control.controllers.predictive_config import PredictiveConfig
 from pt326_control.controllers.predictor import FallBank, SmithPredictor
 from pt326_control.controllers.switching_pi import SwitchingLaw, SwitchingPIStep, region_of
 
+#: the longest brake pulse (samples) the rollout considers: 6 s, beyond any useful brake
+PULSE_MAX = 60
+#: a rollout that has not settled within its horizon (the bang is far from done)
+PULSE_UNSETTLED = 10**6
+
 
 def transfer_term(term: float, u_old: float, free: float, lo: float, hi: float) -> float:
     """The transfer term for which ``free + term`` clamps to ``u_old`` (the old law's clamped
@@ -96,7 +101,8 @@ class PredictiveSwitchingPI(SwitchingLaw):
         kp = c.kp[self._region]
         self._integral = c.clamp(self._u - (0.0 if error is None else kp * error))
         self._transfer = 0.0
-        self._braking = 0
+        self._braking = self._pulse = self._pulse_hint = 0
+        self._step_size = 1.0
         self._ambient: float | None = None
         self._setpoint: float | None = None
         self._fall_scale = 1.0  # the learnt scale of tau(0)
@@ -217,7 +223,8 @@ class PredictiveSwitchingPI(SwitchingLaw):
             self._integral += self.holding_input(setpoint) - self.holding_input(self._setpoint)
         self._integral = c.clamp(self._integral)
         step = setpoint - predicted
-        self._braking = 0
+        self._braking = self._pulse = self._pulse_hint = 0
+        self._step_size = max(abs(step), 1e-6)
         if c.brake_threshold > 0 and abs(step) >= c.brake_threshold:
             self._braking = 1 if step > 0 else -1
         if self._braking < 0 and c.learn_fall_time and self._predictor.started:
@@ -237,6 +244,73 @@ class PredictiveSwitchingPI(SwitchingLaw):
         return self._braking * (setpoint - ahead) > 0
 
     # ---- one sample ------------------------------------------------------------------------
+    # ---- the brake pulse (brake_pulse) -----------------------------------------------------
+    def _pulse_plan(self, setpoint: float, bang: int, pulse: int) -> tuple[float, int]:
+        """The model rolled forward: ``bang`` more samples at the limit, ``pulse`` at the
+        opposite one, then the holding input: (overshoot degC, samples until it stays in the
+        2 % band)."""
+        c = self.config
+        limit, other = (c.output_max, c.output_min) if self._braking > 0 else \
+            (c.output_min, c.output_max)
+        hold = c.clamp(self.holding_input(setpoint))
+        ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
+        segments = [(bang, self._tau(limit), self._rise(limit)),
+                    (pulse, self._tau(other), self._rise(other)),
+                    (1, self._tau(hold), self._rise(hold))]
+        tail = max(30, math.ceil(6.0 * (c.sensor_lag + c.transport_delay) / c.sample_time))
+        out = self._predictor.rollout(segments, ambient, bang + pulse + tail)
+        over = max(self._braking * (y - setpoint) for y in out)
+        band = 0.02 * self._step_size
+        settle = next((len(out) - i for i, y in enumerate(reversed(out))
+                       if abs(y - setpoint) > band), 0)
+        return over, settle if settle < len(out) else PULSE_UNSETTLED
+
+    def _shortest_pulse(self, setpoint: float, bang: int, hint: int) -> tuple[int, int] | None:
+        """(the shortest pulse after ``bang`` more samples that overshoots at most
+        pulse_overshoot, its settling samples); None if none within PULSE_MAX samples. The
+        overshoot falls as the pulse grows: searched from ``hint``."""
+        tol = self.config.pulse_overshoot / 100.0 * self._step_size
+        j = max(0, hint)
+        over, settle = self._pulse_plan(setpoint, bang, j)
+        if over <= tol:
+            while j > 0:
+                o, st = self._pulse_plan(setpoint, bang, j - 1)
+                if o > tol:
+                    break
+                j, settle = j - 1, st
+            return j, settle
+        while j < PULSE_MAX:
+            j += 1
+            over, settle = self._pulse_plan(setpoint, bang, j)
+            if over <= tol:
+                return j, settle
+        return None
+
+    def _pulse_command(self, setpoint: float) -> float | None:
+        """brake_pulse: the limit (bang on), the opposite limit (the pulse) or None (the PI
+        takes over), decided on the model's rollout at every sample of a bang."""
+        c = self.config
+        limit, other = (c.output_max, c.output_min) if self._braking > 0 else \
+            (c.output_min, c.output_max)
+        now = self._shortest_pulse(setpoint, 0, self._pulse_hint)
+        if self._pulse:  # in the pulse: until a hold from here overshoots no more
+            if now is None:
+                self._pulse += 1
+                return other if self._pulse <= PULSE_MAX else None
+            self._pulse_hint = now[0]
+            return other if now[0] > 0 else None
+        later = self._shortest_pulse(setpoint, 1, now[0] if now else self._pulse_hint)
+        if later is not None and (now is None or later[1] + 1 < now[1]
+                                  or now[1] == PULSE_UNSETTLED):
+            self._pulse_hint = later[0]
+            return limit  # one more sample of bang settles sooner
+        if now is None or now[0] == 0:
+            return None
+        self._end_fall()  # the fall's bank learns tau(0) only: the pulse is not at 0 V
+        self._pulse, self._pulse_hint = 1, now[0]
+        return other
+
+    # ---- one sample ------------------------------------------------------------------------
     def update(self, setpoint: float, measurement: float,
                applied: float | None = None) -> PredictiveStep:
         check_finite(setpoint, measurement)
@@ -244,12 +318,17 @@ class PredictiveSwitchingPI(SwitchingLaw):
         predicted = self._predict(measurement)
         if setpoint != self._setpoint:
             self._new_setpoint(setpoint, measurement, predicted)
-        if not self._still_braking(setpoint, predicted, limited):
-            self._braking = 0
+        c = self.config
+        if c.brake_pulse and self._braking and not limited:
+            u = self._pulse_command(setpoint)
+        elif self._still_braking(setpoint, predicted, limited):
+            u = c.output_max if self._braking > 0 else c.output_min
+        else:
+            u = None
+        if u is None:
+            self._braking = self._pulse = 0
             self._end_fall()
             return self._pi_step(setpoint, measurement, predicted, limited)
-        c = self.config
-        u = c.output_max if self._braking > 0 else c.output_min
         old, e = self._region, setpoint - predicted
         region = region_of(self._u, c.region_bounds, old, c.hysteresis)
         self._u, self._e_prev, self._region, self._transfer = u, e, region, 0.0

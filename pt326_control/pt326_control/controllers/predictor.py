@@ -146,6 +146,37 @@ class SmithPredictor:
         """x^ - s_f: how far the heater model runs ahead of what the sensor shows (degC)."""
         return self.heater - self.filtered_sensor
 
+    def rollout(self, segments, ambient: float, horizon: int) -> list[float]:
+        """What the model's sensor would read at the next ``horizon`` samples (degC, as the
+        measurement: the model's present error added), with the inputs of ``segments``: (n
+        samples, time constant s, rise degC) in turn, the last one held to the horizon. A
+        copy of the chain, combined (x0 + g x1: it is linear); the model is left as it is."""
+        g, f, r = self.gain, self._free, self._rise
+        heater = f.heater + g * r.heater
+        sensor = f.sensor + g * r.sensor
+        history = [a + g * b for a, b in zip(f.history, r.history)]
+        offset = self.filtered - self.filtered_sensor
+        e, ramp, d = self._e, self._ramp, self._delay
+        n0 = int(math.floor(d))
+        frac = d - n0
+        out = []
+        plan = [(n, 1.0 - math.exp(-self.sample_time / tau), ambient + g * rise)
+                for n, tau, rise in segments]
+        i, left = 0, plan[0][0]
+        for _ in range(horizon):
+            while left <= 0 and i < len(plan) - 1:
+                i += 1
+                left = plan[i][0]
+            _, a, target = plan[i]
+            left -= 1
+            heater += a * (target - heater)
+            history.append(heater)
+            v1 = history[-1 - n0] * (1.0 - frac) + history[-2 - n0] * frac
+            v0 = history[-2 - n0] * (1.0 - frac) + history[-3 - n0] * frac
+            sensor = v1 + (sensor - v0) * e - (v1 - v0) * ramp
+            out.append(sensor + offset)
+        return out
+
     def slope(self, time_constant: float, ambient: float, rise: float = 0.0) -> float:
         """d x^/dt (degC/s) if the input of steady state ``ambient`` + g ``rise`` were held."""
         return (ambient + self.gain * rise - self.heater) / time_constant

@@ -88,7 +88,7 @@ def page(result: dict, figures: dict[str, str], deployed_text: str) -> str:
                                for r in ident["region_models"]]))
     tuning = ph.get("tuning")
     if tuning and tuning.get("run"):
-        keys = ("kp", "ki", "brake_lookahead", "transport_delay", "sensor_lag")
+        keys = ("kp", "ki", "brake_pulse", "brake_lookahead", "transport_delay", "sensor_lag")
         parts.append("<h2>The gains</h2>" + _table(
             ["parameter", "old (the bench came with)", "new (tuned on the twin)"],
             [(k, str(tuning["old_values"].get(k)), str(tuning["values"].get(k)))

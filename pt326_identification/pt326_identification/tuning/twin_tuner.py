@@ -11,8 +11,10 @@ the goals; below 1: inside them with that margin).
 What is searched (what mattered when tried, ``predictive_pi.py``): the identified model is
 the law's (its map and time constants, lags); the PI gains scaled together by
 :data:`GAIN_SCALES` (a larger scale catches a fall that the model's tau(0) got wrong sooner)
-and the brake's ``brake_lookahead`` (:data:`LOOKAHEADS`: later, a sharper bang; earlier, less
-overshoot). Everything else is the law's (or the user's file's) value.
+and how a bang ends: by ``brake_lookahead`` (:data:`LOOKAHEADS`: later, a sharper bang;
+earlier, less overshoot) or by the brake pulse (``brake_pulse``: bang, a pulse at the opposite
+limit, hold, planned on the model at every sample; what a slow sensor needs, as the bound
+does). Everything else is the law's (or the user's file's) value.
 
 How, in two stages, kept small (the whole commission on the simulated bench <= 30 s):
 
@@ -112,9 +114,13 @@ def controller_values(params_values: dict, model_values: dict, **changes) -> dic
     return {**schema.check({**given, "form": FORM}), **changes}
 
 
-def candidate_changes(values: dict, scale: float, lookahead: float) -> dict:
-    return {"kp": [float(v) * scale for v in values["kp"]],
-            "ki": [float(v) * scale for v in values["ki"]], "brake_lookahead": lookahead}
+def candidate_changes(values: dict, scale: float, lookahead: float | None) -> dict:
+    """The gains scaled; the bang ended by ``lookahead`` (s) or, None, by the brake pulse."""
+    gains = {"kp": [float(v) * scale for v in values["kp"]],
+             "ki": [float(v) * scale for v in values["ki"]]}
+    if lookahead is None:
+        return {**gains, "brake_pulse": True}
+    return {**gains, "brake_pulse": False, "brake_lookahead": lookahead}
 
 
 @dataclass
@@ -169,7 +175,7 @@ class TwinTuning:
     """What the search found (see the module)."""
 
     values: dict  # the winner's controller values (the node's, complete)
-    changes: dict  # what the search set (kp, ki, brake_lookahead)
+    changes: dict  # what the search set (kp, ki, brake_pulse, brake_lookahead)
     score: float  # the winner's worst score over the finals' runs
     met: bool  # score <= 1: every step of every final run within the goals
     candidates: list[dict] = field(default_factory=list)  # every candidate, both stages
@@ -189,10 +195,11 @@ def search(twin: PlantParams, base_values: dict, setpoints, uncertainty: Uncerta
     bound = minimum_time_bound(twin, profile)
     rows = []
     for scale in GAIN_SCALES:
-        for lookahead in LOOKAHEADS:
+        for lookahead in (*LOOKAHEADS, None):
             changes = candidate_changes(base_values, scale, lookahead)
             p = predict(twin, {**base_values, **changes}, profile, bound, SEEDS[0])
-            rows.append({"gain_scale": scale, "brake_lookahead": lookahead,
+            rows.append({"gain_scale": scale, "brake": "pulse" if lookahead is None
+                         else f"lookahead {lookahead:g} s",
                          "nominal_score": p.score, "iae_degC_s": p.iae, "changes": changes})
             if progress:
                 progress()

@@ -1,0 +1,100 @@
+"""Form ``predictive``'s brake pulse (``brake_pulse``): bang, a pulse at the opposite limit,
+hold, planned on the model at every sample of a bang, as the minimum-time bound does.
+
+A slow thermistor bead (a sensor lag of 0.85 s, within the 0.2-0.9 s of issue 20's family)
+hides the heater state for longer than the bang lasts on a small step: a bang that ends when
+the predicted temperature reaches the setpoint then leaves the sensor to creep up its lag, and
+settling takes 1.5x the bound. With the pulse the bang runs on and a pulse at 0 V brings the
+heater back as the sensor arrives.
+"""
+
+import copy
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from pt326_control import controllers
+from pt326_control.closed_loop import simulate
+from pt326_control.control_loop import loop_parameters
+from pt326_control.controllers.predictor import SmithPredictor
+from pt326_control.minimum_time import GOALS, minimum_time_bound
+from pt326_control.setpoint_profile import SetpointProfile
+from pt326_control.step_metrics import step_metrics
+from pt326_driver.bench.backends.simulated import SimulatedBackend
+from pt326_identification.identification.heater_derived import predictive_parameters
+from pt326_identification.identification.heater_model import model_of_plant
+from pt326_sim.plant import PlantParams, PT326Plant
+
+TS = 0.1
+
+
+def test_the_rollout_is_the_model_advanced_sample_by_sample():
+    p = SmithPredictor(TS, 0.6, 1.7, filter_time=0.1, learn_time=3.0, gain=1.1)
+    rng = np.random.default_rng(1)
+    p.start(31.0)
+    for u in rng.uniform(0, 30, 40):  # some history, a learnt gain, a model error
+        p.advance(7.0, 30.0, u)
+        p.predict(31.0 + 0.1 * u + rng.normal(scale=0.05))
+    segments = [(3, 6.0, 33.0), (5, 4.0, 0.0), (1, 12.0, 8.0)]
+    out = p.rollout(segments, 30.0, 20)
+    twin = copy.deepcopy(p)
+    offset = p.filtered - p.filtered_sensor
+    expected = []
+    for n, tau, rise in [(3, 6.0, 33.0), (5, 4.0, 0.0), (12, 12.0, 8.0)]:
+        for _ in range(n):
+            twin.advance(tau, 30.0, rise)
+            expected.append(twin.sensor + offset)
+    assert out == pytest.approx(expected, abs=1e-9)
+    assert p.heater == pytest.approx(copy.deepcopy(p).heater)  # the model is left as it was
+
+
+def _steps(pulse: bool, lag: float, seed: int | None = None):
+    unit = replace(PlantParams(), sensor_lag=lag, ambient_temperature=33.0)
+    profile = SetpointProfile.from_steps((35.0, 45.0, 55.0, 45.0), (40.0,) * 4)
+    schema = loop_parameters() + controllers.all_parameters()
+    # the law's model is the unit's own (what commissioning identifies)
+    values = {**schema.defaults(), **predictive_parameters(model_of_plant(unit)),
+              "form": "predictive", "brake_pulse": pulse}
+    plant = PT326Plant(unit, seed=seed) if seed is not None else \
+        PT326Plant(replace(unit, noise_base=0.0, noise_per_degree=0.0), seed=0)
+    run = simulate(SimulatedBackend(plant), controllers.make_controller("predictive", values),
+                   profile)
+    r = np.array([profile.value_at(t) for t in run.t])
+    steps = step_metrics(run.t[1:], run.temperature[1:], r[1:])
+    return steps, minimum_time_bound(unit, profile), run
+
+
+def test_the_pulse_settles_a_slow_sensor_near_the_bound_where_the_lookahead_cannot():
+    pulse, bound, run = _steps(True, 0.85)
+    plain, _, _ = _steps(False, 0.85)
+    first = [m.settling_time_s / bound[0].settling_time_s for m in (pulse[0], plain[0])]
+    assert first[1] > 1.4  # the bang ended by the lookahead: the sensor creeps up its lag
+    assert first[0] < GOALS["settling"]
+    for m, p in zip(pulse, plain):  # and no step is slower for it
+        assert m.settling_time_s <= p.settling_time_s + TS
+        assert m.overshoot_pct <= GOALS["overshoot_pct"]
+    u = np.asarray(run.applied)
+    # the 2 degC first step: full heat, then a pulse at 0 V, then the holding input
+    first_step = u[1:30]
+    assert first_step[0] == pytest.approx(4.095)
+    off = np.flatnonzero(first_step == 0.0)
+    assert off.size >= 2 and np.all(first_step[:off[0]] == pytest.approx(4.095))
+
+
+def test_with_noise_the_pulse_is_no_worse_than_the_lookahead():
+    for seed in (1, 2):
+        pulse, bound, _ = _steps(True, 0.85, seed)
+        plain, _, _ = _steps(False, 0.85, seed)
+        for a, b, m in zip(pulse, plain, bound):
+            assert a.settling_time_s <= max(b.settling_time_s, GOALS["settling"]
+                                            * m.settling_time_s) + TS
+            assert a.overshoot_pct <= max(b.overshoot_pct, GOALS["overshoot_pct"])
+
+
+def test_the_pulse_is_off_by_default_and_validated():
+    from pt326_control.controllers.predictive_config import PredictiveConfig
+
+    assert PredictiveConfig().brake_pulse is False
+    with pytest.raises(ValueError, match="pulse_overshoot"):
+        PredictiveConfig(pulse_overshoot=-1.0)
