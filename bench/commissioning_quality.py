@@ -6,7 +6,11 @@ lock-step (its wall time measured), then the main job's law with the deployed
 ``params.yaml``'s controller section on the same unit (``closed_loop.simulate``, the main
 job's profile 35/45/55/45/35 degC x 100 s) with noise seeds 1..``--seeds`` (never the
 commissioning's 0). Per step: rise / 2 % settling as multiples of the unit's own minimum-time
-bound (``pt326_control.minimum_time``) and the overshoot. Goals: every step rise <= 1.1x,
+bound (``pt326_control.minimum_time``) and the overshoot, read on the temperature the sensor
+really had (``twin_tuner.SensedBackend``: the loop sees the noisy measurement; on the
+measurement, the noise alone reads as up to ~1 % overshoot at 55 degC) and, for comparison,
+on the measurement. A step smaller than ``minimum_time.SMALLEST_JUDGED_STEP`` (a first
+setpoint just above a warm room) has no goals. Goals: every step rise <= 1.1x,
 settling <= 1.25x, overshoot <= 1 % in at least 9 of 10 seeds; no step of the family worse
 than 1.5x settling or 2 % overshoot; on the default plant the commissioned law's IAE per step
 within 3 % of params/pt326.yaml's (same seeds); the whole commission <= 30 s wall.
@@ -31,14 +35,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from control_quality import main_job_values
 
-from pt326_control import controllers
-from pt326_control.closed_loop import simulate
 from pt326_control.minimum_time import minimum_time_bound
 from pt326_control.setpoint_profile import paper_experiment
-from pt326_driver.bench.backends.simulated import SimulatedBackend
 from pt326_driver.ros.params_files import node_values, read_params_file
-from pt326_identification.tuning.twin_tuner import GOALS, controller_values, step_rows
-from pt326_sim.plant import PT326Plant
+from pt326_identification.tuning.twin_tuner import GOALS, controller_values, run_on, step_rows
 from pt326_sim.plant_file import write_plant_file
 from pt326_sim.units import NAMED_UNITS, unit_family
 
@@ -57,13 +57,15 @@ def step_ok(m: dict) -> bool:
             and m["overshoot_pct"] is not None and m["overshoot_pct"] <= GOALS["overshoot_pct"])
 
 
-def seeds_runs(unit, values: dict, bound, seeds) -> list[list[dict]]:
-    out = []
+def seeds_runs(unit, values: dict, bound, seeds) -> tuple[list[list[dict]], list[list[dict]]]:
+    """Per seed, the steps read on the sensor's true temperature (the goals) and on the
+    measurement."""
+    true, measured = [], []
     for seed in seeds:
-        run = simulate(SimulatedBackend(PT326Plant(unit, seed=seed)),
-                       controllers.make_controller(values["form"], values), PROFILE)
-        out.append(step_rows(run, PROFILE, bound))
-    return out
+        run, sensed = run_on(unit, values, PROFILE, seed)
+        true.append(step_rows(run, PROFILE, bound, sensed))
+        measured.append(step_rows(run, PROFILE, bound))
+    return true, measured
 
 
 def commission_unit(key: str, unit, seeds: tuple[int, ...], compare_hand_set: bool) -> dict:
@@ -81,16 +83,17 @@ def commission_unit(key: str, unit, seeds: tuple[int, ...], compare_hand_set: bo
             return {"key": key, "error": f"commission exit {code}", "wall_s": wall}
         data = read_params_file(Path(tmp) / "c" / "params.yaml")
     values = controller_values(node_values(data, "switching_pi"), {})
-    runs = seeds_runs(unit, values, bound, seeds)
+    runs, measured = seeds_runs(unit, values, bound, seeds)
     met = [sum(step_ok(r[i]) for r in runs) for i in range(len(bound))]
+    met_measured = [sum(step_ok(r[i]) for r in measured) for i in range(len(bound))]
     flat = [m for r in runs for m in r if m.get("judged", True)]
-    row = {"key": key, "wall_s": wall, "met": met,
+    row = {"key": key, "wall_s": wall, "met": met, "met_measured": met_measured,
            "worst_rise": max(m["rise_ratio"] or math.inf for m in flat),
            "worst_settling": max(m["settling_ratio"] or math.inf for m in flat),
            "worst_overshoot": max(m["overshoot_pct"] or 0.0 for m in flat),
            "brake_pulse": values["brake_pulse"], "kp": values["kp"]}
     if compare_hand_set:
-        hand = seeds_runs(unit, main_job_values(), bound, seeds)
+        hand, _ = seeds_runs(unit, main_job_values(), bound, seeds)
         row["iae_ratio"] = [sum(r[i]["iae_degC_s"] for r in runs)
                             / sum(r[i]["iae_degC_s"] for r in hand) for i in range(len(bound))]
     return row
@@ -98,11 +101,13 @@ def commission_unit(key: str, unit, seeds: tuple[int, ...], compare_hand_set: bo
 
 def _fmt_row(r: dict, seeds: int) -> str:
     if "error" in r:
-        return f"| {r['key']} | {r['error']} | | | | | {r['wall_s']:.1f} |"
+        return f"| {r['key']} | {r['error']} | | | | | | | {r['wall_s']:.1f} |"
     good = sum(1 for v in r["met"] if v >= 0.9 * seeds)
+    on_y = sum(1 for v in r["met_measured"] if v >= 0.9 * seeds)
     return (f"| {r['key']} | {' / '.join(str(v) for v in r['met'])} | {good} of "
-            f"{len(r['met'])} | {r['worst_rise']:.2f} | {r['worst_settling']:.2f} | "
-            f"{r['worst_overshoot']:.2f} | {r['wall_s']:.1f} |")
+            f"{len(r['met'])} | {on_y} | {r['worst_rise']:.2f} | {r['worst_settling']:.2f} | "
+            f"{r['worst_overshoot']:.2f} | {'pulse' if r['brake_pulse'] else 'lookahead'} | "
+            f"{r['wall_s']:.1f} |")
 
 
 def run(quick: bool = False, family: int | None = None, seeds: int | None = None,
@@ -127,15 +132,20 @@ def run(quick: bool = False, family: int | None = None, seeds: int | None = None
              f"1-{seeds}. Goals per step: rise <= {GOALS['rise']}x, settling <= "
              f"{GOALS['settling']}x the unit's minimum-time bound, overshoot <= "
              f"{GOALS['overshoot_pct']} %, in >= 90 % of the seeds.", "",
+             "Read on the sensor's true temperature (the loop sees the noisy measurement); "
+             "the column *on the measurement* reads the same runs on what the DAQ measured.",
+             "",
              f"| unit | seeds (of {seeds}) meeting every goal, per step | steps in >= 90 % | "
-             "worst rise x | worst settling x | worst overshoot % | commission wall s |",
-             "|---|---|---|---|---|---|---|"]
+             "on the measurement | worst rise x | worst settling x | worst overshoot % | "
+             "brake | commission wall s |",
+             "|---|---|---|---|---|---|---|---|---|"]
     lines += [_fmt_row(r, seeds) for r in rows]
     ok = [r for r in rows if "error" not in r]
     steps_met = sum(sum(1 for v in r["met"] if v >= 0.9 * seeds) for r in ok)
+    steps_met_y = sum(sum(1 for v in r["met_measured"] if v >= 0.9 * seeds) for r in ok)
     fam = [r for r in ok if r["key"].startswith("unit")]
     lines += ["", f"Steps meeting the goals in >= 90 % of seeds: {steps_met} of "
-              f"{5 * len(ok)}; family worst settling "
+              f"{5 * len(ok)} ({steps_met_y} read on the measurement); family worst settling "
               f"{max((r['worst_settling'] for r in fam), default=0):.2f}x (limit "
               f"{FAMILY_LIMITS['settling']}), worst overshoot "
               f"{max((r['worst_overshoot'] for r in fam), default=0):.2f} % (limit "

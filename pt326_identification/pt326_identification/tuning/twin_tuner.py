@@ -133,10 +133,39 @@ class Prediction:
     run: object | None = None  # the closed-loop run (closed_loop.ClosedLoopRun)
 
 
-def step_rows(run, profile: SetpointProfile, bound: list[BoundStep]) -> list[dict]:
-    """Per step: the main job's metrics (from the first tick) and the ratios to the bound."""
+class SensedBackend(SimulatedBackend):
+    """The simulated bench that also keeps, at every reading, the temperature its sensor
+    really had (the thermistor's state before the noise and the ADC): the goals are read on
+    it. On the measurement the noise itself reads as overshoot: held at 55 degC on the third
+    plant, a 1 s moving average of the measurement peaks 0.73-0.97 % of a 10 degC step above
+    the mean (noise seeds 1-10), whatever the law does."""
+
+    def __init__(self, plant: PT326Plant) -> None:
+        super().__init__(plant)
+        self.sensed: list[float] = []
+
+    def read_input(self) -> float:
+        self.sensed.append(self.plant.temperature)
+        return super().read_input()
+
+
+def run_on(unit: PlantParams, values: dict, profile: SetpointProfile, seed: int | None):
+    """The law with ``values`` in closed loop on ``unit`` (noise ``seed``; None: off): the run
+    and the sensor's true temperature at its samples."""
+    plant = PT326Plant(unit, seed=seed) if seed is not None else \
+        PT326Plant(replace(unit, noise_base=0.0, noise_per_degree=0.0), seed=0)
+    backend = SensedBackend(plant)
+    run = simulate(backend, controllers.make_controller(FORM, values), profile)
+    return run, np.asarray(backend.sensed[:len(run.t)])
+
+
+def step_rows(run, profile: SetpointProfile, bound: list[BoundStep],
+              temperature=None) -> list[dict]:
+    """Per step: the main job's metrics (from the first tick) and the ratios to the bound;
+    on ``temperature`` (the sensor's true one, :func:`run_on`) or the run's measurement."""
     r = np.array([profile.value_at(t) for t in run.t])
-    rows = [m.as_dict() for m in step_metrics(run.t[1:], run.temperature[1:], r[1:])]
+    y = run.temperature if temperature is None else temperature
+    rows = [m.as_dict() for m in step_metrics(run.t[1:], y[1:], r[1:])]
     for m, b in zip(rows, bound):
         m["judged"] = b.judged
         m["bound_rise_s"], m["bound_settling_s"] = b.rise_time_s, b.settling_time_s
@@ -161,11 +190,10 @@ def step_score(m: dict) -> float:
 
 def predict(unit: PlantParams, values: dict, profile: SetpointProfile,
             bound: list[BoundStep], seed: int | None) -> Prediction:
-    """The law with ``values`` in closed loop on ``unit`` (noise ``seed``; None: off)."""
-    plant = PT326Plant(unit, seed=seed) if seed is not None else \
-        PT326Plant(replace(unit, noise_base=0.0, noise_per_degree=0.0), seed=0)
-    run = simulate(SimulatedBackend(plant), controllers.make_controller(FORM, values), profile)
-    rows = step_rows(run, profile, bound)
+    """The law with ``values`` in closed loop on ``unit`` (noise ``seed``; None: off), read on
+    the sensor's true temperature."""
+    run, sensed = run_on(unit, values, profile, seed)
+    rows = step_rows(run, profile, bound, sensed)
     return Prediction(rows, max(step_score(m) for m in rows),
                       float(sum(m["iae_degC_s"] for m in rows)), run)
 
@@ -232,6 +260,7 @@ def changed_values(values: dict, base: dict) -> dict:
     return {k: v for k, v in values.items() if base.get(k) != v}
 
 
-__all__ = ["GOALS", "Prediction", "TwinTuning", "Uncertainty", "candidate_changes",
+__all__ = ["GOALS", "Prediction", "SensedBackend", "TwinTuning", "Uncertainty",
+           "candidate_changes", "run_on",
            "controller_values", "perturbed_twins", "predict", "search", "step_rows",
            "step_score", "tuning_profile"]
