@@ -39,7 +39,7 @@ def test_the_rollout_is_the_model_advanced_sample_by_sample():
     segments = [(3, 6.0, 33.0), (5, 4.0, 0.0), (1, 12.0, 8.0)]
     out = p.rollout(segments, 30.0, 20)
     twin = copy.deepcopy(p)
-    offset = p.filtered - p.filtered_sensor
+    offset = p.error
     expected = []
     for n, tau, rise in [(3, 6.0, 33.0), (5, 4.0, 0.0), (12, 12.0, 8.0)]:
         for _ in range(n):

@@ -51,6 +51,8 @@ from pt326_control.controllers.switching_pi import SwitchingLaw, SwitchingPIStep
 
 #: the longest brake pulse (samples) the rollout considers: 6 s, beyond any useful brake
 PULSE_MAX = 60
+#: how many more samples of bang the brake pulse's plan looks at (1 s)
+BANG_AHEAD = 10
 #: a rollout that has not settled within its horizon (the bang is far from done)
 PULSE_UNSETTLED = 10**6
 
@@ -286,6 +288,23 @@ class PredictiveSwitchingPI(SwitchingLaw):
                 return j, settle
         return None
 
+    def _bang_settles_sooner(self, setpoint: float, now) -> bool:
+        """Whether a longer bang (1..BANG_AHEAD more samples, each with its shortest pulse)
+        settles sooner than ending it now: looked at that far, not one sample, because a
+        sample more of bang can gain nothing until a few more do (the settling is counted
+        in whole samples)."""
+        hint = now[0] if now else self._pulse_hint
+        for more in range(1, BANG_AHEAD + 1):
+            later = self._shortest_pulse(setpoint, more, hint)
+            if later is None:
+                return False  # a longer bang cannot be brought back: end it now
+            if now is None or now[1] == PULSE_UNSETTLED or later[1] + 1 < now[1]:
+                if more == 1:
+                    self._pulse_hint = later[0]
+                return True
+            hint = later[0]
+        return False
+
     def _pulse_command(self, setpoint: float) -> float | None:
         """brake_pulse: the limit (bang on), the opposite limit (the pulse) or None (the PI
         takes over), decided on the model's rollout at every sample of a bang."""
@@ -299,15 +318,14 @@ class PredictiveSwitchingPI(SwitchingLaw):
                 return other if self._pulse <= PULSE_MAX else None
             self._pulse_hint = now[0]
             return other if now[0] > 0 else None
-        later = self._shortest_pulse(setpoint, 1, now[0] if now else self._pulse_hint)
-        if later is not None and (now is None or later[1] + 1 < now[1]
-                                  or now[1] == PULSE_UNSETTLED):
-            self._pulse_hint = later[0]
-            return limit  # one more sample of bang settles sooner
-        if now is None or now[0] == 0:
+        if self._bang_settles_sooner(setpoint, now):
+            return limit
+        if now is not None and now[0] == 0:
             return None
+        # a pulse: the planned one, or (none is enough: the bang ran long) the pulse that
+        # overshoots least, re-planned at every sample
         self._end_fall()  # the fall's bank learns tau(0) only: the pulse is not at 0 V
-        self._pulse, self._pulse_hint = 1, now[0]
+        self._pulse, self._pulse_hint = 1, now[0] if now else PULSE_MAX
         return other
 
     # ---- one sample ------------------------------------------------------------------------

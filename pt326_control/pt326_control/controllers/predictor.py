@@ -43,6 +43,9 @@ import copy
 import math
 from collections import deque
 
+#: the time (s) over which the model's error (measurement less model) is averaged for a rollout
+ERROR_TIME = 1.0
+
 
 class _Chain:
     """Heater, delay, sensor lag, filter: one linear chain of the model.
@@ -91,6 +94,7 @@ class SmithPredictor:
         self._ramp = sensor_lag / sample_time * (1.0 - self._e)
         self._f = 1.0 - math.exp(-sample_time / filter_time) if filter_time > 0 else 1.0
         self._forget = math.exp(-sample_time / learn_time) if learn_time > 0 else None
+        self._error_step = 1.0 - math.exp(-sample_time / ERROR_TIME)
         self._delay = float(delay_samples)
         self._limits = gain_limits
         self.prior = self.gain = float(gain)
@@ -103,6 +107,7 @@ class SmithPredictor:
         self._free, self._rise = _Chain(y, self._delay), _Chain(0.0, self._delay)
         self.filtered = float(y)
         self._sxx = self._sxy = 0.0
+        self.error = 0.0  # y_f - s_f averaged over ERROR_TIME: the model's present error
         self.started = True
 
     def advance(self, time_constant: float, ambient: float, rise: float = 0.0) -> None:
@@ -124,6 +129,7 @@ class SmithPredictor:
             self._sxy = self._forget * self._sxy + phi * (self.filtered - self._free.filtered)
             g = (self._sxy + self.prior) / (self._sxx + 1.0)
             self.gain = min(max(g, self._limits[0]), self._limits[1])
+        self.error += self._error_step * (self.filtered - self.filtered_sensor - self.error)
         return self.filtered + self.lead
 
     @property
@@ -149,13 +155,14 @@ class SmithPredictor:
     def rollout(self, segments, ambient: float, horizon: int) -> list[float]:
         """What the model's sensor would read at the next ``horizon`` samples (degC, as the
         measurement: the model's present error added), with the inputs of ``segments``: (n
-        samples, time constant s, rise degC) in turn, the last one held to the horizon. A
-        copy of the chain, combined (x0 + g x1: it is linear); the model is left as it is."""
+        samples, time constant s, rise degC) in turn, the last one held to the horizon; the
+        model's error is :attr:`error` (averaged: one sample's is mostly noise). A copy of the
+        chain, combined (x0 + g x1: it is linear); the model is left as it is."""
         g, f, r = self.gain, self._free, self._rise
         heater = f.heater + g * r.heater
         sensor = f.sensor + g * r.sensor
         history = [a + g * b for a, b in zip(f.history, r.history)]
-        offset = self.filtered - self.filtered_sensor
+        offset = self.error
         e, ramp, d = self._e, self._ramp, self._delay
         n0 = int(math.floor(d))
         frac = d - n0

@@ -14,7 +14,8 @@ the law's (its map and time constants, lags); the PI gains scaled together by
 and how a bang ends: by ``brake_lookahead`` (:data:`LOOKAHEADS`: later, a sharper bang;
 earlier, less overshoot) or by the brake pulse (``brake_pulse``: bang, a pulse at the opposite
 limit, hold, planned on the model at every sample; what a slow sensor needs, as the bound
-does). Everything else is the law's (or the user's file's) value.
+does), with ``pulse_overshoot`` :data:`PULSE_OVERSHOOTS`. Everything else is the law's (or
+the user's file's) value.
 
 How, in two stages, kept small (the whole commission on the simulated bench <= 30 s):
 
@@ -49,6 +50,9 @@ from pt326_sim.plant import PlantParams, PT326Plant
 FORM = "predictive"
 GAIN_SCALES = (1.0, 1.5, 2.2)
 LOOKAHEADS = (0.05, 0.1, 0.2)
+PULSE_OVERSHOOTS = (0.3, 0.6)
+BRAKES = (*(("lookahead", h) for h in LOOKAHEADS), *(("pulse", o) for o in PULSE_OVERSHOOTS))
+BRAKE_TEXT = {"lookahead": "lookahead {:g} s", "pulse": "pulse ({:g} %)"}
 STEP_S = 40.0
 FINALISTS = 3
 SIGMAS = 2.0
@@ -114,13 +118,14 @@ def controller_values(params_values: dict, model_values: dict, **changes) -> dic
     return {**schema.check({**given, "form": FORM}), **changes}
 
 
-def candidate_changes(values: dict, scale: float, lookahead: float | None) -> dict:
-    """The gains scaled; the bang ended by ``lookahead`` (s) or, None, by the brake pulse."""
+def candidate_changes(values: dict, scale: float, brake: tuple[str, float]) -> dict:
+    """The gains scaled; the bang ended by ("lookahead", s) or ("pulse", overshoot %)."""
     gains = {"kp": [float(v) * scale for v in values["kp"]],
              "ki": [float(v) * scale for v in values["ki"]]}
-    if lookahead is None:
-        return {**gains, "brake_pulse": True}
-    return {**gains, "brake_pulse": False, "brake_lookahead": lookahead}
+    kind, value = brake
+    if kind == "pulse":
+        return {**gains, "brake_pulse": True, "pulse_overshoot": value}
+    return {**gains, "brake_pulse": False, "brake_lookahead": value}
 
 
 @dataclass
@@ -223,11 +228,10 @@ def search(twin: PlantParams, base_values: dict, setpoints, uncertainty: Uncerta
     bound = minimum_time_bound(twin, profile)
     rows = []
     for scale in GAIN_SCALES:
-        for lookahead in (*LOOKAHEADS, None):
-            changes = candidate_changes(base_values, scale, lookahead)
+        for brake in BRAKES:
+            changes = candidate_changes(base_values, scale, brake)
             p = predict(twin, {**base_values, **changes}, profile, bound, SEEDS[0])
-            rows.append({"gain_scale": scale, "brake": "pulse" if lookahead is None
-                         else f"lookahead {lookahead:g} s",
+            rows.append({"gain_scale": scale, "brake": BRAKE_TEXT[brake[0]].format(brake[1]),
                          "nominal_score": p.score, "iae_degC_s": p.iae, "changes": changes})
             if progress:
                 progress()
