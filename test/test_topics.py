@@ -125,6 +125,7 @@ def built_nodes(tmp_path_factory):
                      graph.add(BagRecorderNode, out / "bag"),
                      graph.add(ConsoleNode, ConsoleHub(),
                                options={"namespaces": ["/bench7"], "runs_dir": str(out)})]
+            nodes.append(nodes[-1].taken.node)  # the readers the console takes from itself
             yield [(node.get_name(), endpoint) for node in nodes
                    for endpoint in (*node.publishers, *node.subscriptions)]
 

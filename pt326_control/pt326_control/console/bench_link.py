@@ -1,12 +1,13 @@
 """The console's ROS ends for one bench: its topics in, its setpoint out, its services.
 
 Thin: each callback hands the message to the hub; nothing is decided here. All names are
-absolute, built from the bench's namespace, so one console node serves many benches.
+absolute, built from the bench's namespace, so one console node serves many benches. The
+bench's topics are taken in batches at the console's tick (:mod:`.taken_topics`), not one
+executor event per message.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
@@ -18,18 +19,17 @@ from std_srvs.srv import SetBool, Trigger
 from pt326_control.console.fleet import TILE_POINT_S
 from pt326_control.console.hub import ConsoleHub
 from pt326_driver.ros import topics
-from pt326_driver.ros.node_tools import publisher, subscription
+from pt326_driver.ros.node_tools import publisher
 
 #: The loop's parameters the page shows (it sets form); the active law's own come from the
 #: law's schema (``controls.law_schema``).
 SHOWN_PARAMETERS = ("form", "setpoint_limits")
 
 
-#: The console's own queue for a bench's temperature: 5 s of samples at 10 Hz, so a console
-#: whose executor falls behind for a moment (a loaded PC, thirty benches) drops none; the
-#: topic's keep-last 10 is 1 s. Depth is not a QoS the publisher must match.
-TEMPERATURE = dataclasses.replace(topics.TEMPERATURE,
-                                  qos=dataclasses.replace(topics.TEMPERATURE.qos, depth=50))
+#: The console's own queue for each of a bench's topics: 5 s of samples at 10 Hz, so a
+#: console whose tick falls behind for a moment (a loaded PC, thirty benches) drops none; the
+#: topics' keep-last 10 is 1 s. Depth is not a QoS the publisher must match.
+SAMPLES_DEPTH = 50
 
 
 def no_events(kind=SubscriptionEventCallbacks):
@@ -50,7 +50,7 @@ class BenchLink:
         self.setpoint_pub = publisher(node, topics.SETPOINT, topics.SETPOINT.in_namespace(ns),
                                       event_callbacks=no_events(PublisherEventCallbacks))
 
-        self.subscriptions = [self._sub(TEMPERATURE, self._on_temperature)]
+        self.subscriptions = [self._sub(topics.TEMPERATURE, self._on_temperature)]
         self.full = False  # the four topics of the bench view, beside the temperature
         self._view_subscriptions: list = []
         self.set_full(True)
@@ -70,8 +70,8 @@ class BenchLink:
         self._tile_slot: int | None = None  # the TILE_POINT_S slot of the last sample's time
 
     def _sub(self, topic, callback):
-        return subscription(self.node, topic, callback, topic.in_namespace(self.namespace),
-                            event_callbacks=no_events())
+        return self.node.taken.add(topic, topic.in_namespace(self.namespace), callback,
+                                   SAMPLES_DEPTH)
 
     def set_full(self, on: bool) -> None:
         """Subscribe (or not) to what only the bench view needs: setpoint, actuator_command,
@@ -83,7 +83,7 @@ class BenchLink:
         self.full = on
         if not on:
             for sub in self._view_subscriptions:
-                self.node.destroy_subscription(sub)
+                self.node.taken.remove(sub)
             self._view_subscriptions = []
             return
         self._view_subscriptions = [
@@ -160,7 +160,7 @@ class BenchLink:
     def destroy(self) -> None:
         self.set_full(False)
         for s in self.subscriptions:
-            self.node.destroy_subscription(s)
+            self.node.taken.remove(s)
         for c in [*(self._reset_clients or []), *([self._hold_client] if self._hold_client
                                                   else [])]:
             self.node.destroy_client(c)

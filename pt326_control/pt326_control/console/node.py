@@ -10,8 +10,10 @@ services (``<ns>/switching_pi``: its own validation decides) and the driver's
 publishing each step's setpoint when it is due. Never publishes
 ``actuator_command``.
 
-Controls arrive from the web server's thread; they are queued and run on this node's
-executor (a timer looks at the queue every 50 ms), so every ROS call happens on one thread.
+The benches' topics and ``/diagnostics`` are not executor events: the node's tick (every
+50 ms) takes whatever each of them holds, in a batch (:mod:`.taken_topics`), then runs the
+controls. Controls arrive from the web server's thread; they are queued and run at that tick
+on this node's executor, so every ROS call happens on one thread.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from pt326_control.console.instructor import ProfileRun
 from pt326_control.console.parameter_calls import fetch_parameters, set_parameters
 from pt326_control.console.recorder_control import start_recording, stop_recording
 from pt326_control.console.runs import describe, latest_run
+from pt326_control.console.taken_topics import TakenTopics
 from pt326_driver.ros import topics
 from pt326_driver.ros.node_parameters import NodeParameters
 from pt326_driver.ros.node_tools import subscription
@@ -52,8 +55,12 @@ from pt326_driver.ros.node_tools import subscription
 #: Up to this many benches, the console takes every topic of each (the bench view's plots
 #: have their history); beyond, only the temperature of those no bench view shows.
 FULL_WATCH_BENCHES = 4
-#: Wall seconds between two looks at the queue of controls from the web server.
+#: Wall seconds between two ticks: the benches' messages taken, the queue of controls from the
+#: web server run. A sample waits at most this long for the console to see it.
 CONTROL_POLL_S = 0.05
+#: The console's own queue for ``/diagnostics`` between two ticks: every node of a lab of
+#: thirty benches says how it is once a second (120 arrays a second); this holds 4 s of them.
+DIAGNOSTICS_DEPTH = 500
 #: Wall seconds a control waits for its service when its clients were only just made (they are
 #: made on first use: :class:`.BenchLink`), before it is answered "no service".
 NEW_CLIENT_WAIT_S = 3.0
@@ -103,12 +110,13 @@ class ConsoleNode(Node):
         self.shutdown_hooks: list = []
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._waiting: list[tuple] = []  # controls whose new clients are still matching
+        self.taken = TakenTopics(self)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        # the queue is looked at every CONTROL_POLL_S: a timer, not a guard condition, so the
-        # console runs on the EventsExecutor too (it has no guard conditions)
-        self.create_timer(CONTROL_POLL_S, self._run_queued, clock=steady)
-        subscription(self, topics.DIAGNOSTICS, self._on_diagnostics,
-                     event_callbacks=no_events())
+        # the tick is a timer, not a guard condition, so the console runs on the
+        # EventsExecutor too (it has no guard conditions)
+        self.create_timer(CONTROL_POLL_S, self._tick, clock=steady)
+        self.taken.add(topics.DIAGNOSTICS, topics.DIAGNOSTICS.name, self._on_diagnostics,
+                       DIAGNOSTICS_DEPTH)
         subscription(self, topics.PARAMETER_EVENTS, self._on_parameter_event,
                      event_callbacks=no_events())
         self.create_timer(discovery_period, self._discover, clock=steady)
@@ -187,6 +195,10 @@ class ConsoleNode(Node):
         small = len(self.links) <= FULL_WATCH_BENCHES
         for ns, link in self.links.items():
             link.set_full(small or ns in viewed or link.recorder is not None)
+
+    def _tick(self) -> None:
+        self.taken.take()
+        self._run_queued()
 
     def _run_queued(self) -> None:
         if self.hub.viewed_version != getattr(self, "_viewed_version", 0):
@@ -303,6 +315,10 @@ class ConsoleNode(Node):
         for hook in self.shutdown_hooks:
             hook()
         self.hub.controls = None
+
+    def destroy_node(self) -> None:
+        self.taken.destroy()
+        super().destroy_node()
 
 
 def _keep_last_run(state, last: dict | None) -> None:
