@@ -108,6 +108,37 @@ class Viewer:
         self.tiles: dict[str, tuple[int, float | None]] = {}
 
 
+class FleetRound:
+    """What one round of the broadcast loop sends the fleet pages (a frame every
+    FLEET_PERIOD_S, with the summaries every SUMMARY_PERIOD_S), each piece worked out once
+    for all of them: the benches' summaries, each bench's new sparkline points from a cursor,
+    and the frames' JSON (viewers in step get the same frame)."""
+
+    def __init__(self, hub: ConsoleHub, frame_due: bool, summary_due: bool) -> None:
+        self.hub, self.frame_due, self.summary_due = hub, frame_due, frame_due and summary_due
+        self.benches = hub.benches()
+        self.frames: dict[tuple, str] = {}
+        self._summary: dict | None = None
+        self._points: dict[tuple, tuple] = {}
+
+    def summary(self) -> dict:
+        if self._summary is None:
+            self._summary = self.hub.fleet()
+        return self._summary
+
+    def tile_points(self, bench: str, seq: int, last_t: float | None) -> tuple:
+        key = (bench, seq, last_t)
+        if key not in self._points:
+            self._points[key] = self.hub.tile_points(bench, seq, last_t)
+        return self._points[key]
+
+    def cursor_after(self, bench: str, cursor: tuple[int, float | None]
+                     ) -> tuple[int, float | None]:
+        """Where a viewer's sparkline of ``bench`` stands once sent this round's frame."""
+        _, seq, last_t = self.tile_points(bench, *cursor)
+        return seq, last_t
+
+
 class ConsoleServer:
     def __init__(self, hub: ConsoleHub, access: AccessPolicy, host: str = "127.0.0.1",
                  port: int = 8326, runs_dir: str | Path = "runs",
@@ -120,6 +151,7 @@ class ConsoleServer:
         self._thread: threading.Thread | None = None
         self._wake: asyncio.Event | None = None
         self._woken = False
+        self._fleet_at = self._summary_at = 0.0  # the last fleet frame, and with summaries
 
     # ---- the app ------------------------------------------------------------------------
     def app(self) -> web.Application:
@@ -295,7 +327,9 @@ class ConsoleServer:
 
     # ---- live view ----------------------------------------------------------------------
     async def _websocket(self, request):
-        ws = web.WebSocketResponse(heartbeat=20.0, max_msg_size=4096)
+        # no permessage-deflate: the frames are small JSON, and deflating each one for each
+        # page was CPU of the console's for a few hundred bytes saved
+        ws = web.WebSocketResponse(heartbeat=20.0, max_msg_size=4096, compress=False)
         if not self.access.host_ok(request.host):
             return _error(403, "this console answers only to this machine's name")
         await ws.prepare(request)
@@ -327,28 +361,33 @@ class ConsoleServer:
             self.hub.view_opened(viewer, viewer.bench)
             self.wake()
 
-    async def _send_fleet(self, viewer: Viewer, now: float) -> None:
-        if now - viewer.state_at < FLEET_PERIOD_S:
+    async def _send_fleet(self, viewer: Viewer, now: float, shared: FleetRound) -> None:
+        if not shared.frame_due:
             return
-        viewer.state_at = now
-        points = {}
-        for bench in self.hub.benches():
-            seq, last_t = viewer.tiles.get(bench, (0, None))
-            new, seq, last_t = self.hub.tile_points(bench, seq, last_t)
-            viewer.tiles[bench] = (seq, last_t)
-            if new:
-                points[bench] = new
-        frame = {"type": "fleet", "points": points}
-        if now - viewer.summary_at >= SUMMARY_PERIOD_S:
+        key = tuple(viewer.tiles.get(b, (0, None)) for b in shared.benches)
+        summary = shared.summary_due or viewer.summary_at == 0.0
+        text = shared.frames.get((key, summary))
+        if text is None:  # the viewers in step share one frame (and its JSON)
+            points = {}
+            for bench, (seq, last_t) in zip(shared.benches, key):
+                new, seq, last_t = shared.tile_points(bench, seq, last_t)
+                if new:
+                    points[bench] = new
+            frame = {"type": "fleet", "points": points}
+            if summary:
+                frame.update(shared.summary(), token_required=self.access.token_required)
+            text = shared.frames[(key, summary)] = (to_json(frame) if points or summary
+                                                    else "")
+        for bench in shared.benches:
+            viewer.tiles[bench] = shared.cursor_after(bench, viewer.tiles.get(bench, (0, None)))
+        if summary:
             viewer.summary_at = now
-            frame.update(self.hub.fleet(), token_required=self.access.token_required)
-        elif not points:
-            return
-        await viewer.ws.send_str(to_json(frame))
+        if text:
+            await viewer.ws.send_str(text)
 
-    async def _send(self, viewer: Viewer, now: float) -> None:
+    async def _send(self, viewer: Viewer, now: float, shared: FleetRound) -> None:
         if viewer.fleet:
-            await self._send_fleet(viewer, now)
+            await self._send_fleet(viewer, now, shared)
             return
         if viewer.bench is None:
             benches = self.hub.benches()
@@ -368,17 +407,30 @@ class ConsoleServer:
     async def _broadcast(self) -> None:
         """Wake on new samples (or every 0.2 s), send each viewer what it lacks, pace the
         frames to at most one per ROW_FRAME_S."""
+        held = False  # news came for the fleet pages before their next frame was due
         while True:
+            idle = 0.2
+            if held:  # no later than that frame is due
+                idle = max(0.0, self._fleet_at + FLEET_PERIOD_S - self._loop.time())
             try:
-                await asyncio.wait_for(self._wake.wait(), 0.2)
+                await asyncio.wait_for(self._wake.wait(), idle)
             except TimeoutError:
                 pass
+            woken = self._wake.is_set()
             self._wake.clear()
             self._woken = False
             now = self._loop.time()
+            # every fleet page gets its frame in the same round, so they stay in step
+            shared = FleetRound(self.hub, now - self._fleet_at >= FLEET_PERIOD_S,
+                                now - self._summary_at >= SUMMARY_PERIOD_S)
+            if shared.frame_due:
+                self._fleet_at = now
+                if shared.summary_due:
+                    self._summary_at = now
+            held = (held or woken) and not shared.frame_due
             for viewer in list(self.viewers):
                 try:
-                    await self._send(viewer, now)
+                    await self._send(viewer, now, shared)
                 except (ConnectionError, RuntimeError):
                     self.viewers.discard(viewer)
             await asyncio.sleep(ROW_FRAME_S)
