@@ -9,8 +9,9 @@
   ``setpoint_limits`` and the driver's trip, from its status) and why a bench cannot run a
   profile (``profile_limits.profile_problems``): a group's profile is sent to none of the
   benches when one of them cannot run it, so a class starts together or not at all;
-* :class:`ProfileRun`: the schedule the console follows for one bench (wall time from the
-  start), publishing each step's setpoint once, when it is due.
+* :class:`ProfileRun`: the schedule the console follows for one bench (time from the start,
+  on the clock it is given: the console node's ROS clock), publishing each step's setpoint
+  once, when it is due.
 """
 
 from __future__ import annotations

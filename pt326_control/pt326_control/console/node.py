@@ -7,8 +7,8 @@ sensor_msgs/Temperature, or named with ``namespaces``): ``temperature``, ``setpo
 services (``<ns>/switching_pi``: its own validation decides) and the driver's
 ``reset_trip`` (``<ns>/driver/reset_trip``, else ``<ns>/reset_trip``) and
 ``hold_heater_off`` (``<ns>/driver/hold_heater_off``); follows a profile for a bench by
-publishing each step's setpoint when it is due. Never publishes
-``actuator_command``.
+publishing each step's setpoint when it is due on the node's ROS clock (``use_sim_time``).
+Never publishes ``actuator_command``.
 
 The benches' topics and ``/diagnostics`` are not executor events: the node's tick (every
 50 ms) takes whatever each of them holds, in a batch (:mod:`.taken_topics`), then runs the
@@ -227,8 +227,14 @@ class ConsoleNode(Node):
             if not future.done():
                 future.set_result((False, f"{kind} failed: {exc}"))
 
+    def _profile_clock(self) -> float:
+        """The time a profile the console runs follows: the node's ROS clock (sim time under
+        ``use_sim_time``: a lock-step run's profile keeps pace with its samples, however fast
+        they come; wall time on a real bench). Its steps are looked at every tick."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
     def _follow_profiles(self) -> None:
-        now = time.monotonic()
+        now = self._profile_clock()
         for link in self.links.values():
             run = link.profile
             if run is None:
@@ -247,7 +253,7 @@ class ConsoleNode(Node):
         link.hub.update(link.namespace, lambda s: s.setpoint_check.sent(value, time.time()))
 
     def _do_profile(self, link: BenchLink, profile, future: Future) -> None:
-        link.profile = ProfileRun(profile, time.monotonic())
+        link.profile = ProfileRun(profile, self._profile_clock())
         self._follow_profiles()  # the first step now
         future.set_result((True, f"following a profile of {len(profile.times)} steps over "
                                  f"{profile.end:g} s on {link.namespace}"))
