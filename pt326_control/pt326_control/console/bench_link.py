@@ -16,7 +16,6 @@ from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import Temperature
 from std_srvs.srv import SetBool, Trigger
 
-from pt326_control.console.fleet import TILE_POINT_S
 from pt326_control.console.hub import ConsoleHub
 from pt326_driver.ros import topics
 from pt326_driver.ros.node_tools import publisher
@@ -67,7 +66,6 @@ class BenchLink:
         self.recorder = None
         self.recording_dir = None
         self.recording_setpoint: float | None = None
-        self._tile_slot: int | None = None  # the TILE_POINT_S slot of the last sample's time
 
     def _sub(self, topic, callback):
         return self.node.taken.add(topic, topic.in_namespace(self.namespace), callback,
@@ -102,13 +100,10 @@ class BenchLink:
         self.hub.update(self.namespace, change, wake)
 
     def _on_temperature(self, msg: Temperature) -> None:
+        # no wake-up: the fleet pages' frames go on a beat of their own, and a bench view's
+        # rows when the controller's command answers the sample (or at the server's timeout)
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        # wake the server when a sample starts a new tile-point slot (one in TILE_POINT_S of
-        # sample time): a fleet frame then goes out as soon as its period allows, instead of
-        # at the server's idle timeout; the other samples wait for it (no wake, no cost)
-        slot = int(t // TILE_POINT_S)
-        wake, self._tile_slot = slot != self._tile_slot, slot
-        self._update(lambda s: s.on_temperature(t, msg.temperature, time.time()), wake)
+        self._update(lambda s: s.on_temperature(t, msg.temperature, time.time()))
 
     @property
     def parameters(self) -> AsyncParameterClient:

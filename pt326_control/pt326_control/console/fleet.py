@@ -23,9 +23,9 @@ from pt326_control.console.samples import SampleWindow
 LIVE_WITHIN_S = 3.0
 #: Sample time (s) between two points of a tile's sparkline.
 TILE_POINT_S = 0.5
-#: Wall seconds between two fleet frames to a fleet page (new sparkline points): a point
-#: waits at most this long (and the console's tick, 50 ms) for its frame, so a sample reaches
-#: its tile within about 0.2 s (bench/fleet_cost.py measures it).
+#: Wall seconds between two fleet frames to the fleet pages (new sparkline points), on a
+#: steady beat: a point waits at most this long (after the console's tick, 50 ms) for its
+#: frame, so a sample reaches its tile within about 0.2 s (bench/fleet_cost.py measures it).
 FLEET_PERIOD_S = 0.1
 #: Wall seconds between two sets of the benches' summaries (in every other frame or so).
 SUMMARY_PERIOD_S = 0.5

@@ -11,8 +11,8 @@ No rclpy here: it reads the :class:`~.hub.ConsoleHub` and hands controls to it.
                                 send {"type": "bench", "bench": "/ns"} to watch another bench
     GET  /ws?view=fleet         WebSocket for the fleet page: 'hello', then 'fleet' frames:
                                 each bench's new sparkline points, thinned ({"/ns": [[t, T],
-                                ...]}), at most one frame per FLEET_PERIOD_S, and every
-                                bench's summary ("benches") every SUMMARY_PERIOD_S
+                                ...]}), a frame every FLEET_PERIOD_S (when there is news),
+                                and every bench's summary ("benches") every SUMMARY_PERIOD_S
     GET  /api/benches           {"benches": [...], "token_required": bool}
     GET  /api/fleet             {"benches": [{"namespace", "state": "live"|"lost",
                                 "temperature_degC", "setpoint_degC", "region", "tripped",
@@ -109,13 +109,12 @@ class Viewer:
 
 
 class FleetRound:
-    """What one round of the broadcast loop sends the fleet pages (a frame every
-    FLEET_PERIOD_S, with the summaries every SUMMARY_PERIOD_S), each piece worked out once
+    """What one beat of the fleet frames sends the fleet pages, each piece worked out once
     for all of them: the benches' summaries, each bench's new sparkline points from a cursor,
     and the frames' JSON (viewers in step get the same frame)."""
 
-    def __init__(self, hub: ConsoleHub, frame_due: bool, summary_due: bool) -> None:
-        self.hub, self.frame_due, self.summary_due = hub, frame_due, frame_due and summary_due
+    def __init__(self, hub: ConsoleHub, summary_due: bool) -> None:
+        self.hub, self.summary_due = hub, summary_due
         self.benches = hub.benches()
         self.frames: dict[tuple, str] = {}
         self._summary: dict | None = None
@@ -151,7 +150,6 @@ class ConsoleServer:
         self._thread: threading.Thread | None = None
         self._wake: asyncio.Event | None = None
         self._woken = False
-        self._fleet_at = self._summary_at = 0.0  # the last fleet frame, and with summaries
 
     # ---- the app ------------------------------------------------------------------------
     def app(self) -> web.Application:
@@ -362,8 +360,6 @@ class ConsoleServer:
             self.wake()
 
     async def _send_fleet(self, viewer: Viewer, now: float, shared: FleetRound) -> None:
-        if not shared.frame_due:
-            return
         key = tuple(viewer.tiles.get(b, (0, None)) for b in shared.benches)
         summary = shared.summary_due or viewer.summary_at == 0.0
         text = shared.frames.get((key, summary))
@@ -385,10 +381,7 @@ class ConsoleServer:
         if text:
             await viewer.ws.send_str(text)
 
-    async def _send(self, viewer: Viewer, now: float, shared: FleetRound) -> None:
-        if viewer.fleet:
-            await self._send_fleet(viewer, now, shared)
-            return
+    async def _send(self, viewer: Viewer, now: float) -> None:
         if viewer.bench is None:
             benches = self.hub.benches()
             if not benches:
@@ -405,35 +398,44 @@ class ConsoleServer:
                                               **(self.hub.view(viewer.bench) or {})}))
 
     async def _broadcast(self) -> None:
-        """Wake on new samples (or every 0.2 s), send each viewer what it lacks, pace the
-        frames to at most one per ROW_FRAME_S."""
-        held = False  # news came for the fleet pages before their next frame was due
+        """The bench views: wake on new samples (or every 0.2 s), send each what it lacks,
+        pace the frames to at most one per ROW_FRAME_S."""
         while True:
-            idle = 0.2
-            if held:  # no later than that frame is due
-                idle = max(0.0, self._fleet_at + FLEET_PERIOD_S - self._loop.time())
             try:
-                await asyncio.wait_for(self._wake.wait(), idle)
+                await asyncio.wait_for(self._wake.wait(), 0.2)
             except TimeoutError:
                 pass
-            woken = self._wake.is_set()
             self._wake.clear()
             self._woken = False
             now = self._loop.time()
-            # every fleet page gets its frame in the same round, so they stay in step
-            shared = FleetRound(self.hub, now - self._fleet_at >= FLEET_PERIOD_S,
-                                now - self._summary_at >= SUMMARY_PERIOD_S)
-            if shared.frame_due:
-                self._fleet_at = now
-                if shared.summary_due:
-                    self._summary_at = now
-            held = (held or woken) and not shared.frame_due
-            for viewer in list(self.viewers):
+            for viewer in [v for v in self.viewers if not v.fleet]:
                 try:
-                    await self._send(viewer, now, shared)
+                    await self._send(viewer, now)
                 except (ConnectionError, RuntimeError):
                     self.viewers.discard(viewer)
             await asyncio.sleep(ROW_FRAME_S)
+
+    async def _fleet_frames(self) -> None:
+        """The fleet pages: a frame every FLEET_PERIOD_S on a steady beat (not on wake-ups:
+        a point then waits at most one period), the summaries in every SUMMARY_PERIOD_S;
+        every page gets its frame in the same round, so they stay in step and share it."""
+        beat = self._loop.time()
+        summary_at = 0.0
+        while True:
+            beat = max(beat + FLEET_PERIOD_S, self._loop.time())  # late: no burst after
+            await asyncio.sleep(beat - self._loop.time())
+            pages = [v for v in self.viewers if v.fleet]
+            if not pages:
+                continue
+            now = self._loop.time()
+            shared = FleetRound(self.hub, now - summary_at >= SUMMARY_PERIOD_S - 1e-3)
+            if shared.summary_due:
+                summary_at = now
+            for viewer in pages:
+                try:
+                    await self._send_fleet(viewer, now, shared)
+                except (ConnectionError, RuntimeError):
+                    self.viewers.discard(viewer)
 
     def wake(self) -> None:
         """Thread-safe: there is something new to send."""
@@ -478,11 +480,12 @@ class ConsoleServer:
             loop.close()
             return
         self._loop = loop
-        task = loop.create_task(self._broadcast())
+        tasks = [loop.create_task(self._broadcast()), loop.create_task(self._fleet_frames())]
         ready.set()
         loop.run_forever()
-        task.cancel()
-        loop.run_until_complete(asyncio.gather(task, return_exceptions=True))
+        for task in tasks:
+            task.cancel()
+        loop.run_until_complete(asyncio.gather(*tasks, return_exceptions=True))
         loop.run_until_complete(runner.cleanup())
         loop.close()
 
