@@ -14,13 +14,15 @@ As a script, what runs on a host::
     python test/lab_network.py bench /bench2 driver      # its driver and calibration only
     python test/lab_network.py bench /bench2 controller  # its switching_pi only
     python test/lab_network.py probe URL           # GET URL every 0.2 s, print each answer
+    python test/lab_network.py post URL TOKEN JSON # POST a control, print its status, answer
     python test/lab_network.py browser URL DIR N   # chromium on URL until N live tiles
 
 The bench prints ``bench {json}`` twice a second (samples, the watchdog, the setpoint, the
-temperature): the test reads the loop of a host it cannot reach over the network. A host with
-the driver also prints ``sample {json}`` after every sample the driver takes: the driver's own
-record (its sample count, the samples since the last command, the volts it holds over the
-coming sample), read from its loop on its own host, so a cut cable does not touch it.
+temperature, the volts the driver holds, whether it is held off): the test reads the loop of
+a host it cannot reach over the network. A host with the driver also prints ``sample {json}``
+after every sample the driver takes: the driver's own record (its sample count, the samples
+since the last command, the volts it holds over the coming sample), read from its loop on its
+own host, so a cut cable does not touch it.
 """
 
 from __future__ import annotations
@@ -208,7 +210,8 @@ def run_bench(namespace: str, role: str = "all") -> int:
                     state.update(samples=driver.loop.samples, started=driver.loop.started,
                                  watchdog=il.watchdog_expired,
                                  since_command=il.samples_since_command,
-                                 temperature=il.last_temperature)
+                                 temperature=il.last_temperature,
+                                 applied=driver.loop.applied, held=il.held)
                 if controller is not None:
                     state.update(setpoint=controller.loop.setpoint)
                 print("bench " + json.dumps(state), flush=True)
@@ -229,6 +232,25 @@ def run_probe(url: str) -> int:
         except OSError as exc:
             print(f"no answer {exc}", flush=True)
         time.sleep(0.2)
+    return 0
+
+
+def run_post(url: str, token: str, body: str) -> int:
+    """POST a control as the console's page would (JSON, ``Authorization: Bearer TOKEN``;
+    "-": none) and print ``status CODE {answer}``."""
+    import urllib.error
+    import urllib.request
+
+    headers = {"Content-Type": "application/json"}
+    if token != "-":
+        headers["Authorization"] = f"Bearer {token}"
+    request = urllib.request.Request(url, data=body.encode(), headers=headers, method="POST")
+    try:
+        with urllib.request.urlopen(request, timeout=30) as r:
+            status, answer = r.status, r.read().decode()
+    except urllib.error.HTTPError as exc:
+        status, answer = exc.code, exc.read().decode()
+    print(f"status {status} {answer}", flush=True)
     return 0
 
 
@@ -265,4 +287,6 @@ if __name__ == "__main__":
         raise SystemExit(run_bench(*sys.argv[2:4]))
     if kind == "browser":
         raise SystemExit(run_browser(sys.argv[2], sys.argv[3], int(sys.argv[4])))
+    if kind == "post":
+        raise SystemExit(run_post(*sys.argv[2:5]))
     raise SystemExit(run_probe(sys.argv[2]))

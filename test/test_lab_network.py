@@ -8,10 +8,15 @@ itself, lists all three in ``/api/fleet`` with the host each driver says it runs
 cable turns that bench ``"lost"`` within 5 s and ``"live"`` again within 15 s of its
 return, and while it is cut the bench goes on controlling (its loop is local: no watchdog,
 the commands keep coming). Chromium on the console's host sees every tile (where chromium is
-installed). And one bench split over two hosts (the driver and calibration on one,
-switching_pi on another): a cut cable to the controller holds the heater at 0 V from the
-driver's ``command_timeout_samples``-th sample without a command (3 of 0.1 s), read from the
-driver's own per-sample record, and it stays off until the mended cable brings a fresh command.
+installed). The console is bound beyond its host's loopback, so every control needs a token:
+from the console's host, with the instructor's token, a setpoint for a group of two benches
+reaches exactly those two controllers (the third keeps its own), and "heater off all" holds
+every driver at 0 V, its status saying so, for as long as it is held, whatever its controller
+asks; released, they heat again. And one bench split over two hosts (the driver and
+calibration on one, switching_pi on another): a cut cable to the controller holds the heater
+at 0 V from the driver's ``command_timeout_samples``-th sample without a command (3 of 0.1 s),
+read from the driver's own per-sample record, and it stays off until the mended cable brings a
+fresh command.
 Skipped without root or ``ip netns``.
 """
 
@@ -33,6 +38,7 @@ pytestmark = pytest.mark.skipif(why_not is not None, reason=why_not or "")
 
 BENCHES = {"h1": "/bench1", "h2": "/bench2", "h3": "/bench3"}
 SERVER_PORT = 11811
+INSTRUCTOR_TOKEN, STUDENT_TOKEN = "instructor-lab-token", "student-of-bench2"
 
 
 def fleet_answer(line: str) -> dict | None:
@@ -69,8 +75,11 @@ def test_three_benches_on_three_hosts_one_console_and_a_cut_cable(lab):
     ds.wait_for(lambda line: "Server is running" in line, timeout=30)
     benches = {host: net.run(host, [sys.executable, str(HERE / "lab_network.py"), "bench",
                                     ns], env) for host, ns in BENCHES.items()}
-    console = net.run("console", [str(BIN / "console"), "--port", "8326", "--runs-dir",
-                                  str(tmp_path / "runs")], env)
+    students = tmp_path / "students.txt"
+    students.write_text(f"/bench2 {STUDENT_TOKEN}\n")
+    console = net.run("console", [str(BIN / "console"), "--host", "0.0.0.0", "--port", "8326",
+                                  "--token", INSTRUCTOR_TOKEN, "--students", str(students),
+                                  "--runs-dir", str(tmp_path / "runs")], env)
     console.wait_for(lambda line: line.startswith("console: http://127.0.0.1:8326/"), 90)
     probe = net.run("console", [sys.executable, str(HERE / "lab_network.py"), "probe",
                                 "http://127.0.0.1:8326/api/fleet"], env)
@@ -96,7 +105,10 @@ def test_three_benches_on_three_hosts_one_console_and_a_cut_cable(lab):
         assert {t["namespace"]: t["host"] for t in tiles} == hosts
         assert browser.proc.wait(30) == 0, browser.output
 
+    instructor_actions(net, env, benches, probe)
+
     # the cable of h2 is cut: its bench is "lost" within 5 s, the others stay live
+    index = len(probe.lines)
     cut_at = time.monotonic()
     net.link("h2", up=False)
     index, lost_at, line = probe.wait_for(
@@ -134,6 +146,77 @@ def test_three_benches_on_three_hosts_one_console_and_a_cut_cable(lab):
     for proc in [probe, console, *benches.values(), ds]:
         assert proc.stop() == 0, proc.output
     assert all("heater at 0 V" in b.output for b in benches.values())
+
+
+# ---- the instructor's actions across hosts -----------------------------------------------
+def post(net, env, kind: str, body: dict, token: str = INSTRUCTOR_TOKEN) -> tuple[int, dict]:
+    """A control to the console from its own host: (HTTP status, answer)."""
+    proc = net.run("console", [sys.executable, str(HERE / "lab_network.py"), "post",
+                               f"http://127.0.0.1:8326/api/{kind}", token, json.dumps(body)],
+                   env)
+    _, _, line = proc.wait_for(lambda line: line.startswith("status "), timeout=60)
+    status, _, answer = line[len("status "):].partition(" ")
+    return int(status), json.loads(answer)
+
+
+def states_from(proc, after: int) -> list[dict]:
+    """The ``bench {json}`` lines of a bench's host from line ``after`` on."""
+    return [bench_state(text) for _, text in proc.lines[after:] if text.startswith("bench ")]
+
+
+def instructor_actions(net, env, benches: dict, probe) -> None:
+    # beyond the loopback a control needs a token, and a student's steers only that bench
+    status, answer = post(net, env, "setpoint", {"bench": "/bench1", "value": 43.0}, "-")
+    assert status == 401 and not answer["ok"], answer
+    status, answer = post(net, env, "setpoint", {"bench": "/bench1", "value": 43.0},
+                          STUDENT_TOKEN)
+    assert status == 403 and "/bench2" in answer["error"], answer
+
+    # a setpoint for a group reaches exactly its benches' controllers, across the network
+    group, other = ("h1", "h3"), "h2"
+    marks = {host: len(proc.lines) for host, proc in benches.items()}
+    status, answer = post(net, env, "setpoint", {"benches": ["/bench1", "/bench3"],
+                                                 "value": 43.0})
+    assert status == 200 and answer["ok"] and set(answer["results"]) == {"/bench1",
+                                                                          "/bench3"}, answer
+    for host in group:
+        benches[host].wait_for(lambda line: (s := bench_state(line)) is not None and
+                               s["setpoint"] == 43.0, timeout=15, after=marks[host])
+    later = len(benches[other].lines)  # and the other bench, after that: still its own
+    benches[other].wait_for(lambda line: line.startswith("bench "), timeout=5, after=later)
+    assert {s["setpoint"] for s in states_from(benches[other], marks[other])} == {40.0}
+
+    # heater off for all: every driver holds 0 V, and says so, until it is released
+    marks = {host: len(proc.lines) for host, proc in benches.items()}
+    status, answer = post(net, env, "heater_off", {"benches": "all", "hold": True})
+    assert status == 200 and answer["ok"] and set(answer["results"]) == set(
+        BENCHES.values()), answer
+    held_from = {}
+    for host, proc in benches.items():
+        index, _, line = proc.wait_for(lambda line: (s := bench_state(line)) is not None and
+                                       s["held"] and s["applied"] == 0.0, timeout=10,
+                                       after=marks[host])
+        held_from[host] = (index, bench_state(line)["samples"])
+    fleet_held = len(probe.lines)
+    _, _, line = probe.wait_for(lambda line: (f := fleet_answer(line)) is not None and all(
+        b["held"] for b in f.values()), timeout=10, after=fleet_held)
+    for b in fleet_answer(line).values():  # the drivers' own status, as the console shows it
+        assert b["held_by"] and b["health"].startswith("holding 0 V: held by"), b
+    for host, proc in benches.items():  # two seconds of samples later, still held, at 0 V
+        index, samples = held_from[host]
+        proc.wait_for(lambda line, n=samples: (s := bench_state(line)) is not None and
+                      s["samples"] >= n + 20, timeout=15, after=index)
+        held = states_from(proc, index)
+        assert all(s["held"] and s["applied"] == 0.0 for s in held), held
+        assert max(s["since_command"] for s in held) <= 2, held  # its controller goes on
+
+    # released: every bench heats again
+    marks = {host: len(proc.lines) for host, proc in benches.items()}
+    status, answer = post(net, env, "heater_off", {"benches": "all", "hold": False})
+    assert status == 200 and answer["ok"], answer
+    for host, proc in benches.items():
+        proc.wait_for(lambda line: (s := bench_state(line)) is not None and
+                      not s["held"] and s["applied"] > 0.0, timeout=15, after=marks[host])
 
 
 # ---- the controller on another host than its driver --------------------------------------
