@@ -25,10 +25,12 @@ from pt326_driver.ros.node_tools import publisher
 SHOWN_PARAMETERS = ("form", "setpoint_limits")
 
 
-#: The console's own queue for each of a bench's topics: 5 s of samples at 10 Hz, so a
-#: console whose tick falls behind for a moment (a loaded PC, thirty benches) drops none; the
-#: topics' keep-last 10 is 1 s. Depth is not a QoS the publisher must match.
-SAMPLES_DEPTH = 50
+#: The console's own queue for each of a bench's topics, taken every tick (50 ms): 20 s of
+#: samples at 10 Hz, so a console whose tick falls behind for a moment (a loaded PC, thirty
+#: benches) drops none, and 0.2 s of a lock-step run at 1000 samples a second (the console of
+#: ``closed_loop_experiment --console``); the topics' keep-last 10 would be 1 s. Depth is not a
+#: QoS the publisher must match.
+SAMPLES_DEPTH = 200
 
 
 def no_events(kind=SubscriptionEventCallbacks):
