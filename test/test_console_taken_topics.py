@@ -13,6 +13,7 @@ from std_msgs.msg import Float64
 from pt326_control.console.taken_topics import TakenTopics
 from pt326_driver.ros import topics
 from pt326_driver.ros.in_process_graph import InProcessGraph
+from pt326_driver.ros.node_tools import qos_profile
 
 
 def test_a_take_hands_over_every_waiting_message_in_received_order_across_topics():
@@ -25,6 +26,7 @@ def test_a_take_hands_over_every_waiting_message_in_received_order_across_topics
         got: list[tuple[str, float]] = []
         taken.add(topics.SETPOINT, "/first", lambda m: got.append(("first", m.data)), 100)
         taken.add(topics.SETPOINT, "/second", lambda m: got.append(("second", m.data)), 100)
+        assert qos_profile(topics.SETPOINT.qos).depth == 10  # its own depth, no one else's
         assert g.spin_until(lambda: first.get_subscription_count() == 1 and
                             second.get_subscription_count() == 1, timeout=20)
         n = 40  # more than the topics' own keep-last 10: the depth given is what holds

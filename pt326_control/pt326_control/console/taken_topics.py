@@ -16,6 +16,7 @@ subscription's depth is its own: no publisher has to match it).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -40,10 +41,9 @@ class TakenTopics:
     def add(self, topic: topics.Topic, name: str, callback: Callable, depth: int):
         """A subscription to ``topic`` under ``name`` keeping ``depth`` messages until taken;
         ``callback(msg)`` runs at the tick that takes it."""
-        qos = qos_profile(topic.qos)
-        qos.depth = max(depth, qos.depth)
+        qos = dataclasses.replace(topic.qos, depth=max(depth, topic.qos.depth))
         sub = self.node.create_subscription(
-            topic.message_class(), name, lambda _msg: None, qos,
+            topic.message_class(), name, lambda _msg: None, qos_profile(qos),
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
         self._subscriptions[sub] = callback
         return sub
