@@ -44,30 +44,36 @@ function tileFor(ns) {
   return tile;
 }
 
+// a summary comes twice a second for every tile: touch the DOM only where it changed (an
+// unchanged text written again still costs the page a style and layout pass)
+function setText(el, text) { if (el.textContent !== text) el.textContent = text; }
+function setAttr(el, name, value) { if (el[name] !== value) el[name] = value; }
+
 function showBench(b) {
   const tile = tileFor(b.namespace), el = tile.el, q = (c) => el.querySelector(c);
   el.classList.toggle("lost", b.state !== "live");
   el.classList.toggle("tripped", !!b.tripped);
-  q(".state").textContent = b.replay ? b.state + " · replay" : b.state;
-  q(".tile-temp").textContent = fmt(b.temperature_degC, 1, " °C");
-  q(".setpoint").textContent = fmt(b.setpoint_degC, 1, " °C");
-  q(".region").textContent = b.region ? REGION_NAME[b.region] || b.region : "–";
-  q(".health").textContent = b.health;
-  q(".health").className = "health level-" + b.health_level;
-  q(".health").title = LEVEL_NAME[b.health_level] || "";
-  q(".trip").textContent = b.tripped ? "TRIPPED: " + b.trip_reason : "not tripped";
-  q(".steering").textContent = b.steering || "nobody";
-  q(".host").textContent = b.host || "–";
+  setText(q(".state"), b.replay ? b.state + " · replay" : b.state);
+  setText(q(".tile-temp"), fmt(b.temperature_degC, 1, " °C"));
+  setText(q(".setpoint"), fmt(b.setpoint_degC, 1, " °C"));
+  setText(q(".region"), b.region ? String(REGION_NAME[b.region] || b.region) : "–");
+  setText(q(".health"), b.health);
+  setAttr(q(".health"), "className", "health level-" + b.health_level);
+  setAttr(q(".health"), "title", LEVEL_NAME[b.health_level] || "");
+  setText(q(".trip"), b.tripped ? "TRIPPED: " + b.trip_reason : "not tripped");
+  setText(q(".steering"), b.steering || "nobody");
+  setText(q(".host"), b.host || "–");
   el.classList.toggle("held", !!b.held);
-  q(".held-badge").hidden = !b.held;
-  q(".held-badge").title = b.held_by ? "held by " + b.held_by : "";
+  setAttr(q(".held-badge"), "hidden", !b.held);
+  setAttr(q(".held-badge"), "title", b.held_by ? "held by " + b.held_by : "");
   const check = b.check || {};
-  q(".check").textContent = check.flagged ? "FLAGGED: " + check.reason
-    : (check.commission ? check.reason : "not commissioned");
+  setText(q(".check"), check.flagged ? "FLAGGED: " + check.reason
+    : (check.commission ? check.reason : "not commissioned"));
   q(".check").classList.toggle("flagged", !!check.flagged);
   q(".record").classList.toggle("on", !!b.recording);
-  q(".record").textContent = b.recording ? "stop recording" : "record";
-  q(".mcap").hidden = q(".csv").hidden = !b.recorded;
+  setText(q(".record"), b.recording ? "stop recording" : "record");
+  setAttr(q(".mcap"), "hidden", !b.recorded);
+  setAttr(q(".csv"), "hidden", !b.recorded);
   if (tile.sp !== b.setpoint_degC) { tile.sp = b.setpoint_degC; fleet.dirty.add(b.namespace); }
 }
 
