@@ -11,8 +11,8 @@ No rclpy here: it reads the :class:`~.hub.ConsoleHub` and hands controls to it.
                                 send {"type": "bench", "bench": "/ns"} to watch another bench
     GET  /ws?view=fleet         WebSocket for the fleet page: 'hello', then 'fleet' frames:
                                 each bench's new sparkline points, thinned ({"/ns": [[t, T],
-                                ...]}), at most one frame per FLEET_PERIOD_S, and every
-                                bench's summary ("benches") every SUMMARY_PERIOD_S
+                                ...]}), a frame every FLEET_PERIOD_S (when there is news),
+                                and every bench's summary ("benches") every SUMMARY_PERIOD_S
     GET  /api/benches           {"benches": [...], "token_required": bool}
     GET  /api/fleet             {"benches": [{"namespace", "state": "live"|"lost",
                                 "temperature_degC", "setpoint_degC", "region", "tripped",
@@ -106,6 +106,36 @@ class Viewer:
         self.ws, self.bench, self.seq, self.state_at = ws, bench, 0, 0.0
         self.fleet, self.summary_at = fleet, 0.0
         self.tiles: dict[str, tuple[int, float | None]] = {}
+
+
+class FleetRound:
+    """What one beat of the fleet frames sends the fleet pages, each piece worked out once
+    for all of them: the benches' summaries, each bench's new sparkline points from a cursor,
+    and the frames' JSON (viewers in step get the same frame)."""
+
+    def __init__(self, hub: ConsoleHub, summary_due: bool) -> None:
+        self.hub, self.summary_due = hub, summary_due
+        self.benches = hub.benches()
+        self.frames: dict[tuple, str] = {}
+        self._summary: dict | None = None
+        self._points: dict[tuple, tuple] = {}
+
+    def summary(self) -> dict:
+        if self._summary is None:
+            self._summary = self.hub.fleet()
+        return self._summary
+
+    def tile_points(self, bench: str, seq: int, last_t: float | None) -> tuple:
+        key = (bench, seq, last_t)
+        if key not in self._points:
+            self._points[key] = self.hub.tile_points(bench, seq, last_t)
+        return self._points[key]
+
+    def cursor_after(self, bench: str, cursor: tuple[int, float | None]
+                     ) -> tuple[int, float | None]:
+        """Where a viewer's sparkline of ``bench`` stands once sent this round's frame."""
+        _, seq, last_t = self.tile_points(bench, *cursor)
+        return seq, last_t
 
 
 class ConsoleServer:
@@ -295,7 +325,9 @@ class ConsoleServer:
 
     # ---- live view ----------------------------------------------------------------------
     async def _websocket(self, request):
-        ws = web.WebSocketResponse(heartbeat=20.0, max_msg_size=4096)
+        # no permessage-deflate: the frames are small JSON, and deflating each one for each
+        # page was CPU of the console's for a few hundred bytes saved
+        ws = web.WebSocketResponse(heartbeat=20.0, max_msg_size=4096, compress=False)
         if not self.access.host_ok(request.host):
             return _error(403, "this console answers only to this machine's name")
         await ws.prepare(request)
@@ -327,29 +359,29 @@ class ConsoleServer:
             self.hub.view_opened(viewer, viewer.bench)
             self.wake()
 
-    async def _send_fleet(self, viewer: Viewer, now: float) -> None:
-        if now - viewer.state_at < FLEET_PERIOD_S:
-            return
-        viewer.state_at = now
-        points = {}
-        for bench in self.hub.benches():
-            seq, last_t = viewer.tiles.get(bench, (0, None))
-            new, seq, last_t = self.hub.tile_points(bench, seq, last_t)
-            viewer.tiles[bench] = (seq, last_t)
-            if new:
-                points[bench] = new
-        frame = {"type": "fleet", "points": points}
-        if now - viewer.summary_at >= SUMMARY_PERIOD_S:
+    async def _send_fleet(self, viewer: Viewer, now: float, shared: FleetRound) -> None:
+        key = tuple(viewer.tiles.get(b, (0, None)) for b in shared.benches)
+        summary = shared.summary_due or viewer.summary_at == 0.0
+        text = shared.frames.get((key, summary))
+        if text is None:  # the viewers in step share one frame (and its JSON)
+            points = {}
+            for bench, (seq, last_t) in zip(shared.benches, key):
+                new, seq, last_t = shared.tile_points(bench, seq, last_t)
+                if new:
+                    points[bench] = new
+            frame = {"type": "fleet", "points": points}
+            if summary:
+                frame.update(shared.summary(), token_required=self.access.token_required)
+            text = shared.frames[(key, summary)] = (to_json(frame) if points or summary
+                                                    else "")
+        for bench in shared.benches:
+            viewer.tiles[bench] = shared.cursor_after(bench, viewer.tiles.get(bench, (0, None)))
+        if summary:
             viewer.summary_at = now
-            frame.update(self.hub.fleet(), token_required=self.access.token_required)
-        elif not points:
-            return
-        await viewer.ws.send_str(to_json(frame))
+        if text:
+            await viewer.ws.send_str(text)
 
     async def _send(self, viewer: Viewer, now: float) -> None:
-        if viewer.fleet:
-            await self._send_fleet(viewer, now)
-            return
         if viewer.bench is None:
             benches = self.hub.benches()
             if not benches:
@@ -366,8 +398,8 @@ class ConsoleServer:
                                               **(self.hub.view(viewer.bench) or {})}))
 
     async def _broadcast(self) -> None:
-        """Wake on new samples (or every 0.2 s), send each viewer what it lacks, pace the
-        frames to at most one per ROW_FRAME_S."""
+        """The bench views: wake on new samples (or every 0.2 s), send each what it lacks,
+        pace the frames to at most one per ROW_FRAME_S."""
         while True:
             try:
                 await asyncio.wait_for(self._wake.wait(), 0.2)
@@ -376,12 +408,34 @@ class ConsoleServer:
             self._wake.clear()
             self._woken = False
             now = self._loop.time()
-            for viewer in list(self.viewers):
+            for viewer in [v for v in self.viewers if not v.fleet]:
                 try:
                     await self._send(viewer, now)
                 except (ConnectionError, RuntimeError):
                     self.viewers.discard(viewer)
             await asyncio.sleep(ROW_FRAME_S)
+
+    async def _fleet_frames(self) -> None:
+        """The fleet pages: a frame every FLEET_PERIOD_S on a steady beat (not on wake-ups:
+        a point then waits at most one period), the summaries in every SUMMARY_PERIOD_S;
+        every page gets its frame in the same round, so they stay in step and share it."""
+        beat = self._loop.time()
+        summary_at = 0.0
+        while True:
+            beat = max(beat + FLEET_PERIOD_S, self._loop.time())  # late: no burst after
+            await asyncio.sleep(beat - self._loop.time())
+            pages = [v for v in self.viewers if v.fleet]
+            if not pages:
+                continue
+            now = self._loop.time()
+            shared = FleetRound(self.hub, now - summary_at >= SUMMARY_PERIOD_S - 1e-3)
+            if shared.summary_due:
+                summary_at = now
+            for viewer in pages:
+                try:
+                    await self._send_fleet(viewer, now, shared)
+                except (ConnectionError, RuntimeError):
+                    self.viewers.discard(viewer)
 
     def wake(self) -> None:
         """Thread-safe: there is something new to send."""
@@ -426,11 +480,12 @@ class ConsoleServer:
             loop.close()
             return
         self._loop = loop
-        task = loop.create_task(self._broadcast())
+        tasks = [loop.create_task(self._broadcast()), loop.create_task(self._fleet_frames())]
         ready.set()
         loop.run_forever()
-        task.cancel()
-        loop.run_until_complete(asyncio.gather(task, return_exceptions=True))
+        for task in tasks:
+            task.cancel()
+        loop.run_until_complete(asyncio.gather(*tasks, return_exceptions=True))
         loop.run_until_complete(runner.cleanup())
         loop.close()
 
