@@ -53,16 +53,24 @@ def simulate(backend: Backend, controller: Controller, profile: SetpointProfile,
              interlock: InterlockConfig | None = None,
              calibration: Calibration | None = None,
              loop_config: LoopConfig | None = None,
-             initial_setpoint: float | None = None) -> ClosedLoopRun:
+             initial_setpoint: float | None = None, sampler=None,
+             on_sample=None) -> ClosedLoopRun:
     """Run the loop for ``duration`` simulated seconds (default: the profile's end).
 
     ``initial_setpoint``: the setpoint the controller already holds at the start (a loop
     that is running, e.g. at rest at that temperature); None: the graph's start, 0 V until the
     profile's first setpoint arrives.
+
+    ``sampler``: real time instead of lock-step: a bench session already open on a clock
+    (``begin()`` -> the run's first ``Tick``; ``answer(volts)`` writes the command at once and
+    returns the next sample's ``Tick`` at its deadline; ``applied``), e.g. commissioning's
+    ``PacedBench``; ``backend`` and ``interlock`` are then its own. ``on_sample(k, applied,
+    temperature)`` after each sample (a run stopped by Ctrl-C or a fault keeps them).
     """
     calibration = calibration or Calibration()
-    bench = BenchLoop(backend, HeaterInterlock(interlock or InterlockConfig(), calibration),
-                      sample_time, lockstep=True)
+    if sampler is None:
+        bench = BenchLoop(backend, HeaterInterlock(interlock or InterlockConfig(), calibration),
+                          sample_time, lockstep=True)
     control = ControlLoop(controller, loop_config or LoopConfig())
     if initial_setpoint is not None:
         control.offer_setpoint(initial_setpoint)
@@ -70,8 +78,11 @@ def simulate(backend: Backend, controller: Controller, profile: SetpointProfile,
     cols = {name: np.full(n, np.nan) for name in
             ("voltage", "temperature", "setpoint", "command", "applied", "region")}
     switched = np.zeros(n, bool)
-    bench.open()
-    tick = bench.start(0.0)
+    if sampler is None:
+        bench.open()
+        tick = bench.start(0.0)
+    else:
+        bench, tick = sampler, sampler.begin()
     for k in range(n):
         if tick.applied is not None:
             control.offer_applied(tick.applied)
@@ -83,8 +94,13 @@ def simulate(backend: Backend, controller: Controller, profile: SetpointProfile,
         step = control.last_step
         _store(cols, k, v, temperature, control.setpoint, answer.output, answer.region)
         switched[k] = bool(getattr(step, "switched", False)) and control.setpoint is not None
-        tick = bench.command(answer.output, float(k))
+        if sampler is None:
+            tick = bench.command(answer.output, float(k))
+        else:
+            tick = sampler.answer(answer.output)
         cols["applied"][k] = bench.applied
+        if on_sample is not None:
+            on_sample(k, cols["applied"][k], temperature)
     return ClosedLoopRun(t=np.arange(n) * sample_time, switched=switched, **cols)
 
 

@@ -40,7 +40,7 @@ import json
 import math
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -50,11 +50,24 @@ from pt326_control.setpoint_profile import (
     SetpointProfile,
     paper_experiment,
 )
+from pt326_driver.bench.backends.base import BackendError
 from pt326_driver.bench.backends.simulated import PARAMETERS as SIM_PARAMETERS
 from pt326_driver.bench.backends.simulated import backend_from_parameters
 from pt326_driver.bench.calibration import Calibration
-from pt326_driver.bench.interlocks import InterlockConfig
-from pt326_driver.ros.params_files import ParamsFileError, node_values, read_params_file
+from pt326_driver.bench.driver_parameters import (
+    BACKENDS,
+    backend_module,
+    backend_values,
+    driver_settings,
+)
+from pt326_driver.bench.driver_parameters import PARAMETERS as DRIVER_PARAMETERS
+from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
+from pt326_driver.ros.params_files import (
+    ParamsFileError,
+    node_values,
+    read_params_file,
+    shared_value_problems,
+)
 from pt326_identification.cli_support import InputError, rounded, run_command, write_yaml
 from pt326_identification.commissioning import report_page
 from pt326_identification.commissioning.deploy import complete_params, with_identified_model
@@ -64,6 +77,7 @@ from pt326_identification.commissioning.experiment import (
     scaled_prior,
 )
 from pt326_identification.commissioning.open_loop import run_schedule
+from pt326_identification.commissioning.pacing import BenchFault, Clock, PacedBench
 from pt326_identification.commissioning.tuning_phase import tune_on_twin
 from pt326_identification.commissioning.verification import (
     REST_TIME_CONSTANTS,
@@ -76,8 +90,10 @@ from pt326_identification.identification.heater_derived import (
     twin_params,
 )
 from pt326_identification.identification.heater_fit import fit_heater_model
+from pt326_identification.tuning import twin_tuner
 from pt326_identification.tuning.tuner import law_parameters
 from pt326_identification.tuning.twin_tuner import config_of
+from pt326_sim.plant import PlantParams
 from pt326_sim.plant_file import PlantFileError, read_plant_file, write_plant_file
 
 TS = 0.1
@@ -154,62 +170,138 @@ def _sim_values(args, data: dict) -> dict:
         raise InputError(f"the simulated bench: {exc}") from None
 
 
-def _limits(data: dict) -> tuple[InterlockConfig, Calibration, float]:
-    driver = node_values(data, "driver")
+def _limits(data: dict) -> tuple[InterlockConfig, Calibration, Calibration, float]:
+    """The driver's interlock as the driver takes it (its whole parameter set checked), the
+    driver's calibration (its trip), the calibration node's, and the highest temperature the
+    experiment may reach (the trip limit less its reset margin)."""
+    driver = {k: v for k, v in node_values(data, "driver").items() if k in DRIVER_PARAMETERS}
     cal = node_values(data, "calibration")
     try:
-        interlock = InterlockConfig(trip_temperature=float(driver.get("trip_temperature", 75.0)),
-                                    reset_margin=float(driver.get("trip_reset_margin", 5.0)))
+        interlock, driver_calibration = driver_settings(
+            DRIVER_PARAMETERS.check({**DRIVER_PARAMETERS.defaults(), **driver}))
         calibration = Calibration(tuple(cal["coefficients"])) if "coefficients" in cal \
             else Calibration()
     except (TypeError, ValueError) as exc:
         raise InputError(f"the params file's driver/calibration: {exc}") from None
-    return interlock, calibration, interlock.trip_temperature - interlock.reset_margin
+    return (interlock, driver_calibration, calibration,
+            interlock.trip_temperature - interlock.reset_margin)
 
 
 class Bench:
-    """The simulated bench's cores, paced in real time if asked; keeps what it recorded."""
+    """The bench commission drives, and everything it recorded (t, u, y per sample).
 
-    def __init__(self, backend, interlock, calibration, progress: Progress,
-                 real_time: bool) -> None:
+    Lock-step (the simulated bench): each run is a ``BenchLoop`` of its own on the backend, as
+    ``closed_loop.simulate`` runs it; no time passes between runs. Real time (``--real-time``
+    on the simulated bench, always on the DAQ): one :class:`.pacing.PacedBench` session for the
+    whole commissioning, every sample at its deadline on ``clock``; between runs the bench
+    keeps sampling, holding its command, while commission computes (:meth:`hold`).
+    """
+
+    def __init__(self, backend, interlock: InterlockConfig, calibration: Calibration,
+                 progress: Progress, real_time: bool, clock: Clock | None = None,
+                 driver_calibration: Calibration | None = None) -> None:
         self.backend, self.interlock, self.calibration = backend, interlock, calibration
         self.progress, self.real_time = progress, real_time
+        self.paced = PacedBench(backend, HeaterInterlock(interlock, driver_calibration
+                                                         or calibration), TS, clock) \
+            if real_time else None
         self.t, self.u, self.y = [], [], []
-        self.began = time.monotonic()
+        self.activity = "opening the bench"
+        self._t0 = 0.0
+        self._taken = 0  # samples already handed out by run()
+        self._closed: tuple[bool, str] | None = None
+
+    def open(self) -> None:
+        """Real time: open the session (0 V first); lock-step: each run opens its own."""
+        if self.paced is not None:
+            self.paced.open()
+
+    def close(self) -> tuple[bool, str]:
+        """Heater at 0 V and the bench released; (confirmed, the line to say). Once."""
+        if self._closed is None:
+            if self.paced is not None:
+                self._closed = self.paced.shutdown()
+            else:
+                try:
+                    self.backend.write_output(0.0)
+                    self._closed = (True, "heater at 0 V")
+                except BackendError as exc:
+                    self._closed = (False, f"0 V could not be confirmed: {exc}; switch the "
+                                           "heater off at the bench")
+        return self._closed
 
     @property
     def now(self) -> float:
-        return len(self.t) * TS
+        """Bench seconds of the next sample."""
+        if self.paced is None:
+            return len(self.t) * TS
+        return self.t[-1] + TS if self.t else 0.0
 
     def _on_sample(self, t, u, y) -> None:
         self.t.append(t)
         self.u.append(u)
         self.y.append(y)
         self.progress.line(t - self._t0, y)
-        if self.real_time:
-            time.sleep(max(0.0, self.began + t + TS - time.monotonic()))
 
-    def run(self, levels, durations):
-        self._t0 = self.now if not hasattr(self, "_t0") else self._t0
+    def run(self, levels, durations, what: str = "the experiment"):
+        """Hold ``levels`` for ``durations`` (open loop): what the bench held and measured
+        since the last run (in real time a hold's samples before this run come first, so
+        consecutive runs give one contiguous record)."""
+        self.activity = what
         start = self.now
         r = run_schedule(self.backend, SetpointProfile.from_steps(levels, durations), TS,
-                         self.interlock, self.calibration, self._on_sample, t0=start)
+                         self.interlock, self.calibration, self._on_sample, t0=start,
+                         sampler=self.paced)
         if r.interrupted:
             raise Interrupted()
         if r.tripped:
-            raise InputError(f"the bench tripped during the experiment: {r.tripped} (heater "
-                             "at 0 V); check the trip limit and the sensor")
-        return r.applied, r.temperature
+            raise InputError(f"the bench tripped during {what}: {r.tripped} (heater at 0 V); "
+                             "check the trip limit and the sensor")
+        taken, self._taken = self._taken, len(self.u)
+        return np.array(self.u[taken:]), np.array(self.y[taken:])
+
+    def hold(self, work, what: str = "computing"):
+        """``work()``: in real time the bench meanwhile holds its command, sampled and
+        watched by the interlock (every sample joins the record); lock-step: no time passes."""
+        if self.paced is None:
+            return work()
+        self.activity = f"holding {self.paced.applied:.2f} V while {what}"
+        return self.paced.hold_while(
+            work, lambda t, u, v: self._on_sample(t, float(u), self.calibration.temperature(v)))
+
+    def closed_loop_options(self, what: str) -> dict:
+        """``closed_loop.simulate``'s options for a run on this bench, its samples joining the
+        record as they come (so a run stopped midway keeps them)."""
+        self.activity = what
+        start = self.now
+
+        def on_sample(k, u, y) -> None:
+            t = start + k * TS if self.paced is None else self.paced.answered_at
+            self._on_sample(t, float(u), float(y))
+        return {"interlock": self.interlock, "calibration": self.calibration,
+                "sampler": self.paced, "on_sample": on_sample}
+
+    def tripped(self) -> str | None:
+        """Real time: the session's interlock trip, if it tripped."""
+        il = self.paced.interlock if self.paced is not None else None
+        return il.trip_reason if il is not None and il.tripped else None
+
+    def rested_s(self) -> float:
+        """Bench seconds since the heater was last on (the whole record if it never was)."""
+        on = [i for i, u in enumerate(self.u) if u > 0.0]
+        return self.now - (self.t[on[-1]] + TS if on else 0.0)
 
     def phase(self) -> None:
         """A new phase: its progress times start at zero."""
         self._t0 = self.now
 
-    def record_run(self, run) -> None:
-        """A closed-loop run on this bench (verification) joins the record."""
-        start = self.now
-        for t, u, y in zip(run.t, run.applied, run.temperature):
-            self._on_sample(start + t, float(u), float(y))
+    def pacing(self) -> dict | None:
+        if self.paced is None:
+            return None
+        p = self.paced
+        return {"samples": p.samples, "missed_deadlines": p.missed_deadlines,
+                "max_late_s": p.max_late_s,
+                "driver_missed_deadlines": p.loop.missed_deadlines}
 
     def write_csv(self, path: Path) -> None:
         with path.open("w", newline="") as f:
@@ -264,26 +356,35 @@ def _parse(argv):
                     "identification experiment, identification with standard errors, a "
                     "digital twin (a plant file), the main job's law tuned on the twin, "
                     "verification on the bench, a complete params file and an HTML report. "
-                    "Simulated bench (lock-step, or --real-time).")
+                    "On the simulated bench (lock-step, or --real-time) or a USB-1208FS "
+                    "(real time). Ctrl-C at any time: heater at 0 V, the record kept.")
     p.add_argument("--output-dir", required=True,
                    help="a new directory for experiment.csv, twin.yaml, models.yaml, "
                         "params.yaml, report.html, commission.json (never overwritten)")
     p.add_argument("--params-file", default=None,
-                   help="the bench's ROS parameter YAML (e.g. params/pt326.yaml): its trip "
-                        "limit, calibration and simulated bench")
-    p.add_argument("--backend", choices=("simulated", "usb1208fs"), default="simulated",
-                   help="the bench (default: %(default)s; usb1208fs: not yet)")
+                   help="the bench's ROS parameter YAML (e.g. params/pt326.yaml): its "
+                        "driver (backend, trip limit, interlock, usb1208fs.*), calibration "
+                        "and simulated bench")
+    p.add_argument("--backend", choices=tuple(BACKENDS), default=None,
+                   help="the bench: simulated, or usb1208fs (the real DAQ, always in real "
+                        "time; its usb1208fs.* from the params file's driver section). "
+                        "Default: the params file's driver backend, else simulated")
     p.add_argument("--real-time", action="store_true",
-                   help="run the simulated bench in real time, as a rehearsal of a real one")
+                   help="run the simulated bench in real time, as a rehearsal of a real one "
+                        "(each sample at its deadline, as on the DAQ)")
     p.add_argument("--setpoints", type=float, nargs="+",
                    default=list(PAPER_EXPERIMENT_SETPOINTS),
                    help="the profile the bench must serve, degC (default: %(default)s)")
     p.add_argument("--plant-file", default=None, metavar="YAML",
                    help="simulated bench: the unit to simulate (a plant file)")
     p.add_argument("--sensor-position", type=int, choices=(1, 2, 3), default=None,
-                   help="simulated bench: sensor hole")
+                   help="the sensor hole (simulated bench: the one to simulate; usb1208fs: "
+                        "the one the bench uses, for the twin; default 1)")
     p.add_argument("--throttle", type=float, default=None,
-                   help="simulated bench: throttle angle, 20..90 deg")
+                   help="the throttle angle, 20..90 deg (simulated bench: to simulate; "
+                        "usb1208fs: the bench's, for the twin; default 40)")
+    p.add_argument("--console", action="store_true",
+                   help="watch the commissioning in the bench console (not yet: refused)")
     p.add_argument("--seed", type=int, default=None, help="simulated bench: noise seed")
     return p.parse_args(argv)
 
@@ -298,13 +399,16 @@ def experiment_phase(bench: Bench, progress: Progress, ambient: float, top: floa
 
     def run(levels, durations):
         progress.end = (0.0 if stage[0] == 0 else bench.now - t_start) + sum(durations)
-        u, y = bench.run(levels, durations)
+        u, y = bench.run(levels, durations, f"the experiment's stage {stage[0] + 1}")
         if stage[0] == 0:
-            reach_check(u, y, ambient, top, limit)
+            bench.hold(lambda: reach_check(u, y, ambient, top, limit),
+                       "checking the bench can reach the profile")
         stage[0] += 1
         return u, y
 
-    return run_identification_experiment(run, ambient, limit, TS, progress.say)
+    return run_identification_experiment(
+        run, ambient, limit, TS, progress.say,
+        hold=lambda work: bench.hold(work, "designing the experiment's stage 2"))
 
 
 def identification_phase(e, progress: Progress, out: Path) -> dict:
@@ -323,103 +427,201 @@ def identification_phase(e, progress: Progress, out: Path) -> dict:
     return models
 
 
-def _open(args) -> tuple:
-    """The checked arguments: (params data, sim values, interlock, calibration, limit,
-    backend)."""
+@dataclass
+class Opened:
+    """The checked arguments and the bench they name (nothing written to it yet)."""
+
+    data: dict
+    backend_name: str
+    sim: dict
+    interlock: InterlockConfig
+    driver_calibration: Calibration
+    calibration: Calibration
+    limit: float
+    backend: object
+    real_time: bool
+
+
+_SIM_ONLY = (("--plant-file", "plant_file"), ("--seed", "seed"))
+
+
+def _open(args, log=print) -> Opened:
     out = Path(args.output_dir)
     if out.exists() and any(out.iterdir()):
         raise InputError(f"{out} exists and is not empty; choose another --output-dir "
                          "(nothing is overwritten)")
-    if args.backend != "simulated":
-        raise InputError("commission drives the simulated bench only for now; on a real "
-                         "bench run step_test and identify (docs/commissioning.md)")
+    if args.console:
+        raise InputError("--console is not available for commission yet: watch its progress "
+                         "lines here, and the bench in the console once the deployed params "
+                         "run (closed_loop_experiment --console)")
     data = _params(args.params_file)
-    sim = _sim_values(args, data)
-    interlock, calibration, limit = _limits(data)
+    problems = shared_value_problems(data)
+    if problems:
+        raise InputError(f"{args.params_file}: {problems[0]}")
+    name = args.backend or node_values(data, "driver").get("backend", "simulated")
+    if name not in BACKENDS:
+        raise InputError(f"{args.params_file}: unknown driver backend {name!r}")
+    interlock, driver_calibration, calibration, limit = _limits(data)
+    if name == "simulated":
+        sim = _sim_values(args, data)
+        try:
+            backend = backend_from_parameters(sim)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        return Opened(data, name, sim, interlock, driver_calibration, calibration, limit,
+                      backend, bool(args.real_time))
+    for flag, attr in _SIM_ONLY:
+        if getattr(args, attr) is not None:
+            raise InputError(f"{flag} is for the simulated bench only")
+    values = backend_values(name, node_values(data, "driver"))
     try:
-        backend = backend_from_parameters(sim)
-    except ValueError as exc:
+        backend = backend_module(name).backend_from_parameters(values, log=log)
+    except (BackendError, ValueError) as exc:  # no box, two boxes, no hidapi, bad values
         raise InputError(str(exc)) from None
-    return data, sim, interlock, calibration, limit, backend
+    return Opened(data, name, {}, interlock, driver_calibration, calibration, limit, backend,
+                  True)
 
 
-def commission(args, progress: Progress) -> dict:
+def _unit(args, opened: Opened) -> tuple[int, float]:
+    """The bench's sensor hole and throttle (the simulated unit's; a real bench's as told)."""
+    if opened.backend_name == "simulated":
+        p = opened.backend.plant.params
+        return p.sensor_position, p.throttle_deg
+    d = PlantParams()
+    return (args.sensor_position or d.sensor_position,
+            d.throttle_deg if args.throttle is None else float(args.throttle))
+
+
+def commission(args, progress: Progress, clock: Clock | None = None) -> dict:
+    """The eight phases (see the module); ``clock``: real time's clock (tests: a fake one)."""
     out = Path(args.output_dir)
-    data, sim, interlock, calibration, limit, backend = _open(args)
-    unit = backend.plant.params
-    bench = Bench(backend, interlock, calibration, progress, args.real_time)
+    o = _open(args, progress.say)
+    sensor_position, throttle = _unit(args, o)
+    bench = Bench(o.backend, o.interlock, o.calibration, progress, o.real_time, clock,
+                  o.driver_calibration)
     top = max(args.setpoints)
-    result = {"bench": {"backend": "simulated", "real_time": bool(args.real_time),
-                        "plant_file": sim["plant_file"] or None,
-                        "sensor_position": unit.sensor_position,
-                        "throttle_deg": unit.throttle_deg},
-              "limit_degC": limit, "profile_degC": list(args.setpoints), "phases": {}}
+    result = {"bench": {"backend": o.backend_name, "real_time": o.real_time,
+                        "plant_file": o.sim.get("plant_file") or None,
+                        "sensor_position": sensor_position, "throttle_deg": throttle},
+              "limit_degC": o.limit, "profile_degC": list(args.setpoints), "phases": {},
+              "bench_time": {}}
+    times = result["bench_time"]
+    wall = time.monotonic()
     out.mkdir(parents=True, exist_ok=True)
     try:
         progress.begin(0, REST_CHECK_S)
+        try:
+            bench.open()
+        except BackendError as exc:
+            raise InputError(f"the bench does not answer: {exc}") from None
+        if o.backend_name != "simulated":
+            result["bench"]["daq"] = dict(o.backend.describe())
         bench.phase()
-        ambient = pre_checks(bench, limit, top)
-        progress.say(f"at rest at {ambient:.2f} degC; limit {limit:g} degC")
+        ambient = pre_checks(bench, o.limit, top)
+        progress.say(f"at rest at {ambient:.2f} degC; limit {o.limit:g} degC")
         result["phases"]["pre-checks"] = {"ambient_degC": ambient, "ok": True}
 
-        e = experiment_phase(bench, progress, ambient, top, limit)
+        e = experiment_phase(bench, progress, ambient, top, o.limit)
+        times["experiment_s"] = bench.now
         result["phases"]["experiment"] = {**e.design.as_dict(), "tied_top": e.tied_top,
                                           "peak_degC": float(e.y.max())}
-        models = identification_phase(e, progress, out)
-        result["phases"]["identification"] = models
-        progress.begin(3)
-        twin = twin_params(e.fit, e.u, e.y, unit.sensor_position, unit.throttle_deg,
-                           calibration.coefficients)
-        write_plant_file(out / "twin.yaml", twin,
-                         header="The digital twin written by commission (a plant file: keys "
-                                "are PlantParams fields)\nclosed_loop_experiment --plant-file "
-                                "this")
-        result["phases"]["twin"] = {"plant_file": str(out / "twin.yaml"),
-                                    "params": _plain(asdict(twin))}
-        params = with_identified_model(data, models["predictive"])
-        write_yaml(out / "params_model.yaml", _plain(params),
-                   header="The params file with the plant model commission identified (form "
-                          "predictive's map, time constants, lags); gains as they were, not "
-                          "tuned yet\nclosed_loop_experiment --params-file this")
-        result["phases"]["twin"]["params_file"] = str(out / "params_model.yaml")
-        late_phases(args, bench, progress, out, result, twin, models, data, sim,
-                    interlock, calibration, e)
+        bench.phase()
+        twin, models, tuning = bench.hold(
+            lambda: analysis_phases(args, progress, out, result, e, o, sensor_position,
+                                    throttle), "identifying and tuning")
+        times["computing_s"] = bench.now - times["experiment_s"]
+        runs = verification_phase(args, bench, progress, result, twin, models, tuning)
+        times["verification_s"] = bench.now - times["experiment_s"] - times["computing_s"]
+        closed = bench.close()  # the bench's part is done: heater at 0 V now
+        progress.say(closed[1])
+        result["bench_time_s"] = times["total_s"] = bench.now
+        if bench.paced is not None:
+            result["bench"]["pacing"] = bench.pacing()
+        deploy_and_report(args, progress, out, result, tuning, o, e, runs)
         result["status"] = "commissioned"
-    except Interrupted:
+    except (Interrupted, KeyboardInterrupt):
         result["status"] = "interrupted"
-        progress.say("interrupted (Ctrl-C): heater at 0 V")
+        _stopped(result, bench, progress, "interrupted (Ctrl-C)")
+        progress.say(f"interrupted (Ctrl-C) during {bench.activity}: "
+                     f"{result['stopped']['heater']}")
     except InputError as exc:  # refused mid-way (cannot reach, not at rest, a trip)
         result["status"] = "refused"
         result["reason"] = str(exc)
+        _stopped(result, bench, progress, f"refused: {exc}")
         raise
+    except BenchFault as exc:  # the DAQ stopped answering (unplugged, hung)
+        result["status"] = "fault"
+        result["reason"] = f"the bench stopped answering: {exc}"
+        _stopped(result, bench, progress, result["reason"])
+        raise InputError(f"commission stopped in phase {progress.phase} during "
+                         f"{bench.activity}: the bench stopped answering: {exc} "
+                         f"({result['stopped']['heater']}; recorded: {out / 'experiment.csv'}"
+                         f", {out / 'commission.json'})") from None
     except Exception as exc:  # a fault: the heater off, the record kept, one line
         result["status"] = "fault"
         result["reason"] = f"{type(exc).__name__}: {exc}"
+        _stopped(result, bench, progress, result["reason"])
         raise InputError(f"commission stopped by a fault in phase {progress.phase}: "
-                         f"{type(exc).__name__}: {exc} (heater at 0 V; recorded: "
-                         f"{out / 'experiment.csv'}, {out / 'commission.json'})") from None
+                         f"{type(exc).__name__}: {exc} ({result['stopped']['heater']}; "
+                         f"recorded: {out / 'experiment.csv'}, {out / 'commission.json'})"
+                         ) from None
     finally:
-        backend.write_output(0.0)
+        bench.close()
         result["phase_reached"] = progress.phase
         bench.write_csv(out / "experiment.csv")
         result["experiment_csv"] = str(out / "experiment.csv")
         result["bench_time_s"] = bench.now
+        times["total_s"] = bench.now
+        result["wall_time_s"] = time.monotonic() - wall
+        if bench.paced is not None:
+            result["bench"]["pacing"] = bench.pacing()
         (out / "commission.json").write_text(json.dumps(_plain(result), indent=1) + "\n")
         if not (out / "report.html").exists():
             _write_report(out, result, None, None, "")
     return result
 
 
-def late_phases(args, bench, progress, out, result, twin, models, data, sim, interlock,
-                calibration, e) -> None:
-    """Phases 5-8: tuning on the twin, verification on the bench, deploy, the report."""
-    ph = result["phases"]
+def _stopped(result: dict, bench: Bench, progress: Progress, what: str) -> None:
+    """commission.json's account of a stop: which phase, doing what, when, the heater."""
+    ok, line = bench.close()
+    result["stopped"] = {"phase": progress.phase, "during": bench.activity,
+                         "bench_time_s": bench.now, "what": what,
+                         "heater": "heater at 0 V" if ok else line,
+                         "heater_off_confirmed": ok, "samples_recorded": len(bench.t)}
+
+
+def analysis_phases(args, progress, out, result, e, o: Opened, sensor_position: int,
+                    throttle: float):
+    """Phases 3-5 (no bench: in real time it holds 0 V meanwhile): identification, the twin,
+    tuning on the twin."""
+    models = identification_phase(e, progress, out)
+    result["phases"]["identification"] = models
+    progress.begin(3)
+    twin = twin_params(e.fit, e.u, e.y, sensor_position, throttle,
+                       o.calibration.coefficients)
+    write_plant_file(out / "twin.yaml", twin,
+                     header="The digital twin written by commission (a plant file: keys "
+                            "are PlantParams fields)\nclosed_loop_experiment --plant-file "
+                            "this")
+    result["phases"]["twin"] = {"plant_file": str(out / "twin.yaml"),
+                                "params": _plain(asdict(twin))}
+    params = with_identified_model(o.data, models["predictive"])
+    write_yaml(out / "params_model.yaml", _plain(params),
+               header="The params file with the plant model commission identified (form "
+                      "predictive's map, time constants, lags); gains as they were, not "
+                      "tuned yet\nclosed_loop_experiment --params-file this")
+    result["phases"]["twin"]["params_file"] = str(out / "params_model.yaml")
     progress.begin(4)
-    tuning = tune_on_twin(twin, models, data, args.setpoints, paper_experiment(),
+    tuning = tune_on_twin(twin, models, o.data, args.setpoints, paper_experiment(),
                           progress.say)
-    ph["tuning"] = {k: v for k, v in tuning.items()}
+    result["phases"]["tuning"] = {k: v for k, v in tuning.items()}
+    return twin, models, tuning
+
+
+def verification_phase(args, bench, progress, result, twin, models, tuning) -> dict:
+    """Phase 6: the new and the old parameters in closed loop on the bench."""
     rest = REST_TIME_CONSTANTS * float(models["predictive"]["model_time_constants"][0])
-    progress.begin(5, 2 * (rest + 40.0 * len(args.setpoints)))
+    progress.begin(5, 2 * (rest + twin_tuner.STEP_S * len(args.setpoints)))
     bench.phase()
     try:
         ver = verify(bench, twin, {"new": tuning["values"], "old": tuning["old_values"]},
@@ -432,26 +634,33 @@ def late_phases(args, bench, progress, out, result, twin, models, data, sim, int
                      f"{r['predicted_score']:.2f})")
     progress.say(f"kept: {ver['kept']} ({ver['why']})")
     runs = ver["runs"]
-    ph["verification"] = {**ver, "runs": {n: {k: v for k, v in r.items()
-                                              if k not in ("run", "predicted_run")}
-                                          for n, r in runs.items()}}
+    result["phases"]["verification"] = {
+        **ver, "runs": {n: {k: v for k, v in r.items() if k not in ("run", "predicted_run")}
+                        for n, r in runs.items()}}
+    return runs
+
+
+def deploy_and_report(args, progress, out, result, tuning, o: Opened, e, runs) -> None:
+    """Phases 7-8: the complete params file, the report."""
+    ph = result["phases"]
+    kept = ph["verification"]["kept"]
     progress.begin(6)
-    values = tuning["values"] if ver["kept"] == "new" else tuning["old_values"]
+    values = tuning["values"] if kept == "new" else tuning["old_values"]
     section = law_parameters(config_of(values), values["form"])
-    sim_values = {k: v for k, v in sim.items()  # a NaN or empty value is the default's
+    sim_values = {k: v for k, v in o.sim.items()  # a NaN or empty value is the default's
                   if v not in (None, "") and not (isinstance(v, float) and math.isnan(v))}
-    params = complete_params(data, section, sim_values, interlock, calibration)
+    params = complete_params(o.data, section, sim_values, o.interlock, o.calibration,
+                             o.backend_name)
     path = write_yaml(out / "params.yaml", _plain(params),
                       header="The complete params file commission deployed (driver, "
-                             f"calibration, controller: the {ver['kept']} parameters)\n"
+                             f"calibration, controller: the {kept} parameters)\n"
                              "closed_loop_experiment --params-file this; ros2 launch "
                              "pt326_control bench.launch.py params_file:=this")
-    ph["deploy"] = {"params_file": str(path), "kept": ver["kept"]}
+    ph["deploy"] = {"params_file": str(path), "kept": kept}
     progress.say(f"deployed: {path}")
     progress.begin(7)
     ph["report"] = {"html": str(out / "report.html")}
     result["status"] = "commissioned"
-    result["bench_time_s"] = bench.now
     _write_report(out, result, e, runs, Path(path).read_text())
 
 
@@ -485,23 +694,28 @@ def _plain(v):
     return v
 
 
-def main(argv=None) -> int:
+def main(argv=None, clock: Clock | None = None) -> int:
+    """The command; ``clock``: real time's clock (tests drive a whole commissioning on the
+    device emulator with a fake one)."""
     args = _parse(sys.argv[1:] if argv is None else argv)
     if args.throttle is not None and not 20.0 <= args.throttle <= 90.0:
         print("error: --throttle must be within 20..90 deg", file=sys.stderr)
         return 2
-    progress = Progress(args.real_time)
+    progress = Progress(args.real_time or args.backend == "usb1208fs")
 
     def body() -> int:
-        result = commission(args, progress)
+        result = commission(args, progress, clock)
         out = Path(args.output_dir)
+        pacing = result["bench"].get("pacing")
+        paced = (f", {pacing['missed_deadlines']} missed deadline(s) (latest sample "
+                 f"{pacing['max_late_s'] * 1000:.0f} ms late)") if pacing else ""
         if result["status"] == "interrupted":
-            print(f"stopped at {result['bench_time_s']:.1f} s of bench time; recorded: "
-                  f"{out / 'experiment.csv'}, {out / 'commission.json'}")
+            print(f"stopped at {result['bench_time_s']:.1f} s of bench time{paced}; "
+                  f"recorded: {out / 'experiment.csv'}, {out / 'commission.json'}")
             return 130
-        print(f"commissioned in {result['bench_time_s']:.0f} s of bench time: deployed "
-              f"{out / 'params.yaml'} ({result['phases']['deploy']['kept']} parameters); "
-              f"report {out / 'report.html'}, {out / 'commission.json'}")
+        print(f"commissioned in {result['bench_time_s']:.0f} s of bench time{paced}: "
+              f"deployed {out / 'params.yaml'} ({result['phases']['deploy']['kept']} "
+              f"parameters); report {out / 'report.html'}, {out / 'commission.json'}")
         return 0
 
     return run_command(body)

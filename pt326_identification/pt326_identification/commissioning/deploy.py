@@ -38,12 +38,13 @@ def with_identified_model(data: dict | None, model_values: dict) -> dict:
 
 
 def complete_params(data: dict | None, controller: dict, sim: dict, interlock,
-                    calibration) -> dict:
+                    calibration, backend: str = "simulated") -> dict:
     """Phase 7: a complete params file (``/**/node:`` keys): the user's file (or none) with
-    the driver's bench and limits, the calibration (driver and calibration node equal), the
-    controller's complete section (``controller``: the ``/**/switching_pi`` section
-    ``tuner.law_parameters`` wrote) without the values the ``/**`` section sets once
-    (``sample_time``, ``output_limits``), and that section. Everything else as it was."""
+    the driver's bench (``backend``: the one commissioned) and limits, the calibration
+    (driver and calibration node equal), the controller's complete section (``controller``:
+    the ``/**/switching_pi`` section ``tuner.law_parameters`` wrote) without the values the
+    ``/**`` section sets once (``sample_time``, ``output_limits``), and that section.
+    Everything else as it was."""
     out = copy.deepcopy(data or {})
     coefficients = [float(c) for c in calibration.coefficients]
 
@@ -55,7 +56,7 @@ def complete_params(data: dict | None, controller: dict, sim: dict, interlock,
         return out[f"/**/{name}"]["ros__parameters"]
 
     driver = section("driver")
-    driver.setdefault("backend", "simulated")
+    driver["backend"] = backend  # the bench commissioned (its usb1208fs.* as the user had)
     driver["trip_temperature"] = float(interlock.trip_temperature)
     driver["trip_reset_margin"] = float(interlock.reset_margin)
     driver["calibration_coefficients"] = coefficients

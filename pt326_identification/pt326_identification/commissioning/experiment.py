@@ -9,7 +9,10 @@
 
 ``run(levels, durations)`` runs a continuation of held inputs on the bench and returns what
 it held and measured (``u_applied``, ``temperature``, one value per sample); the bench keeps
-its state between the calls.
+its state between the calls. ``hold(work)`` runs the computation between the stages (the
+first fit, the continuation's design): on a bench in real time it keeps sampling meanwhile,
+holding stage 1's last level (:meth:`.pacing.PacedBench.hold_while`), and those samples join
+stage 1's record.
 """
 
 from __future__ import annotations
@@ -65,6 +68,7 @@ def run_identification_experiment(run: Callable, ambient: float,
                                   highest_temperature: float = 70.0,
                                   sample_time: float = SAMPLE_TIME,
                                   progress: Callable[[str], None] | None = None,
+                                  hold: Callable | None = None,
                                   ) -> IdentificationExperiment:
     ts = float(sample_time)
     say = progress or (lambda line: None)
@@ -73,10 +77,14 @@ def run_identification_experiment(run: Callable, ambient: float,
                                rising=STAGE1_LEVELS, falling=(), require_regions=False)
     say(f"stage 1: {stage1.describe()}")
     u1, y1 = run(stage1.levels, stage1.durations)
-    first = fit_heater_model(u1, y1, ts)
-    prior = scaled_prior(first.model, paper)
-    design = design_experiment(prior, highest_temperature, ts, falling=FALLING,
-                               prefix=(stage1.levels, stage1.durations), safety=STAGE2_SAFETY)
+
+    def continuation():
+        first = fit_heater_model(u1, y1, ts)
+        prior = scaled_prior(first.model, paper)
+        return first, prior, design_experiment(prior, highest_temperature, ts, falling=FALLING,
+                                               prefix=(stage1.levels, stage1.durations),
+                                               safety=STAGE2_SAFETY)
+    first, prior, design = (hold or (lambda work: work()))(continuation)
     n1 = len(stage1.levels)
     say(f"stage 2: {design.describe()}")
     u2, y2 = run(design.levels[n1:], design.durations[n1:])

@@ -34,31 +34,42 @@ class OpenLoopRecord:
 def run_schedule(backend: Backend, schedule: SetpointProfile, sample_time: float = SAMPLE_TIME,
                  interlock: InterlockConfig | None = None,
                  calibration: Calibration | None = None, on_sample=None,
-                 t0: float = 0.0) -> OpenLoopRecord:
+                 t0: float = 0.0, sampler=None) -> OpenLoopRecord:
     """Hold ``schedule``'s values (DAQ volts) on the bench for ``schedule.end`` seconds;
-    ``on_sample(t, u, y)`` after every sample (``t`` from ``t0``: progress lines, pacing).
-    Ctrl-C ends it early: heater at 0 V, the record up to then."""
+    ``on_sample(t, u, y)`` after every sample (``t``: from ``t0`` in lock-step; the
+    sample's deadline in bench seconds in real time). Ctrl-C ends it early: heater at 0 V
+    (lock-step; in real time the session's owner shuts it down), the record up to then.
+    ``sampler``: real time on a :class:`.pacing.PacedBench` (``backend`` and ``interlock``
+    are then its own); None: lock-step on ``backend``."""
     calibration = calibration or Calibration()
-    bench = BenchLoop(backend, HeaterInterlock(interlock or InterlockConfig(), calibration),
-                      sample_time, lockstep=True)
     n = int(round(schedule.end / sample_time))
     t = np.arange(n) * sample_time
     command = np.array([schedule.value_at(tk) for tk in t])
     applied, temperature = np.zeros(n), np.zeros(n)
-    bench.open()
-    tick = bench.start(0.0)
+    if sampler is None:
+        bench = BenchLoop(backend, HeaterInterlock(interlock or InterlockConfig(), calibration),
+                          sample_time, lockstep=True)
+        bench.open()
+        tick = bench.start(0.0)
+    else:
+        bench, tick = sampler, sampler.begin()
     done, interrupted = n, False
     try:
         for k in range(n):
             temperature[k] = calibration.temperature(tick.voltage)
-            tick = bench.command(float(command[k]), float(k))
+            if sampler is None:
+                tick = bench.command(float(command[k]), float(k))
+            else:
+                tick = sampler.answer(float(command[k]))
             applied[k] = bench.applied
             if on_sample is not None:
-                on_sample(t0 + t[k], applied[k], temperature[k])
+                on_sample(t0 + t[k] if sampler is None else sampler.answered_at, applied[k],
+                          temperature[k])
     except KeyboardInterrupt:
         done, interrupted = k, True
     finally:
-        bench.shutdown()
+        if sampler is None:
+            bench.shutdown()
     interlock_state = bench.interlock
     cut = slice(0, done)
     return OpenLoopRecord(t[cut], command[cut], applied[cut], temperature[cut],
