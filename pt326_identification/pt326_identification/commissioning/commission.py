@@ -70,6 +70,7 @@ from pt326_driver.ros.params_files import (
 )
 from pt326_identification.cli_support import InputError, rounded, run_command, write_yaml
 from pt326_identification.commissioning import report_page
+from pt326_identification.commissioning.computing import Computer
 from pt326_identification.commissioning.deploy import complete_params, with_identified_model
 from pt326_identification.commissioning.experiment import (
     paper_prior,
@@ -205,7 +206,9 @@ class Bench:
         self.paced = PacedBench(backend, HeaterInterlock(interlock, driver_calibration
                                                          or calibration), TS, clock) \
             if real_time else None
+        self.computer = Computer(separate=real_time)
         self.t, self.u, self.y = [], [], []
+        self.missed_rows = 0  # real time: samples whose deadline went by without a reading
         self.activity = "opening the bench"
         self._t0 = 0.0
         self._taken = 0  # samples already handed out by run()
@@ -218,6 +221,7 @@ class Bench:
 
     def close(self) -> tuple[bool, str]:
         """Heater at 0 V and the bench released; (confirmed, the line to say). Once."""
+        self.computer.close()
         if self._closed is None:
             if self.paced is not None:
                 self._closed = self.paced.shutdown()
@@ -238,6 +242,12 @@ class Bench:
         return self.t[-1] + TS if self.t else 0.0
 
     def _on_sample(self, t, u, y) -> None:
+        if self.t:  # real time: a deadline that went by without a sample is a row without y
+            for _ in range(round((t - self.t[-1]) / TS) - 1):
+                self.t.append(self.t[-1] + TS)
+                self.u.append(self.u[-1])  # the loop held the output over it
+                self.y.append(math.nan)
+                self.missed_rows += 1
         self.t.append(t)
         self.u.append(u)
         self.y.append(y)
@@ -258,16 +268,26 @@ class Bench:
             raise InputError(f"the bench tripped during {what}: {r.tripped} (heater at 0 V); "
                              "check the trip limit and the sensor")
         taken, self._taken = self._taken, len(self.u)
-        return np.array(self.u[taken:]), np.array(self.y[taken:])
+        return np.array(self.u[taken:]), _filled(np.array(self.y[taken:]))
 
-    def hold(self, work, what: str = "computing"):
-        """``work()``: in real time the bench meanwhile holds its command, sampled and
-        watched by the interlock (every sample joins the record); lock-step: no time passes."""
+    def hold(self, fn, *args, what: str = "computing", progress: bool = False):
+        """``fn(*args)`` (``fn(*args, progress)`` with ``progress``): lock-step in line, no
+        time passes; real time in the computing process (:mod:`.computing`) while the bench
+        holds its command, sampled and watched by the interlock (every sample joins the
+        record)."""
+        shown = self.progress if progress else None
         if self.paced is None:
-            return work()
+            return self.computer.call(fn, *args, progress=shown)
         self.activity = f"holding {self.paced.applied:.2f} V while {what}"
-        return self.paced.hold_while(
-            work, lambda t, u, v: self._on_sample(t, float(u), self.calibration.temperature(v)))
+
+        def on_sample(t, u, v) -> None:
+            self._on_sample(t, float(u), self.calibration.temperature(v))
+            self.computer.relay(self.progress)
+        try:
+            return self.paced.hold_while(
+                lambda: self.computer.call(fn, *args, progress=shown), on_sample)
+        finally:
+            self.computer.relay(self.progress)
 
     def closed_loop_options(self, what: str) -> dict:
         """``closed_loop.simulate``'s options for a run on this bench, its samples joining the
@@ -300,15 +320,26 @@ class Bench:
             return None
         p = self.paced
         return {"samples": p.samples, "missed_deadlines": p.missed_deadlines,
-                "max_late_s": p.max_late_s,
+                "missed_samples": self.missed_rows, "max_late_s": p.max_late_s,
                 "driver_missed_deadlines": p.loop.missed_deadlines}
 
     def write_csv(self, path: Path) -> None:
         with path.open("w", newline="") as f:
             w = csv.writer(f)
             w.writerow(["t_s", "u_V", "y_degC"])
-            for row in zip(self.t, self.u, self.y):
-                w.writerow([f"{v:.6g}" for v in row])
+            for row in zip(self.t, self.u, self.y):  # a missed sample: y empty
+                w.writerow(["" if math.isnan(v) else f"{v:.6g}" for v in row])
+
+
+def _filled(y: np.ndarray) -> np.ndarray:
+    """The record's temperatures for a fit: a missed sample (NaN) interpolated between the
+    samples around it (the record itself keeps it empty)."""
+    missing = np.isnan(y)
+    if missing.any() and not missing.all():
+        k = np.arange(len(y))
+        y = y.copy()
+        y[missing] = np.interp(k[missing], k[~missing], y[~missing])
+    return y
 
 
 def pre_checks(bench: Bench, limit: float, profile_top: float) -> float:
@@ -401,14 +432,14 @@ def experiment_phase(bench: Bench, progress: Progress, ambient: float, top: floa
         progress.end = (0.0 if stage[0] == 0 else bench.now - t_start) + sum(durations)
         u, y = bench.run(levels, durations, f"the experiment's stage {stage[0] + 1}")
         if stage[0] == 0:
-            bench.hold(lambda: reach_check(u, y, ambient, top, limit),
-                       "checking the bench can reach the profile")
+            bench.hold(reach_check, u, y, ambient, top, limit,
+                       what="checking the bench can reach the profile")
         stage[0] += 1
         return u, y
 
     return run_identification_experiment(
         run, ambient, limit, TS, progress.say,
-        hold=lambda work: bench.hold(work, "designing the experiment's stage 2"))
+        hold=lambda fn, *args: bench.hold(fn, *args, what="fitting the experiment"))
 
 
 def identification_phase(e, progress: Progress, out: Path) -> dict:
@@ -526,9 +557,12 @@ def commission(args, progress: Progress, clock: Clock | None = None) -> dict:
         result["phases"]["experiment"] = {**e.design.as_dict(), "tied_top": e.tied_top,
                                           "peak_degC": float(e.y.max())}
         bench.phase()
-        twin, models, tuning = bench.hold(
-            lambda: analysis_phases(args, progress, out, result, e, o, sensor_position,
-                                    throttle), "identifying and tuning")
+        models, twin_phase, twin, tuning = bench.hold(
+            analysis_phases, list(args.setpoints), e, o.data, sensor_position, throttle,
+            tuple(o.calibration.coefficients), out, what="identifying and tuning",
+            progress=True)
+        result["phases"].update({"identification": models, "twin": twin_phase,
+                                 "tuning": tuning})
         times["computing_s"] = bench.now - times["experiment_s"]
         runs = verification_phase(args, bench, progress, result, twin, models, tuning)
         times["verification_s"] = bench.now - times["experiment_s"] - times["computing_s"]
@@ -590,32 +624,28 @@ def _stopped(result: dict, bench: Bench, progress: Progress, what: str) -> None:
                          "heater_off_confirmed": ok, "samples_recorded": len(bench.t)}
 
 
-def analysis_phases(args, progress, out, result, e, o: Opened, sensor_position: int,
-                    throttle: float):
-    """Phases 3-5 (no bench: in real time it holds 0 V meanwhile): identification, the twin,
-    tuning on the twin."""
+def analysis_phases(setpoints, e, data: dict, sensor_position: int, throttle: float,
+                    coefficients, out: Path, progress):
+    """Phases 3-5, no bench (in real time in the computing process while the bench holds
+    0 V): identification, the twin, tuning on the twin. (models, the twin phase's record,
+    the twin, the tuning)."""
     models = identification_phase(e, progress, out)
-    result["phases"]["identification"] = models
     progress.begin(3)
-    twin = twin_params(e.fit, e.u, e.y, sensor_position, throttle,
-                       o.calibration.coefficients)
+    twin = twin_params(e.fit, e.u, e.y, sensor_position, throttle, coefficients)
     write_plant_file(out / "twin.yaml", twin,
                      header="The digital twin written by commission (a plant file: keys "
                             "are PlantParams fields)\nclosed_loop_experiment --plant-file "
                             "this")
-    result["phases"]["twin"] = {"plant_file": str(out / "twin.yaml"),
-                                "params": _plain(asdict(twin))}
-    params = with_identified_model(o.data, models["predictive"])
+    params = with_identified_model(data, models["predictive"])
     write_yaml(out / "params_model.yaml", _plain(params),
                header="The params file with the plant model commission identified (form "
                       "predictive's map, time constants, lags); gains as they were, not "
                       "tuned yet\nclosed_loop_experiment --params-file this")
-    result["phases"]["twin"]["params_file"] = str(out / "params_model.yaml")
+    twin_phase = {"plant_file": str(out / "twin.yaml"), "params": _plain(asdict(twin)),
+                  "params_file": str(out / "params_model.yaml")}
     progress.begin(4)
-    tuning = tune_on_twin(twin, models, o.data, args.setpoints, paper_experiment(),
-                          progress.say)
-    result["phases"]["tuning"] = {k: v for k, v in tuning.items()}
-    return twin, models, tuning
+    tuning = tune_on_twin(twin, models, data, setpoints, paper_experiment(), progress.say)
+    return models, twin_phase, twin, dict(tuning)
 
 
 def verification_phase(args, bench, progress, result, twin, models, tuning) -> dict:

@@ -9,10 +9,10 @@
 
 ``run(levels, durations)`` runs a continuation of held inputs on the bench and returns what
 it held and measured (``u_applied``, ``temperature``, one value per sample); the bench keeps
-its state between the calls. ``hold(work)`` runs the computation between the stages (the
-first fit, the continuation's design): on a bench in real time it keeps sampling meanwhile,
-holding stage 1's last level (:meth:`.pacing.PacedBench.hold_while`), and those samples join
-stage 1's record.
+its state between the calls. ``hold(fn, *args)`` runs the computations after each stage (the
+first fit and the continuation's design, the final fit): on a bench in real time it keeps
+sampling meanwhile, holding the stage's last level (:meth:`.pacing.PacedBench.hold_while`),
+and ``run`` returns those samples with the next stage's.
 """
 
 from __future__ import annotations
@@ -77,14 +77,8 @@ def run_identification_experiment(run: Callable, ambient: float,
                                rising=STAGE1_LEVELS, falling=(), require_regions=False)
     say(f"stage 1: {stage1.describe()}")
     u1, y1 = run(stage1.levels, stage1.durations)
-
-    def continuation():
-        first = fit_heater_model(u1, y1, ts)
-        prior = scaled_prior(first.model, paper)
-        return first, prior, design_experiment(prior, highest_temperature, ts, falling=FALLING,
-                                               prefix=(stage1.levels, stage1.durations),
-                                               safety=STAGE2_SAFETY)
-    first, prior, design = (hold or (lambda work: work()))(continuation)
+    hold = hold or (lambda fn, *args: fn(*args))
+    first, prior, design = hold(continuation, u1, y1, ts, ambient, highest_temperature, stage1)
     n1 = len(stage1.levels)
     say(f"stage 2: {design.describe()}")
     u2, y2 = run(design.levels[n1:], design.durations[n1:])
@@ -92,5 +86,20 @@ def run_identification_experiment(run: Callable, ambient: float,
     top = max(design.levels)
     held = design.durations[design.levels.index(top)]
     tied = held < PULSE_TIME_CONSTANTS * float(prior.time_constant(top))
-    fit = fit_heater_model(u, y, ts, input_max=prior.input_max, tie_top_time_constant=tied)
+    fit = hold(final_fit, u, y, ts, prior.input_max, tied)
     return IdentificationExperiment(design, len(u1), u, y, fit, first, tied)
+
+
+def final_fit(u, y, ts: float, input_max: float, tied: bool) -> HeaterFit:
+    """After stage 2: the whole record's fit."""
+    return fit_heater_model(u, y, ts, input_max=input_max, tie_top_time_constant=tied)
+
+
+def continuation(u1, y1, ts: float, ambient: float, highest_temperature: float,
+                 stage1: ExperimentDesign) -> tuple[HeaterFit, HeaterModel, ExperimentDesign]:
+    """Between the stages: the first fit, the prior scaled to it, the whole design."""
+    first = fit_heater_model(u1, y1, ts)
+    prior = scaled_prior(first.model, paper_prior(ambient))
+    return first, prior, design_experiment(prior, highest_temperature, ts, falling=FALLING,
+                                           prefix=(stage1.levels, stage1.durations),
+                                           safety=STAGE2_SAFETY)
