@@ -128,7 +128,8 @@ class Progress:
     def line(self, t: float, temperature: float | None, force: bool = False) -> None:
         if not force and t + 1e-9 < self.next:
             return
-        self.next = t + max(self.end / 10, 1.0)
+        every = self.end / 10 if self.end else (1.0 if self.live else 10.0)  # a hold: 10 s
+        self.next = t + max(every, 1.0)
         left = f"{max(self.end - t, 0.0):5.0f} s left" if self.end else ""
         temp = "" if temperature is None else f"  {temperature:5.1f} degC"
         text = (f"{self.phase:<22} bench {t:6.1f} s  {left}{temp}  "
@@ -209,10 +210,22 @@ class Bench:
         self.computer = Computer(separate=real_time)
         self.t, self.u, self.y = [], [], []
         self.missed_rows = 0  # real time: samples whose deadline went by without a reading
-        self.activity = "opening the bench"
+        self._activity = "opening the bench"
+        self.timeline: list[dict] = []  # what the bench did from when (commission.json)
         self._t0 = 0.0
         self._taken = 0  # samples already handed out by run()
         self._closed: tuple[bool, str] | None = None
+
+    @property
+    def activity(self) -> str:
+        """What the bench is doing (the record's timeline; a stop's account)."""
+        return self._activity
+
+    @activity.setter
+    def activity(self, what: str) -> None:
+        if not self.timeline or self.timeline[-1]["activity"] != what:
+            self.timeline.append({"t_s": self.now, "activity": what})
+        self._activity = what
 
     def open(self) -> None:
         """Real time: open the session (0 V first); lock-step: each run opens its own."""
@@ -607,6 +620,7 @@ def commission(args, progress: Progress, clock: Clock | None = None) -> dict:
         result["bench_time_s"] = bench.now
         times["total_s"] = bench.now
         result["wall_time_s"] = time.monotonic() - wall
+        result["timeline"] = bench.timeline
         if bench.paced is not None:
             result["bench"]["pacing"] = bench.pacing()
         (out / "commission.json").write_text(json.dumps(_plain(result), indent=1) + "\n")

@@ -74,10 +74,16 @@ class PacedBench:
         self.loop.open()
         now = self.clock.monotonic()
         self.loop.start(now)
-        self.started_at = self._deadline = now
+        self.started_at = now
+        self._deadline = now + self.sample_time  # the first sample a period on, as the
+        # driver's timer takes it (the loop holds the bench over that period first)
 
     def shutdown(self) -> tuple[bool, str]:
-        """0 V, confirmed, and the bench released (BenchLoop.shutdown: safe twice)."""
+        """0 V, confirmed, and the bench released (BenchLoop.shutdown: safe twice). After a
+        fault (0 V was attempted then) the bench is opened once more, 0 V first, so that a
+        DAQ that answers again confirms it; one that does not (unplugged) cannot."""
+        if self.loop.fault is not None and not self.loop.stopped:
+            self.loop.reopen_if_faulted()
         return self.loop.shutdown()
 
     @property
