@@ -5,6 +5,9 @@ verification run; the pacing itself (deadlines, missed ones counted)."""
 
 import csv
 import json
+import os
+import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -247,3 +250,29 @@ def test_pacing_counts_missed_deadlines_and_moves_on(tmp_path):
     assert stamps[0] == pytest.approx(0.1)  # the first sample a period after the opening
     assert backend.plant.time == pytest.approx(paced.time_of(paced.sample_deadline), abs=1e-6)
     assert paced.shutdown()[0] and backend.plant.command == 0.0
+
+
+def test_a_real_ctrl_c_in_real_time_on_the_simulated_bench(tmp_path):
+    """SIGINT to `commission --real-time` (the command and its computing process, as a
+    terminal signals the group) during the experiment: exit 130, no traceback, the heater
+    at 0 V, the record and commission.json kept."""
+    out = tmp_path / "c"
+    exe = Path(sys.executable).with_name("commission")
+    proc = subprocess.Popen([str(exe), "--real-time", "--output-dir", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    seen = []
+    for line in proc.stdout:  # stage 1 is heating, and its next progress line
+        seen.append(line)
+        if seen[-2:-1] and "stage 1:" in seen[-2]:
+            break
+    os.killpg(proc.pid, signal.SIGINT)
+    rest, _ = proc.communicate(timeout=60)
+    output = "".join(seen) + rest
+    assert proc.returncode == 130, output
+    assert "Traceback" not in output and "KeyboardInterrupt" not in output, output
+    assert "interrupted (Ctrl-C) during the experiment's stage 1: heater at 0 V" in output
+    report = json.loads((out / "commission.json").read_text())
+    assert report["status"] == "interrupted" and report["stopped"]["heater_off_confirmed"]
+    rows = list(csv.reader((out / "experiment.csv").open()))[1:]
+    assert len(rows) >= 50 and float(rows[-1][1]) > 0  # 5 s at rest, then heating

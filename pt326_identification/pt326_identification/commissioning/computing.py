@@ -17,6 +17,7 @@ The worker ignores Ctrl-C (the command's process handles it) and is ended with t
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import pickle
@@ -66,6 +67,21 @@ def _serve(tasks, results) -> None:
         results.put(outcome)
 
 
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored meanwhile (main thread only): a process started then starts with it
+    ignored, and Python then installs no KeyboardInterrupt handler in it."""
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 class Computer:
     """In line, or (``separate``) in one worker process; see the module."""
 
@@ -78,7 +94,8 @@ class Computer:
             self._tasks, self._results = ctx.Queue(), ctx.Queue()
             self._process = ctx.Process(target=_serve, name="commission: computing",
                                         args=(self._tasks, self._results), daemon=True)
-            self._process.start()
+            with _sigint_ignored():  # inherited: a Ctrl-C while it starts leaves it alone
+                self._process.start()
 
     def call(self, fn: Callable, *args, progress=None) -> Any:
         """``fn(*args)`` (``fn(*args, progress)`` with a progress object): in line, or in the
