@@ -183,7 +183,9 @@ def test_a_bench_not_at_rest_is_refused_before_it_heats(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args, why", [
-    (["--backend", "usb1208fs"], "simulated bench only"),
+    (["--backend", "usb1208fs", "--plant-file", "unit.yaml"],
+     "--plant-file is for the simulated bench only"),
+    (["--console"], "--console is not available for commission yet"),
     (["--setpoints", "35", "72"], "above 70 degC"),
     (["--throttle", "10"], "--throttle must be within"),
 ])
@@ -222,8 +224,9 @@ def test_ctrl_c_keeps_what_was_recorded(tmp_path, monkeypatch, capsys):
 
 
 def test_ctrl_c_in_the_verification_stops_with_the_heater_off(tmp_path, monkeypatch, capsys):
+    """Ctrl-C in the middle of the new parameters' run: the run's samples so far are in
+    experiment.csv, commission.json says where it stopped."""
     from pt326_driver.bench.backends.simulated import SimulatedBackend
-    from pt326_identification.commissioning import verification
 
     written = []
     original_write = SimulatedBackend.write_output
@@ -231,19 +234,31 @@ def test_ctrl_c_in_the_verification_stops_with_the_heater_off(tmp_path, monkeypa
     def spy(self, volts):
         written.append(volts)
         original_write(self, volts)
+    original_options = commission.Bench.closed_loop_options
 
-    def ctrl_c(*args, **kwargs):
-        raise KeyboardInterrupt
+    def options(self, what):
+        given = original_options(self, what)
+        record = given["on_sample"]
+
+        def on_sample(k, u, y):
+            record(k, u, y)
+            if k == 499:
+                raise KeyboardInterrupt
+        return {**given, "on_sample": on_sample}
     monkeypatch.setattr(SimulatedBackend, "write_output", spy)
-    monkeypatch.setattr(verification, "simulate", ctrl_c)
+    monkeypatch.setattr(commission.Bench, "closed_loop_options", options)
     assert _run(tmp_path) == 130
     assert "heater at 0 V" in capsys.readouterr().out
     report = json.loads((tmp_path / "c" / "commission.json").read_text())
     assert report["status"] == "interrupted" and "verification" in report["phase_reached"]
+    assert report["stopped"]["during"] == "the new parameters' verification run"
     assert report["phases"]["tuning"]["run"]  # what was done before is kept
     assert written[-1] == 0.0
     rows = list(csv.reader((tmp_path / "c" / "experiment.csv").open()))[1:]
-    assert len(rows) > 500  # the experiment and the rest before the run
+    began = next(m["t_s"] for m in report["timeline"]
+                 if m["activity"] == "the new parameters' verification run")
+    assert len([r for r in rows if float(r[0]) >= began - 1e-6]) == 500  # the partial run
+    assert len(rows) == report["stopped"]["samples_recorded"]
 
 
 def test_help():

@@ -159,7 +159,9 @@ def test_a_whole_commissioning_through_the_usb_backend_on_the_emulated_daq(
     assert kept["measured_score"] < 1.5
     assert report["bench_time"]["verification_s"] < 600
     # the deployed file names the bench commissioned, its DAQ as the user had it
-    deployed = yaml.safe_load((tmp_path / "c" / "params.yaml").read_text())
+    text = (tmp_path / "c" / "params.yaml").read_text()
+    assert "bench.launch.py params_file:=this backend:=usb1208fs" in text
+    deployed = yaml.safe_load(text)
     driver = node_values(deployed, "driver")
     assert driver["backend"] == "usb1208fs" and driver["usb1208fs.serial_number"] == SERIAL
 

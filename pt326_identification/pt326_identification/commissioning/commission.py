@@ -665,7 +665,8 @@ def analysis_phases(setpoints, e, data: dict, sensor_position: int, throttle: fl
 def verification_phase(args, bench, progress, result, twin, models, tuning) -> dict:
     """Phase 6: the new and the old parameters in closed loop on the bench."""
     rest = REST_TIME_CONSTANTS * float(models["predictive"]["model_time_constants"][0])
-    progress.begin(5, 2 * (rest + twin_tuner.STEP_S * len(args.setpoints)))
+    first_rest = max(0.0, rest - bench.rested_s())  # the time at 0 V so far counts
+    progress.begin(5, first_rest + rest + 2 * twin_tuner.STEP_S * len(args.setpoints))
     bench.phase()
     try:
         ver = verify(bench, twin, {"new": tuning["values"], "old": tuning["old_values"]},
@@ -695,11 +696,12 @@ def deploy_and_report(args, progress, out, result, tuning, o: Opened, e, runs) -
                   if v not in (None, "") and not (isinstance(v, float) and math.isnan(v))}
     params = complete_params(o.data, section, sim_values, o.interlock, o.calibration,
                              o.backend_name)
+    launch = "" if o.backend_name == "simulated" else f" backend:={o.backend_name}"
     path = write_yaml(out / "params.yaml", _plain(params),
                       header="The complete params file commission deployed (driver, "
                              f"calibration, controller: the {kept} parameters)\n"
                              "closed_loop_experiment --params-file this; ros2 launch "
-                             "pt326_control bench.launch.py params_file:=this")
+                             f"pt326_control bench.launch.py params_file:=this{launch}")
     ph["deploy"] = {"params_file": str(path), "kept": kept}
     progress.say(f"deployed: {path}")
     progress.begin(7)

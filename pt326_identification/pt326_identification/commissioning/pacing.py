@@ -67,6 +67,7 @@ class PacedBench:
         self._pending: tuple[Tick, float] | None = None  # (the newest sample, its deadline)
         self._command = 0.0  # the last command answered (what a hold keeps)
         self.answered_at = 0.0  # bench seconds of the sample the last answer answered
+        self._held = 0.0  # what the last answer wrote (the loop's output after it)
 
     # ---- life cycle ---------------------------------------------------------------------
     def open(self) -> None:
@@ -88,8 +89,10 @@ class PacedBench:
 
     @property
     def applied(self) -> float:
-        """The volts the bench holds now, as far as the loop knows."""
-        return self.loop.applied
+        """The volts the newest answer wrote: what the bench held from that sample to the
+        next (a late next sample included; the loop's watchdog may write 0 V at it, for the
+        moment until the next answer)."""
+        return self._held
 
     @property
     def backend(self) -> Backend:
@@ -150,6 +153,7 @@ class PacedBench:
                 raise BenchFault(text)
         if self.loop.fault is not None:
             raise BenchFault(self.loop.fault)
+        self._held = self.loop.applied
         return self._sample()
 
     def hold_while(self, work: Callable[[], Any],
