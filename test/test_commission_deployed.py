@@ -29,7 +29,8 @@ def deployed(tmp_path_factory):
 
 
 def expected_values(data: dict, name: str) -> tuple[dict, dict]:
-    """(the node's own section's values, the /** section's): flattened as ROS does."""
+    """(the node's own section's values, the /** section's): flattened as ROS does (what
+    the node ends with: ``node_values``, the sections in the file's order)."""
     own = node_values({k: v for k, v in data.items() if k != "/**"}, name)
     shared = node_values({"/**": data["/**"]}, name)
     return own, shared
@@ -69,18 +70,21 @@ def check_nodes_take_the_file(ns: str, env: dict, data: dict, timeout: float = 9
             assert own, name
             client = AsyncParameterClient(node, f"{ns}/{name}")
             assert client.wait_for_services(timeout_sec=timeout), name
-            names = sorted(set(own) | set(shared))
+            future = client.list_parameters()
+            executor.spin_until_future_complete(future, timeout_sec=30.0)
+            declared = set(future.result().result.names)
+            assert set(own) <= declared, (name, sorted(set(own) - declared))
+            # the /** values this node declares (a get of an undeclared name gets nothing)
+            names = sorted(set(own) | (set(shared) & declared))
             future = client.get_parameters(names)
             executor.spin_until_future_complete(future, timeout_sec=30.0)
-            got = dict(zip(names, future.result().values))
-            for key, want in own.items():
-                assert got[key].type != ParameterType.PARAMETER_NOT_SET, (name, key)
-                value = _python(parameter_value_to_python(got[key]))
-                assert _same(value, want), (name, key, value, want)
-            for key, want in shared.items():
-                if got[key].type != ParameterType.PARAMETER_NOT_SET:  # declared by this node
+            got = dict(zip(names, future.result().values, strict=True))
+            for key, want in node_values(data, name).items():  # in the file's order
+                if key in got:
+                    assert got[key].type != ParameterType.PARAMETER_NOT_SET, (name, key)
                     value = _python(parameter_value_to_python(got[key]))
                     assert _same(value, want), (name, key, value, want)
+            assert {"sample_time", "output_limits"} <= set(got) or name == "calibration"
         executor.shutdown()
         node.destroy_node()
     finally:
