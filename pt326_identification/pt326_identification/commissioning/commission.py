@@ -25,11 +25,14 @@ models, the predictive law's model), ``params_model.yaml`` (the user's params fi
 model in the controller's section), ``params.yaml`` (deployed), ``report.html`` and
 ``commission.json`` (all of it, machine-readable).
 
-The phases run on the simulated bench's cores in one Python loop (the driver's
-``BenchLoop`` and interlock, the calibration), lock-step or ``--real-time``; the real bench
-(``--backend usb1208fs``, through the ROS graph) is refused in one line for now.
-Ctrl-C at any phase: heater at 0 V, what was recorded is written, exit status 130; a fault
-in any phase: heater at 0 V, the same files, one ``error:`` line, exit status 2.
+The phases run on the driver's cores in one Python process (``BenchLoop`` with its
+interlock, the calibration, ``closed_loop.simulate``): lock-step on the simulated bench, or
+in real time (``--real-time``, and always on the DAQ: ``--backend usb1208fs``) one
+:class:`.pacing.PacedBench` session, every sample at its deadline, the bench kept sampling
+while commission computes (:mod:`.computing`). Ctrl-C at any phase: heater at 0 V, what was
+recorded is written (a verification run's samples too), ``commission.json`` says where it
+stopped, exit status 130; a fault in any phase (the DAQ unplugged included): heater at 0 V
+(or why it could not be confirmed), the same files, one ``error:`` line, exit status 2.
 """
 
 from __future__ import annotations
