@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,8 @@ from pt326_driver.ros.params_files import node_values
 from pt326_identification.commissioning import commission
 from pt326_identification.commissioning.pacing import Clock, PacedBench
 from pt326_sim.plant import PlantParams, PT326Plant
+from pt326_sim.plant_file import read_plant_file
+from pt326_sim.units import named_unit
 
 from conftest import PARAMS
 from usb1208fs_emulator import EmulatedBus
@@ -58,9 +61,9 @@ class FakeClockPlant:
     """A simulated PT326 behind the emulated DAQ's pins, advanced by the fake clock; notes
     the fake time of every reading of its sensor."""
 
-    def __init__(self, clock: FakeClock) -> None:
+    def __init__(self, clock: FakeClock, unit: PlantParams | None = None) -> None:
         self.clock = clock
-        self.plant = PT326Plant(PlantParams(quantize=False), seed=4)
+        self.plant = PT326Plant(replace(unit or PlantParams(), quantize=False), seed=4)
         self._t = clock.now
         self.read_at = []
 
@@ -84,9 +87,14 @@ class FakeClockPlant:
 
 @pytest.fixture
 def rig(tmp_path, monkeypatch):
-    """An emulated USB-1208FS on a PT326 on a fake clock, and a params file that picks it."""
+    return make_rig(tmp_path, monkeypatch)
+
+
+def make_rig(tmp_path, monkeypatch, unit: PlantParams | None = None):
+    """An emulated USB-1208FS on a PT326 (``unit``: the paper's) on a fake clock, and a
+    params file that picks it."""
     clock = FakeClock()
-    plant = FakeClockPlant(clock)
+    plant = FakeClockPlant(clock, unit)
     bus = EmulatedBus()
     box = bus.add_box(SERIAL, analog_input=plant.pin)
     box.on_analog_output = plant.output
@@ -128,10 +136,14 @@ def _interrupt_in_verification_run(monkeypatch, clock, after_samples, action):
 
 
 def test_a_whole_commissioning_through_the_usb_backend_on_the_emulated_daq(
-        tmp_path, rig, capsys):
-    clock, plant, box, params = rig
+        tmp_path, monkeypatch, capsys):
+    """On a unit that is not the paper's (the third plant: 22 degC room, hole 2, 30 deg),
+    its hole and throttle told for the twin."""
+    unit = named_unit("third").params
+    clock, plant, box, params = make_rig(tmp_path, monkeypatch, unit)
     start = clock.now
-    assert _commission(tmp_path, clock, params) == 0
+    assert _commission(tmp_path, clock, params, "--sensor-position", "2",
+                       "--throttle", "30") == 0
     printed = capsys.readouterr().out
     assert "0 missed deadline(s)" in printed
     report = json.loads((tmp_path / "c" / "commission.json").read_text())
@@ -158,6 +170,13 @@ def test_a_whole_commissioning_through_the_usb_backend_on_the_emulated_daq(
     assert [round(m["to_degC"]) for m in kept["measured"]] == [35, 45, 55, 45, 35]
     assert kept["measured_score"] < 1.5
     assert report["bench_time"]["verification_s"] < 600
+    # the twin holds the unit's steady state (measured through the emulated 12-bit ADC)
+    twin = read_plant_file(tmp_path / "c" / "twin.yaml")
+    assert (twin.sensor_position, twin.throttle_deg) == (2, 30.0)
+    a, b = PT326Plant(unit, seed=None), PT326Plant(twin, seed=None)
+    for u in (0.0, 1.0, 2.0, 3.0):
+        assert b.steady_state_temperature(u) == pytest.approx(a.steady_state_temperature(u),
+                                                              abs=0.3)
     # the deployed file names the bench commissioned, its DAQ as the user had it
     text = (tmp_path / "c" / "params.yaml").read_text()
     assert "bench.launch.py params_file:=this backend:=usb1208fs" in text

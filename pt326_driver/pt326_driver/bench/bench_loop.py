@@ -262,6 +262,8 @@ class BenchLoop:
         """Hold the output over one sample (``periods`` when ticks were missed), let it pass,
         take the next sample."""
         il = self.interlock
+        if not self.lockstep:  # real time: those periods passed with the output it held
+            self.backend.advance(self.sample_time * periods)
         for _ in range(periods):
             il.sample_passed()
         if (il.watchdog_expired and not self._watchdog_reported and not il.tripped
@@ -273,7 +275,8 @@ class BenchLoop:
         self._write(u, tick)
         if self.fault is None:
             tick.applied = u
-        self.backend.advance(self.sample_time * periods)
+        if self.lockstep:  # the answer is held over the period the plant now lives through
+            self.backend.advance(self.sample_time * periods)
         self.sim_time += self.sample_time * periods
         self._sample(tick, now)
 
