@@ -102,7 +102,10 @@ def make_rig(tmp_path, monkeypatch, unit: PlantParams | None = None):
     data = yaml.safe_load((PARAMS / "pt326.yaml").read_text())
     driver = data["/**/driver"]["ros__parameters"]
     driver["backend"] = "usb1208fs"
-    driver["usb1208fs"] = {"serial_number": SERIAL, "hid_module": "hidraw"}
+    # io_deadline: a call's real seconds before the box is given up as hung; the fake clock
+    # runs the bench at up to ~1000 samples a real second, so on a loaded test machine a
+    # call's thread hand-off can take longer than the real bench's 0.5 s
+    driver["usb1208fs"] = {"serial_number": SERIAL, "hid_module": "hidraw", "io_deadline": 5.0}
     params = tmp_path / "bench.yaml"
     params.write_text(yaml.safe_dump(data))
     return clock, plant, box, params
