@@ -7,6 +7,7 @@ from dataclasses import replace
 import pytest
 
 from pt326_identification.commissioning import commission
+from pt326_identification.commissioning.progress import PHASES
 from pt326_sim.plant import PlantParams, PT326Plant
 from pt326_sim.plant_file import read_plant_file, write_plant_file
 from pt326_sim.units import named_unit
@@ -21,7 +22,7 @@ def test_it_commissions_the_third_plant_and_leaves_a_twin(tmp_path, capsys):
     plant_file = write_plant_file(tmp_path / "third.yaml", unit)
     assert _run(tmp_path, "--plant-file", str(plant_file), "--seed", "3") == 0
     text = capsys.readouterr().out
-    for phase in commission.PHASES:
+    for phase in PHASES:
         assert phase in text
     out = tmp_path / "c"
     report = json.loads((out / "commission.json").read_text())

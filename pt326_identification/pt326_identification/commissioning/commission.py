@@ -38,7 +38,6 @@ stopped, exit status 130; a fault in any phase (the DAQ unplugged included): hea
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import sys
@@ -50,7 +49,6 @@ import numpy as np
 
 from pt326_control.setpoint_profile import (
     PAPER_EXPERIMENT_SETPOINTS,
-    SetpointProfile,
     paper_experiment,
 )
 from pt326_driver.bench.backends.base import BackendError
@@ -64,7 +62,7 @@ from pt326_driver.bench.driver_parameters import (
     driver_settings,
 )
 from pt326_driver.bench.driver_parameters import PARAMETERS as DRIVER_PARAMETERS
-from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
+from pt326_driver.bench.interlocks import InterlockConfig
 from pt326_driver.ros.params_files import (
     ParamsFileError,
     node_values,
@@ -73,15 +71,19 @@ from pt326_driver.ros.params_files import (
 )
 from pt326_identification.cli_support import InputError, rounded, run_command, write_yaml
 from pt326_identification.commissioning import report_page
-from pt326_identification.commissioning.computing import Computer
 from pt326_identification.commissioning.deploy import complete_params, with_identified_model
 from pt326_identification.commissioning.experiment import (
-    paper_prior,
     run_identification_experiment,
-    scaled_prior,
 )
-from pt326_identification.commissioning.open_loop import run_schedule
-from pt326_identification.commissioning.pacing import BenchFault, Clock, PacedBench
+from pt326_identification.commissioning.pacing import BenchFault, Clock
+from pt326_identification.commissioning.pre_checks import (
+    REST_CHECK_S,
+    floor_check,
+    pre_checks,
+    reach_check,
+)
+from pt326_identification.commissioning.progress import Progress
+from pt326_identification.commissioning.session import Bench, Interrupted
 from pt326_identification.commissioning.tuning_phase import tune_on_twin
 from pt326_identification.commissioning.verification import (
     REST_TIME_CONSTANTS,
@@ -93,58 +95,14 @@ from pt326_identification.identification.heater_derived import (
     region_models,
     twin_params,
 )
-from pt326_identification.identification.heater_fit import fit_heater_model
 from pt326_identification.tuning import twin_tuner
 from pt326_identification.tuning.tuner import law_parameters
 from pt326_identification.tuning.twin_tuner import config_of
+from pt326_sim.facts import SAMPLE_TIME
 from pt326_sim.plant import PlantParams
 from pt326_sim.plant_file import PlantFileError, read_plant_file, write_plant_file
 
-TS = 0.1
-REST_CHECK_S = 5.0
-REST_SLOPE = 0.05  # degC/s: steadier than this is at rest
-PLAUSIBLE_REST = (5.0, 45.0)  # degC: a PT326 at rest with the heater off
-REACH_MARGIN = 1.0  # degC above the profile's top the heater must reach
-FLOOR_MARGIN = 0.1  # degC (a few noise deviations): the profile's lowest setpoint above the room
-PHASES = ("pre-checks", "experiment", "identification", "twin", "tuning", "verification",
-          "deploy", "report")
-
-
-class Interrupted(Exception):
-    """Ctrl-C during a phase (the heater is already at 0 V)."""
-
-
-class Progress:
-    """One line per report: phase, elapsed and remaining, temperature; on a terminal in
-    real time, one line rewritten."""
-
-    def __init__(self, real_time: bool, stream=None) -> None:
-        self.stream = stream or sys.stdout
-        self.live = real_time and self.stream.isatty()
-        self.started = time.monotonic()
-        self.phase, self.end, self.next = "", 0.0, 0.0
-
-    def begin(self, index: int, end_s: float = 0.0) -> None:
-        self.phase = f"[{index + 1}/{len(PHASES)} {PHASES[index]}]"
-        self.end, self.next = end_s, 0.0
-        self.line(0.0, None, force=True)
-
-    def line(self, t: float, temperature: float | None, force: bool = False) -> None:
-        if not force and t + 1e-9 < self.next:
-            return
-        every = self.end / 10 if self.end else (1.0 if self.live else 10.0)  # a hold: 10 s
-        self.next = t + max(every, 1.0)
-        left = f"{max(self.end - t, 0.0):5.0f} s left" if self.end else ""
-        temp = "" if temperature is None else f"  {temperature:5.1f} degC"
-        text = (f"{self.phase:<22} bench {t:6.1f} s  {left}{temp}  "
-                f"(wall {time.monotonic() - self.started:5.1f} s)")
-        print(("\r" if self.live else "") + text, end="" if self.live else "\n",
-              file=self.stream, flush=True)
-
-    def say(self, text: str) -> None:
-        if self.live:
-            print(file=self.stream)
-        print(f"  {text}", file=self.stream, flush=True)
+TS = SAMPLE_TIME
 
 
 # ---- the bench --------------------------------------------------------------------------------
@@ -191,220 +149,6 @@ def _limits(data: dict) -> tuple[InterlockConfig, Calibration, Calibration, floa
         raise InputError(f"the params file's driver/calibration: {exc}") from None
     return (interlock, driver_calibration, calibration,
             interlock.trip_temperature - interlock.reset_margin)
-
-
-class Bench:
-    """The bench commission drives, and everything it recorded (t, u, y per sample).
-
-    Lock-step (the simulated bench): each run is a ``BenchLoop`` of its own on the backend, as
-    ``closed_loop.simulate`` runs it; no time passes between runs. Real time (``--real-time``
-    on the simulated bench, always on the DAQ): one :class:`.pacing.PacedBench` session for the
-    whole commissioning, every sample at its deadline on ``clock``; between runs the bench
-    keeps sampling, holding its command, while commission computes (:meth:`hold`).
-    """
-
-    def __init__(self, backend, interlock: InterlockConfig, calibration: Calibration,
-                 progress: Progress, real_time: bool, clock: Clock | None = None,
-                 driver_calibration: Calibration | None = None) -> None:
-        self.backend, self.interlock, self.calibration = backend, interlock, calibration
-        self.progress, self.real_time = progress, real_time
-        self.paced = PacedBench(backend, HeaterInterlock(interlock, driver_calibration
-                                                         or calibration), TS, clock) \
-            if real_time else None
-        self.computer = Computer(separate=real_time)
-        self.t, self.u, self.y = [], [], []
-        self.missed_rows = 0  # real time: samples whose deadline went by without a reading
-        self._activity = "opening the bench"
-        self.timeline: list[dict] = []  # what the bench did from when (commission.json)
-        self._t0 = 0.0
-        self._taken = 0  # samples already handed out by run()
-        self._closed: tuple[bool, str] | None = None
-
-    @property
-    def activity(self) -> str:
-        """What the bench is doing (the record's timeline; a stop's account)."""
-        return self._activity
-
-    @activity.setter
-    def activity(self, what: str) -> None:
-        if not self.timeline or self.timeline[-1]["activity"] != what:
-            self.timeline.append({"t_s": self.now, "activity": what})
-        self._activity = what
-
-    def open(self) -> None:
-        """Real time: open the session (0 V first); lock-step: each run opens its own."""
-        if self.paced is not None:
-            self.paced.open()
-
-    def close(self) -> tuple[bool, str]:
-        """Heater at 0 V and the bench released; (confirmed, the line to say). Once."""
-        self.computer.close()
-        if self._closed is None:
-            if self.paced is not None:
-                self._closed = self.paced.shutdown()
-            else:
-                try:
-                    self.backend.write_output(0.0)
-                    self._closed = (True, "heater at 0 V")
-                except BackendError as exc:
-                    self._closed = (False, f"0 V could not be confirmed: {exc}; switch the "
-                                           "heater off at the bench")
-        return self._closed
-
-    @property
-    def now(self) -> float:
-        """Bench seconds of the next sample."""
-        if self.paced is None:
-            return len(self.t) * TS
-        return self.t[-1] + TS if self.t else 0.0
-
-    def _on_sample(self, t, u, y) -> None:
-        if self.t:  # real time: a deadline that went by without a sample is a row without y
-            for _ in range(round((t - self.t[-1]) / TS) - 1):
-                self.t.append(self.t[-1] + TS)
-                self.u.append(self.u[-1])  # the loop held the output over it
-                self.y.append(math.nan)
-                self.missed_rows += 1
-        self.t.append(t)
-        self.u.append(u)
-        self.y.append(y)
-        self.progress.line(t - self._t0, y)
-
-    def run(self, levels, durations, what: str = "the experiment"):
-        """Hold ``levels`` for ``durations`` (open loop): what the bench held and measured
-        since the last run (in real time a hold's samples before this run come first, so
-        consecutive runs give one contiguous record)."""
-        self.activity = what
-        start = self.now
-        r = run_schedule(self.backend, SetpointProfile.from_steps(levels, durations), TS,
-                         self.interlock, self.calibration, self._on_sample, t0=start,
-                         sampler=self.paced)
-        if r.interrupted:
-            raise Interrupted()
-        if r.tripped:
-            raise InputError(f"the bench tripped during {what}: {r.tripped} (heater at 0 V); "
-                             "check the trip limit and the sensor")
-        taken, self._taken = self._taken, len(self.u)
-        return np.array(self.u[taken:]), _filled(np.array(self.y[taken:]))
-
-    def hold(self, fn, *args, what: str = "computing", progress: bool = False):
-        """``fn(*args)`` (``fn(*args, progress)`` with ``progress``): lock-step in line, no
-        time passes; real time in the computing process (:mod:`.computing`) while the bench
-        holds its command, sampled and watched by the interlock (every sample joins the
-        record)."""
-        shown = self.progress if progress else None
-        if self.paced is None:
-            return self.computer.call(fn, *args, progress=shown)
-        self.activity = f"holding {self.paced.applied:.2f} V while {what}"
-
-        def on_sample(t, u, v) -> None:
-            self._on_sample(t, float(u), self.calibration.temperature(v))
-            self.computer.relay(self.progress)
-        try:
-            return self.paced.hold_while(
-                lambda: self.computer.call(fn, *args, progress=shown), on_sample)
-        finally:
-            self.computer.relay(self.progress)
-
-    def closed_loop_options(self, what: str) -> dict:
-        """``closed_loop.simulate``'s options for a run on this bench, its samples joining the
-        record as they come (so a run stopped midway keeps them)."""
-        self.activity = what
-        start = self.now
-
-        def on_sample(k, u, y) -> None:
-            t = start + k * TS if self.paced is None else self.paced.answered_at
-            self._on_sample(t, float(u), float(y))
-        return {"interlock": self.interlock, "calibration": self.calibration,
-                "sampler": self.paced, "on_sample": on_sample}
-
-    def tripped(self) -> str | None:
-        """Real time: the session's interlock trip, if it tripped."""
-        il = self.paced.interlock if self.paced is not None else None
-        return il.trip_reason if il is not None and il.tripped else None
-
-    def rested_s(self) -> float:
-        """Bench seconds since the heater was last on (the whole record if it never was)."""
-        on = [i for i, u in enumerate(self.u) if u > 0.0]
-        return self.now - (self.t[on[-1]] + TS if on else 0.0)
-
-    def phase(self) -> None:
-        """A new phase: its progress times start at zero."""
-        self._t0 = self.now
-
-    def pacing(self) -> dict | None:
-        if self.paced is None:
-            return None
-        p = self.paced
-        return {"samples": p.samples, "missed_deadlines": p.missed_deadlines,
-                "missed_samples": self.missed_rows, "max_late_s": p.max_late_s,
-                "driver_missed_deadlines": p.loop.missed_deadlines}
-
-    def write_csv(self, path: Path) -> None:
-        with path.open("w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(["t_s", "u_V", "y_degC"])
-            for row in zip(self.t, self.u, self.y):  # a missed sample: y empty
-                w.writerow(["" if math.isnan(v) else f"{v:.6g}" for v in row])
-
-
-def _filled(y: np.ndarray) -> np.ndarray:
-    """The record's temperatures for a fit: a missed sample (NaN) interpolated between the
-    samples around it (the record itself keeps it empty)."""
-    missing = np.isnan(y)
-    if missing.any() and not missing.all():
-        k = np.arange(len(y))
-        y = y.copy()
-        y[missing] = np.interp(k[missing], k[~missing], y[~missing])
-    return y
-
-
-def pre_checks(bench: Bench, limit: float, profile_top: float) -> float:
-    """Phase 1: the ambient (degC) of a bench at rest whose sensor makes sense."""
-    if profile_top > limit:
-        raise InputError(f"the profile's top {profile_top:g} degC is above {limit:g} degC (the "
-                         "trip limit less its reset margin): lower the profile or raise the "
-                         "trip limit")
-    _, y = bench.run((0.0,), (REST_CHECK_S,))
-    lo, hi = PLAUSIBLE_REST
-    if not np.all(np.isfinite(y)) or not lo <= float(np.median(y)) <= hi:
-        raise InputError(f"the sensor reads {float(np.median(y)):.1f} degC at rest with the "
-                         f"heater off, outside {lo:g}..{hi:g} degC: check the sensor and the "
-                         "calibration")
-    slope = float(np.polyfit(np.arange(len(y)) * TS, y, 1)[0])
-    if abs(slope) > REST_SLOPE:
-        raise InputError(f"the bench is not at rest: its temperature moves {slope:+.2f} "
-                         "degC/s with the heater off; wait until it is steady")
-    return float(np.mean(y))
-
-
-def floor_check(ambient: float, setpoints, limit: float) -> None:
-    """Phase 1: a heater can only heat: every setpoint must be above the room's ambient."""
-    low = min(setpoints)
-    if low < ambient + FLOOR_MARGIN:
-        top = math.floor(min(max(setpoints), limit))
-        raise InputError(f"the bench is at {ambient:.1f} degC at rest: the profile's "
-                         f"{low:g} degC cannot be held (the heater only heats); a profile it "
-                         f"can serve starts at least {FLOOR_MARGIN:g} degC above the room (e.g. "
-                         f"--setpoints {' '.join(str(v) for v in _reachable(top, ambient))})")
-
-
-def reach_check(first_u, first_y, ambient: float, profile_top: float, limit: float) -> None:
-    """After stage 1: can the heater at its limit reach the profile's top?"""
-    prior = scaled_prior(fit_heater_model(first_u, first_y, TS).model, paper_prior(ambient))
-    highest = float(prior.steady_state(prior.input_max))
-    if highest < profile_top + REACH_MARGIN:
-        top = math.floor(min(highest - REACH_MARGIN, limit))
-        raise InputError(f"this bench reaches about {highest:.1f} degC with the heater at its "
-                         f"limit, short of the profile's {profile_top:g} degC: a profile it "
-                         f"can reach tops at {top} degC (e.g. --setpoints "
-                         f"{' '.join(str(v) for v in _reachable(top, ambient))})")
-
-
-def _reachable(top: float, ambient: float) -> list[int]:
-    lo = math.ceil(ambient + 3)
-    mid = round((lo + top) / 2)
-    return [lo, mid, int(top), mid, lo]
 
 
 # ---- the command --------------------------------------------------------------------------------

@@ -1,0 +1,68 @@
+"""Phase 1 of ``commission`` and the reach check after the experiment's first stage: a bench at
+rest whose sensor makes sense, a profile the bench can serve. Plain Python; no ROS."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pt326_identification.cli_support import InputError
+from pt326_identification.commissioning.experiment import paper_prior, scaled_prior
+from pt326_identification.commissioning.session import Bench
+from pt326_identification.identification.heater_fit import fit_heater_model
+from pt326_sim.facts import SAMPLE_TIME as TS
+
+REST_CHECK_S = 5.0
+REST_SLOPE = 0.05  # degC/s: steadier than this is at rest
+PLAUSIBLE_REST = (5.0, 45.0)  # degC: a PT326 at rest with the heater off
+REACH_MARGIN = 1.0  # degC above the profile's top the heater must reach
+FLOOR_MARGIN = 0.1  # degC (a few noise deviations): the profile's lowest setpoint above the room
+
+
+def pre_checks(bench: Bench, limit: float, profile_top: float) -> float:
+    """Phase 1: the ambient (degC) of a bench at rest whose sensor makes sense."""
+    if profile_top > limit:
+        raise InputError(f"the profile's top {profile_top:g} degC is above {limit:g} degC (the "
+                         "trip limit less its reset margin): lower the profile or raise the "
+                         "trip limit")
+    _, y = bench.run((0.0,), (REST_CHECK_S,))
+    lo, hi = PLAUSIBLE_REST
+    if not np.all(np.isfinite(y)) or not lo <= float(np.median(y)) <= hi:
+        raise InputError(f"the sensor reads {float(np.median(y)):.1f} degC at rest with the "
+                         f"heater off, outside {lo:g}..{hi:g} degC: check the sensor and the "
+                         "calibration")
+    slope = float(np.polyfit(np.arange(len(y)) * TS, y, 1)[0])
+    if abs(slope) > REST_SLOPE:
+        raise InputError(f"the bench is not at rest: its temperature moves {slope:+.2f} "
+                         "degC/s with the heater off; wait until it is steady")
+    return float(np.mean(y))
+
+
+def floor_check(ambient: float, setpoints, limit: float) -> None:
+    """Phase 1: a heater can only heat: every setpoint must be above the room's ambient."""
+    low = min(setpoints)
+    if low < ambient + FLOOR_MARGIN:
+        top = math.floor(min(max(setpoints), limit))
+        raise InputError(f"the bench is at {ambient:.1f} degC at rest: the profile's "
+                         f"{low:g} degC cannot be held (the heater only heats); a profile it "
+                         f"can serve starts at least {FLOOR_MARGIN:g} degC above the room (e.g. "
+                         f"--setpoints {' '.join(str(v) for v in _reachable(top, ambient))})")
+
+
+def reach_check(first_u, first_y, ambient: float, profile_top: float, limit: float) -> None:
+    """After stage 1: can the heater at its limit reach the profile's top?"""
+    prior = scaled_prior(fit_heater_model(first_u, first_y, TS).model, paper_prior(ambient))
+    highest = float(prior.steady_state(prior.input_max))
+    if highest < profile_top + REACH_MARGIN:
+        top = math.floor(min(highest - REACH_MARGIN, limit))
+        raise InputError(f"this bench reaches about {highest:.1f} degC with the heater at its "
+                         f"limit, short of the profile's {profile_top:g} degC: a profile it "
+                         f"can reach tops at {top} degC (e.g. --setpoints "
+                         f"{' '.join(str(v) for v in _reachable(top, ambient))})")
+
+
+def _reachable(top: float, ambient: float) -> list[int]:
+    lo = math.ceil(ambient + 3)
+    mid = round((lo + top) / 2)
+    return [lo, mid, int(top), mid, lo]
