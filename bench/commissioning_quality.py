@@ -38,7 +38,13 @@ from control_quality import main_job_values
 from pt326_control.minimum_time import minimum_time_bound
 from pt326_control.setpoint_profile import paper_experiment
 from pt326_driver.ros.params_files import node_values, read_params_file
-from pt326_identification.tuning.twin_tuner import GOALS, controller_values, run_on, step_rows
+from pt326_identification.tuning.twin_tuner import (
+    GOALS,
+    controller_values,
+    run_on,
+    step_rows,
+    step_score,
+)
 from pt326_sim.plant_file import write_plant_file
 from pt326_sim.units import NAMED_UNITS, unit_family
 
@@ -50,11 +56,8 @@ IAE_TOLERANCE = 0.03
 
 
 def step_ok(m: dict) -> bool:
-    if not m.get("judged", True):  # smaller than minimum_time.SMALLEST_JUDGED_STEP
-        return True
-    return (m["rise_ratio"] is not None and m["rise_ratio"] <= GOALS["rise"]
-            and m["settling_ratio"] is not None and m["settling_ratio"] <= GOALS["settling"]
-            and m["overshoot_pct"] is not None and m["overshoot_pct"] <= GOALS["overshoot_pct"])
+    """Every goal met (a step smaller than minimum_time.SMALLEST_JUDGED_STEP has none)."""
+    return step_score(m) <= 1.0
 
 
 def seeds_runs(unit, values: dict, bound, seeds) -> tuple[list[list[dict]], list[list[dict]]]:

@@ -160,16 +160,27 @@ class PredictiveSwitchingPI(SwitchingLaw):
         return math.exp(-c.sample_time / c.bumpless_decay) if c.bumpless_decay > 0 else 1e-12
 
     # ---- the model -------------------------------------------------------------------------
+    @property
+    def _model_ambient(self) -> float:
+        """The ambient the model runs towards: measured at the first setpoint, else the map's."""
+        return self.config.feedforward_temperatures[0] if self._ambient is None else \
+            self._ambient
+
+    @property
+    def _bang_limits(self) -> tuple[float, float]:
+        """(the limit a bang runs at, the opposite one) for the step in hand."""
+        c = self.config
+        return (c.output_max, c.output_min) if self._braking > 0 else (c.output_min, c.output_max)
+
     def model_temperature(self, u: float) -> float:
         """T_model(u) = T_amb + g (T_map(u) - T_map(0)): where input ``u`` settles."""
-        c = self.config
-        ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
+        ambient = self._model_ambient
         return ambient + self._gain * self._rise(u)
 
     def holding_input(self, temperature: float, gain: float | None = None) -> float:
         """u_ff(r) with the learnt gain (or ``gain``) and the measured ambient."""
         c = self.config
-        ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
+        ambient = self._model_ambient
         g = self._gain if gain is None else gain
         return c.feedforward(c.map_temperature(0.0) + (temperature - ambient) / g)
 
@@ -194,7 +205,7 @@ class PredictiveSwitchingPI(SwitchingLaw):
         """Advance the model by the sample that passed (input u[k-1]), then y_p[k]; the
         integrator follows the learnt gain (it holds u_ff(r) as the gain sees it)."""
         p, c = self._predictor, self.config
-        ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
+        ambient = self._model_ambient
         if self._bank is not None:  # a fall at 0 V: its time constant is being learnt
             self._bank.advance(c.time_constant(self._u), ambient, self._rise(self._u))
             predicted = self._bank.predict(measurement)
@@ -240,7 +251,7 @@ class PredictiveSwitchingPI(SwitchingLaw):
             return False
         c = self.config
         limit = c.output_max if self._braking > 0 else c.output_min
-        ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
+        ambient = self._model_ambient
         slope = self._predictor.slope(self._tau(limit), ambient, self._rise(limit))
         ahead = predicted + c.brake_lookahead * slope
         return self._braking * (setpoint - ahead) > 0
@@ -252,10 +263,9 @@ class PredictiveSwitchingPI(SwitchingLaw):
         opposite one, then the holding input: (overshoot degC, samples until it stays in the
         2 % band)."""
         c = self.config
-        limit, other = (c.output_max, c.output_min) if self._braking > 0 else \
-            (c.output_min, c.output_max)
+        limit, other = self._bang_limits
         hold = c.clamp(self.holding_input(setpoint))
-        ambient = c.feedforward_temperatures[0] if self._ambient is None else self._ambient
+        ambient = self._model_ambient
         segments = [(bang, self._tau(limit), self._rise(limit)),
                     (pulse, self._tau(other), self._rise(other)),
                     (1, self._tau(hold), self._rise(hold))]
@@ -308,9 +318,7 @@ class PredictiveSwitchingPI(SwitchingLaw):
     def _pulse_command(self, setpoint: float) -> float | None:
         """brake_pulse: the limit (bang on), the opposite limit (the pulse) or None (the PI
         takes over), decided on the model's rollout at every sample of a bang."""
-        c = self.config
-        limit, other = (c.output_max, c.output_min) if self._braking > 0 else \
-            (c.output_min, c.output_max)
+        limit, other = self._bang_limits
         now = self._shortest_pulse(setpoint, 0, self._pulse_hint)
         if self._pulse:  # in the pulse: until a hold from here overshoots no more
             if now is None:
