@@ -1,8 +1,9 @@
 """Issue 20's goals: commission once, then the main job with the deployed params file.
 
 For each unit (the three named plants of ``pt326_sim.units`` and ``--family N`` random units
-of ``unit_family(N, 0)``): ``commission --plant-file UNIT --seed 0`` on the simulated bench in
-lock-step (its wall time measured), then the main job's law with the deployed
+of ``unit_family(N, --family-seed)``, seed 0 by default; another seed draws units nothing was
+tuned on): ``commission --plant-file UNIT --seed 0`` on the simulated bench in lock-step (its
+wall time measured), then the main job's law with the deployed
 ``params.yaml``'s controller section on the same unit (``closed_loop.simulate``, the main
 job's profile 35/45/55/45/35 degC x 100 s) with noise seeds 1..``--seeds`` (never the
 commissioning's 0). Per step: rise / 2 % settling as multiples of the unit's own minimum-time
@@ -114,12 +115,13 @@ def _fmt_row(r: dict, seeds: int) -> str:
 
 
 def run(quick: bool = False, family: int | None = None, seeds: int | None = None,
-        jobs: int = 2) -> dict:
+        jobs: int = 2, family_seed: int = 0, named: bool = True) -> dict:
     family = (2 if quick else 20) if family is None else family
     seeds = (3 if quick else 10) if seeds is None else seeds
     seed_list = tuple(range(1, seeds + 1))
-    units = [(u.key, u.params, u.key == "default") for u in NAMED_UNITS]
-    units += [(f"unit {i + 1}", u, False) for i, u in enumerate(unit_family(family, 0))]
+    units = [(u.key, u.params, u.key == "default") for u in NAMED_UNITS] if named else []
+    units += [(f"unit {i + 1}", u, False)
+              for i, u in enumerate(unit_family(family, family_seed))]
     t0 = time.perf_counter()
     if jobs > 1:
         with ProcessPoolExecutor(jobs) as pool:
@@ -128,8 +130,11 @@ def run(quick: bool = False, family: int | None = None, seeds: int | None = None
                                  [c for _, _, c in units]))
     else:
         rows = [commission_unit(k, u, seed_list, c) for k, u, c in units]
+    options = (f" --family-seed {family_seed}" if family_seed else "") + \
+        ("" if named else " --no-named")
     lines = [f"Command: `.venv/bin/python bench/commissioning_quality.py --family {family} "
-             f"--seeds {seeds} --jobs {jobs}`; {time.perf_counter() - t0:.0f} s.", "",
+             f"--seeds {seeds} --jobs {jobs}{options}`; {time.perf_counter() - t0:.0f} s.",
+             "",
              "Per unit: commission once (noise seed 0, lock-step), then the main job with "
              "the deployed params.yaml on the same unit, noise seeds "
              f"1-{seeds}. Goals per step: rise <= {GOALS['rise']}x, settling <= "
@@ -168,8 +173,14 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, default=10, help="noise seeds 1..N (default 10)")
     p.add_argument("--family", type=int, default=20, help="random units (default 20)")
     p.add_argument("--jobs", type=int, default=1, help="processes (default 1)")
+    p.add_argument("--family-seed", type=int, default=0,
+                   help="draw the family with this seed (default 0, RESULTS.md's; another "
+                        "seed gives units nothing was tuned on)")
+    p.add_argument("--no-named", dest="named", action="store_false",
+                   help="the random family only, not the three named plants")
     args = p.parse_args(argv)
-    print(run(family=args.family, seeds=args.seeds, jobs=args.jobs)["markdown"])
+    print(run(family=args.family, seeds=args.seeds, jobs=args.jobs,
+              family_seed=args.family_seed, named=args.named)["markdown"])
     return 0
 
 
