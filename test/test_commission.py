@@ -237,8 +237,8 @@ def test_ctrl_c_in_the_verification_stops_with_the_heater_off(tmp_path, monkeypa
         original_write(self, volts)
     original_options = commission.Bench.closed_loop_options
 
-    def options(self, what):
-        given = original_options(self, what)
+    def options(self, what, profile=None):
+        given = original_options(self, what, profile)
         record = given["on_sample"]
 
         def on_sample(k, u, y):

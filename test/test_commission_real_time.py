@@ -124,7 +124,7 @@ def _interrupt_in_verification_run(monkeypatch, clock, after_samples, action):
     """``action()`` at the ``after_samples``-th sleep of the new parameters' run."""
     original = commission.Bench.closed_loop_options
 
-    def options(self, what):
+    def options(self, what, profile=None):
         if "new parameters" in what:
             count = [0]
 
@@ -134,7 +134,7 @@ def _interrupt_in_verification_run(monkeypatch, clock, after_samples, action):
                     clock.hooks.remove(hook)
                     action()
             clock.hooks.append(hook)
-        return original(self, what)
+        return original(self, what, profile)
     monkeypatch.setattr(commission.Bench, "closed_loop_options", options)
 
 

@@ -47,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pt326_control.console.console_parameters import CONSOLE_SCHEMA
 from pt326_control.setpoint_profile import (
     PAPER_EXPERIMENT_SETPOINTS,
     paper_experiment,
@@ -186,8 +187,13 @@ def _parse(argv):
     p.add_argument("--throttle", type=float, default=None,
                    help="the throttle angle, 20..90 deg (simulated bench: to simulate; "
                         "usb1208fs: the bench's, for the twin; default 40)")
-    p.add_argument("--console", action="store_true",
-                   help="watch the commissioning in the bench console (not yet: refused)")
+    p.add_argument("--console", nargs="?", const=CONSOLE_SCHEMA["port"].default, type=int,
+                   default=None, metavar="PORT",
+                   help="watch the commissioning live in the operator console on "
+                        "127.0.0.1:PORT (%(const)s if no PORT is given), its bench shown as "
+                        "a bench (commission is its driver for the run, on this machine's "
+                        "ROS domain); the console's heater off stops it (heater at 0 V, the "
+                        "record kept); setpoints are ignored: commission runs the loop")
     p.add_argument("--seed", type=int, default=None, help="simulated bench: noise seed")
     return p.parse_args(argv)
 
@@ -253,10 +259,6 @@ def _open(args, log=print) -> Opened:
     if out.exists() and any(out.iterdir()):
         raise InputError(f"{out} exists and is not empty; choose another --output-dir "
                          "(nothing is overwritten)")
-    if args.console:
-        raise InputError("--console is not available for commission yet: watch its progress "
-                         "lines here, and the bench in the console once the deployed params "
-                         "run (closed_loop_experiment --console)")
     data = _params(args.params_file)
     problems = shared_value_problems(data)
     if problems:
@@ -300,8 +302,16 @@ def commission(args, progress: Progress, clock: Clock | None = None) -> dict:
     out = Path(args.output_dir)
     o = _open(args, progress.say)
     sensor_position, throttle = _unit(args, o)
-    bench = Bench(o.backend, o.interlock, o.calibration, progress, o.real_time, clock,
-                  o.driver_calibration)
+    watch = _watch(args, o, out, progress)  # before the bench is touched: a refusal heats
+    try:  # nothing
+        bench = Bench(o.backend, o.interlock, o.calibration, progress, o.real_time, clock,
+                      o.driver_calibration)
+    except BaseException:
+        if watch is not None:
+            watch.close(None, "")
+        raise
+    if watch is not None:
+        watch.attach(bench)
     top = max(args.setpoints)
     result = {"bench": {"backend": o.backend_name, "real_time": o.real_time,
                         "plant_file": o.sim.get("plant_file") or None,
@@ -322,6 +332,8 @@ def commission(args, progress: Progress, clock: Clock | None = None) -> dict:
         bench.phase()
         ambient = pre_checks(bench, o.limit, top)
         floor_check(ambient, args.setpoints, o.limit)
+        if watch is not None:  # before anything heats: no other bench in the console's tile
+            watch.check_alone()
         progress.say(f"at rest at {ambient:.2f} degC; limit {o.limit:g} degC")
         result["phases"]["pre-checks"] = {"ambient_degC": ambient, "ok": True}
 
@@ -346,11 +358,11 @@ def commission(args, progress: Progress, clock: Clock | None = None) -> dict:
             result["bench"]["pacing"] = bench.pacing()
         deploy_and_report(args, progress, out, result, tuning, o, e, runs)
         result["status"] = "commissioned"
-    except (Interrupted, KeyboardInterrupt):
+    except (Interrupted, KeyboardInterrupt):  # Ctrl-C, or a stop asked for (the console)
         result["status"] = "interrupted"
-        _stopped(result, bench, progress, "interrupted (Ctrl-C)")
-        progress.say(f"interrupted (Ctrl-C) during {bench.activity}: "
-                     f"{result['stopped']['heater']}")
+        what = bench.stop_reason or "interrupted (Ctrl-C)"
+        _stopped(result, bench, progress, what)
+        progress.say(f"{what} during {bench.activity}: {result['stopped']['heater']}")
     except InputError as exc:  # refused mid-way (cannot reach, not at rest, a trip)
         result["status"] = "refused"
         result["reason"] = str(exc)
@@ -373,20 +385,35 @@ def commission(args, progress: Progress, clock: Clock | None = None) -> dict:
                          f"recorded: {out / 'experiment.csv'}, {out / 'commission.json'})"
                          ) from None
     finally:
-        bench.close()
-        result["phase_reached"] = progress.phase
-        bench.write_csv(out / "experiment.csv")
-        result["experiment_csv"] = str(out / "experiment.csv")
-        result["bench_time_s"] = bench.now
-        times["total_s"] = bench.now
-        result["wall_time_s"] = time.monotonic() - wall
-        result["timeline"] = bench.timeline
-        if bench.paced is not None:
-            result["bench"]["pacing"] = bench.pacing()
-        (out / "commission.json").write_text(json.dumps(_plain(result), indent=1) + "\n")
-        if not (out / "report.html").exists():
-            _write_report(out, result, None, None, "")
+        try:
+            bench.close()
+            result["phase_reached"] = progress.phase
+            bench.write_csv(out / "experiment.csv")
+            result["experiment_csv"] = str(out / "experiment.csv")
+            result["bench_time_s"] = bench.now
+            times["total_s"] = bench.now
+            result["wall_time_s"] = time.monotonic() - wall
+            result["timeline"] = bench.timeline
+            if bench.paced is not None:
+                result["bench"]["pacing"] = bench.pacing()
+            (out / "commission.json").write_text(json.dumps(_plain(result), indent=1) + "\n")
+            if not (out / "report.html").exists():
+                _write_report(out, result, None, None, "")
+        finally:  # the console last: the heater is at 0 V and the record written
+            if watch is not None:
+                watch.close(bench.close(), result.get("status", "stopped"))
     return result
+
+
+def _watch(args, o: Opened, out: Path, progress: Progress):
+    """``--console``: the bench on ROS and the console up (:mod:`.console_watch`; rclpy is
+    imported only then), or None."""
+    if args.console is None:
+        return None
+    from pt326_identification.commissioning.console_watch import ConsoleWatch
+
+    return ConsoleWatch(not o.real_time, out).start(args.console, out.parent,
+                                                     lambda text: print(text, flush=True))
 
 
 def _stopped(result: dict, bench: Bench, progress: Progress, what: str) -> None:

@@ -19,6 +19,7 @@ class Progress:
         self.live = real_time and self.stream.isatty()
         self.started = time.monotonic()
         self.phase, self.end, self.next = "", 0.0, 0.0
+        self.last_line = ""  # the last progress line, spaces collapsed (the console's status)
 
     def begin(self, index: int, end_s: float = 0.0) -> None:
         self.phase = f"[{index + 1}/{len(PHASES)} {PHASES[index]}]"
@@ -34,6 +35,7 @@ class Progress:
         temp = "" if temperature is None else f"  {temperature:5.1f} degC"
         text = (f"{self.phase:<22} bench {t:6.1f} s  {left}{temp}  "
                 f"(wall {time.monotonic() - self.started:5.1f} s)")
+        self.last_line = " ".join(text.split())
         print(("\r" if self.live else "") + text, end="" if self.live else "\n",
               file=self.stream, flush=True)
 

@@ -3,6 +3,13 @@ Plain Python; no ROS.
 
 Lock-step (the simulated bench) or real time (one :class:`.pacing.PacedBench` session, every
 sample at its deadline; between runs the bench keeps sampling while commission computes).
+
+Two hooks for a watcher (``commission --console``: :mod:`.console_watch`): ``observer(t, u, y,
+setpoint)`` after every sample recorded, and :meth:`Bench.request_stop` from any thread: the
+bench raises :class:`StopRequested` at its next sample (or at the start of its next run), a
+``KeyboardInterrupt``, so the stop takes Ctrl-C's own path through every phase (heater at
+0 V, the record kept, exit status 130); :meth:`Bench.health` says how the bench is, as a
+driver says it on ``/diagnostics``.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ from pt326_control.setpoint_profile import SetpointProfile
 from pt326_driver.bench.backends.base import BackendError
 from pt326_driver.bench.calibration import Calibration
 from pt326_driver.bench.interlocks import HeaterInterlock, InterlockConfig
+from pt326_driver.ros.health import ERROR, OK, WARN, Health
 from pt326_identification.cli_support import InputError
 from pt326_identification.commissioning.computing import Computer
 from pt326_identification.commissioning.open_loop import run_schedule
@@ -27,6 +35,11 @@ from pt326_sim.facts import SAMPLE_TIME as TS
 
 class Interrupted(Exception):
     """Ctrl-C during a phase (the heater is already at 0 V)."""
+
+
+class StopRequested(KeyboardInterrupt):
+    """A stop asked for from outside the bench's loop (:meth:`Bench.request_stop`: the
+    console's heater off), raised at a sample: every phase handles it as it handles Ctrl-C."""
 
 
 class Bench:
@@ -55,6 +68,11 @@ class Bench:
         self._t0 = 0.0
         self._taken = 0  # samples already handed out by run()
         self._closed: tuple[bool, str] | None = None
+        #: ``observer(t, u, y, setpoint)`` after each sample recorded (setpoint: the one the
+        #: controller holds in a closed-loop run, else None); None: no one watches
+        self.observer = None
+        self.setpoint: float | None = None
+        self.stop_reason: str | None = None  # why a stop was requested (request_stop)
 
     @property
     def activity(self) -> str:
@@ -66,6 +84,21 @@ class Bench:
         if not self.timeline or self.timeline[-1]["activity"] != what:
             self.timeline.append({"t_s": self.now, "activity": what})
         self._activity = what
+
+    def request_stop(self, reason: str) -> None:
+        """Stop at the next sample (from any thread): the phase in progress ends as on Ctrl-C,
+        :attr:`stop_reason` says why (the first reason given is kept)."""
+        if self.stop_reason is None:
+            self.stop_reason = reason
+
+    def _check_stop(self) -> None:
+        if self.stop_reason is not None:
+            raise StopRequested(self.stop_reason)
+
+    @property
+    def closed(self) -> bool:
+        """The heater was set to 0 V for good (:meth:`close`)."""
+        return self._closed is not None
 
     def open(self) -> None:
         """Real time: open the session (0 V first); lock-step: each run opens its own."""
@@ -105,12 +138,18 @@ class Bench:
         self.u.append(u)
         self.y.append(y)
         self.progress.line(t - self._t0, y)
+        if self.observer is not None:
+            self.observer(t, u, y, self.setpoint)
+        if self.stop_reason is not None:
+            raise StopRequested(self.stop_reason)
 
     def run(self, levels, durations, what: str = "the experiment"):
         """Hold ``levels`` for ``durations`` (open loop): what the bench held and measured
         since the last run (in real time a hold's samples before this run come first, so
         consecutive runs give one contiguous record)."""
         self.activity = what
+        self.setpoint = None
+        self._check_stop()
         start = self.now
         r = run_schedule(self.backend, SetpointProfile.from_steps(levels, durations), TS,
                          self.interlock, self.calibration, self._on_sample, t0=start,
@@ -142,14 +181,19 @@ class Bench:
         finally:
             self.computer.relay(self.progress)
 
-    def closed_loop_options(self, what: str) -> dict:
+    def closed_loop_options(self, what: str, profile: SetpointProfile | None = None) -> dict:
         """``closed_loop.simulate``'s options for a run on this bench, its samples joining the
-        record as they come (so a run stopped midway keeps them)."""
+        record as they come (so a run stopped midway keeps them); ``profile``: the run's, for
+        the observer's setpoint in force (the controller's first one comes at sample 1)."""
         self.activity = what
+        self.setpoint = None
+        self._check_stop()
         start = self.now
 
         def on_sample(k, u, y) -> None:
             t = start + k * TS if self.paced is None else self.paced.answered_at
+            if profile is not None and k >= 1:
+                self.setpoint = profile.value_at(k * TS)
             self._on_sample(t, float(u), float(y))
         return {"interlock": self.interlock, "calibration": self.calibration,
                 "sampler": self.paced, "on_sample": on_sample}
@@ -167,6 +211,33 @@ class Bench:
     def phase(self) -> None:
         """A new phase: its progress times start at zero."""
         self._t0 = self.now
+
+    def health(self) -> Health:
+        """How the bench is, in the words a driver's ``/diagnostics`` status uses (the console's
+        tile shows the message): the phase and what the bench does, the progress line."""
+        p = self.progress
+        y = next((v for v in reversed(self.y[-3:]) if not math.isnan(v)), None)
+        if self._closed is not None:
+            ok, line = self._closed
+            level, message = (OK, f"bench runs over, {line}; {p.phase}") if ok else (ERROR,
+                                                                                      line)
+        elif self.stop_reason is not None:
+            level, message = WARN, f"stopping: {self.stop_reason}"
+        else:
+            level, message = OK, f"commissioning {p.phase}: {self.activity}"
+        tripped = self.tripped()
+        if tripped and self._closed is None:
+            level, message = ERROR, tripped
+        return Health(level, message, {
+            "phase": p.phase, "activity": self.activity, "progress": p.last_line,
+            "bench_time_s": f"{self.now:.1f}", "samples": len(self.t),
+            "temperature_degC": "-" if y is None else f"{y:.2f}",
+            "output_V": f"{self.u[-1]:.4f}" if self.u and self._closed is None else "0.0000",
+            "setpoint_degC": "-" if self.setpoint is None else f"{self.setpoint:g}",
+            "tripped": tripped is not None, "held": self.stop_reason is not None,
+            "held_by": self.stop_reason or "-", "command_publishers": "commission",
+            "trip_temperature_degC": f"{self.interlock.trip_temperature:g}",
+            "missed_deadlines": self.paced.missed_deadlines if self.paced else 0})
 
     def pacing(self) -> dict | None:
         if self.paced is None:

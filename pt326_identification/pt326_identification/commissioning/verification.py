@@ -45,7 +45,7 @@ def verify(bench, twin, candidates: dict, setpoints, bound, rest_s: float) -> di
         try:
             run = simulate(bench.backend, controllers.make_controller(twin_tuner.FORM, values),
                            profile, **bench.closed_loop_options(
-                               f"the {name} parameters' verification run"))
+                               f"the {name} parameters' verification run", profile))
         except KeyboardInterrupt:
             raise VerificationInterrupted(done) from None
         tripped = bench.tripped()
