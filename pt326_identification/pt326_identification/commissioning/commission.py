@@ -333,6 +333,9 @@ def commission(args, progress: Progress, clock: Clock | None = None) -> dict:
         ambient = pre_checks(bench, o.limit, top)
         floor_check(ambient, args.setpoints, o.limit)
         if watch is not None:  # before anything heats: no other bench in the console's tile
+            if watch.discovery_left() > 0:  # (real time: the bench sampled meanwhile)
+                bench.hold(time.sleep, watch.discovery_left(),
+                           what="listening for another bench on ROS")
             watch.check_alone()
         progress.say(f"at rest at {ambient:.2f} degC; limit {o.limit:g} degC")
         result["phases"]["pre-checks"] = {"ambient_degC": ambient, "ok": True}

@@ -21,9 +21,10 @@ heater off calls) stops the commissioning at the next sample through
 status 130). There is no controller node: the console's parameter controls find no service.
 
 Another bench in the namespace (a ``temperature`` publisher, another ``driver``) would be
-mixed into the same tile: :meth:`ConsoleWatch.check_alone` refuses to heat while one is seen,
-after waiting :data:`DISCOVERY_S` since the node came up (the pre-checks' time at 0 V counts:
-in real time they take longer than that, so only a lock-step run waits).
+mixed into the same tile: :meth:`ConsoleWatch.check_alone` refuses, at the start and again
+before anything heats, once the node has been up :data:`DISCOVERY_S` (the pre-checks' time at
+0 V counts: in real time they take longer than that, so only a lock-step run waits, up to
+some 2.5 s).
 """
 
 from __future__ import annotations
@@ -189,7 +190,7 @@ class ConsoleWatch:
                 raise InputError(f"--console: {exc}") from None
             self._thread.start()
             log(announce(self.server))
-            self.check_alone(wait=False)
+            self.check_alone()
             self.node.publish_status()
         except BaseException:
             self.close(None, "")
@@ -242,20 +243,18 @@ class ConsoleWatch:
                    if n == DRIVER_NODE and space == ns]
         return [f"another node {ours} runs"] if len(drivers) > 1 else []
 
-    def check_alone(self, wait: bool = True) -> None:
-        """InputError if another bench is seen in the namespace; with ``wait``, look until
-        :data:`DISCOVERY_S` after the node came up."""
-        deadline = self.started + (DISCOVERY_S if wait else 0.0)
-        while True:
-            found = self.others()
-            if found:
-                raise InputError(f"another bench is on ROS in {self.node.get_namespace()}: "
-                                 f"{found[0]}; its samples would be mixed with this one's in "
-                                 "the console (stop it, or give one of them its own "
-                                 "ROS_DOMAIN_ID); nothing was heated")
-            if time.monotonic() >= deadline:
-                return
-            time.sleep(0.05)
+    def discovery_left(self) -> float:
+        """Wall seconds until the node has been up :data:`DISCOVERY_S` (0: it has)."""
+        return max(0.0, self.started + DISCOVERY_S - time.monotonic())
+
+    def check_alone(self) -> None:
+        """InputError if another bench is seen in the namespace."""
+        found = self.others()
+        if found:
+            raise InputError(f"another bench is on ROS in {self.node.get_namespace()}: "
+                             f"{found[0]}; its samples would be mixed with this one's in the "
+                             "console (stop it, or give one of them its own ROS_DOMAIN_ID); "
+                             "nothing was heated")
 
     # ---- life cycle -------------------------------------------------------------------------
     def _spin(self) -> None:
