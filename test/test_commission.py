@@ -186,7 +186,7 @@ def test_a_bench_not_at_rest_is_refused_before_it_heats(tmp_path, capsys):
 @pytest.mark.parametrize("args, why", [
     (["--backend", "usb1208fs", "--plant-file", "unit.yaml"],
      "--plant-file is for the simulated bench only"),
-    (["--console"], "--console is not available for commission yet"),
+    (["--console", "70000"], "--console PORT must be within 0..65535"),
     (["--setpoints", "35", "72"], "above 70 degC"),
     (["--throttle", "10"], "--throttle must be within"),
 ])

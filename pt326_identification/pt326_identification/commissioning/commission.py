@@ -259,6 +259,9 @@ def _open(args, log=print) -> Opened:
     if out.exists() and any(out.iterdir()):
         raise InputError(f"{out} exists and is not empty; choose another --output-dir "
                          "(nothing is overwritten)")
+    if args.console is not None and not 0 <= args.console <= 65535:
+        raise InputError(f"--console PORT must be within 0..65535 (0: any free port), got "
+                         f"{args.console}")
     data = _params(args.params_file)
     problems = shared_value_problems(data)
     if problems:
