@@ -33,6 +33,10 @@ while commission computes (:mod:`.computing`). Ctrl-C at any phase: heater at 0 
 recorded is written (a verification run's samples too), ``commission.json`` says where it
 stopped, exit status 130; a fault in any phase (the DAQ unplugged included): heater at 0 V
 (or why it could not be confirmed), the same files, one ``error:`` line, exit status 2.
+
+``--console [PORT]``: the bench shown in the operator console as a bench, commission its
+driver for the run (:mod:`.console_watch`; rclpy is imported only then); the console's
+heater off stops the commissioning as Ctrl-C does, its setpoints are ignored.
 """
 
 from __future__ import annotations

@@ -192,7 +192,7 @@ class Bench:
 
         def on_sample(k, u, y) -> None:
             t = start + k * TS if self.paced is None else self.paced.answered_at
-            if profile is not None and k >= 1:
+            if profile is not None and k >= 1 and self.observer is not None:
                 self.setpoint = profile.value_at(k * TS)
             self._on_sample(t, float(u), float(y))
         return {"interlock": self.interlock, "calibration": self.calibration,
