@@ -12,6 +12,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 import rclpy
@@ -280,3 +281,48 @@ def test_without_console_commission_does_not_import_rclpy():
     code = ("import sys; from pt326_identification.commissioning import commission; "
             "sys.exit(int('rclpy' in sys.modules))")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_heater_off_while_commission_computes_on_the_daq(tmp_path, domain, monkeypatch,
+                                                          capsys):
+    """In real time through the USB backend on the device emulator (fake clock): the bench
+    holds 0 V while commission identifies and tunes; the console's heater off stops it there
+    at the next sample: 0 V the box's last write, exit status 130, the record kept."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_commission_real_time import make_rig
+
+    clock, plant, box, params = make_rig(tmp_path, monkeypatch)
+    peer = Peer(domain)
+    peer.listen(setpoints=False)
+    client = peer.node.create_client(SetBool, "/driver/hold_heater_off")
+    answers = []
+
+    def act():
+        peer.wait(lambda: any("while identifying and tuning" in s.message
+                              for s in peer.statuses), "commission to identify and tune")
+        assert client.wait_for_service(timeout_sec=WAIT_S)
+        future = client.call_async(SetBool.Request(data=True))
+        peer.wait(future.done, "the answer of hold_heater_off")
+        answers.append(future.result())
+
+    peer.start()
+    actor = threading.Thread(target=act, daemon=True)
+    actor.start()
+    try:
+        code = commission.main(["--params-file", str(params), "--output-dir",
+                                str(tmp_path / "c"), "--console", "0"], clock=clock.clock())
+        actor.join(WAIT_S)
+    finally:
+        peer.close()
+    assert code == 130
+    assert answers and answers[0].success
+    report = json.loads((tmp_path / "c" / "commission.json").read_text())
+    stopped = report["stopped"]
+    assert report["status"] == "interrupted" and "held off from the console" in stopped["what"]
+    assert stopped["during"].endswith("while identifying and tuning")
+    assert stopped["phase"] in ("[3/8 identification]", "[4/8 twin]", "[5/8 tuning]")
+    assert box.aout_writes(channel=0)[-1].counts == 0 and box.aout_counts[0] == 0
+    assert len(_rows(tmp_path, "c")) == stopped["samples_recorded"] > 1000
+    assert not (tmp_path / "c" / "params.yaml").exists()
+    assert peer.actuator_publishers_seen == 0
+    assert "Traceback" not in capsys.readouterr().err

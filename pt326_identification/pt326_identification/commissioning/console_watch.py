@@ -74,8 +74,6 @@ class CommissionDriverNode(Node):
     """The ``driver`` of commission's bench: it publishes what ``publish_sample`` is told
     and the status ``health()`` gives; ``hold(on)`` answers ``~/hold_heater_off``."""
 
-    shutdown_first = True
-
     def __init__(self, health, hold, lockstep: bool, **node_kwargs) -> None:
         super().__init__(DRIVER_NODE, **node_kwargs)
         self._health_of, self._hold_asked = health, hold
