@@ -163,6 +163,7 @@ class ConsoleWatch:
         self.bench = None
         self.server = None
         self._phase = None
+        self._held_early = False  # heater off asked before the bench was attached
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, name="commission-ros", daemon=True)
         self.graph = InProcessGraph(domain_id=_domain_id(), isolated=False)
@@ -200,6 +201,8 @@ class ConsoleWatch:
         """Watch ``bench`` (a :class:`.session.Bench`): its samples, its status, its stop."""
         self.bench = bench
         bench.observer = self._on_sample
+        if self._held_early:
+            bench.request_stop(HELD_OFF)
 
     def _on_sample(self, t, u, y, setpoint) -> None:
         self.node.publish_sample(t, u, y, setpoint)
@@ -215,7 +218,11 @@ class ConsoleWatch:
 
     def _hold(self, on: bool) -> tuple[bool, str]:
         bench = self.bench
-        if bench is None or bench.closed:
+        if bench is None:
+            self._held_early = self._held_early or on
+            return True, ("commission stops before its bench starts" if self._held_early else
+                          "the heater is not held off: commission goes on")
+        if bench.closed:
             return True, "the heater is already at 0 V: commission's bench runs are over"
         if not on:
             if bench.stop_reason is not None:
