@@ -218,16 +218,16 @@ class ConsoleWatch:
 
     def _hold(self, on: bool) -> tuple[bool, str]:
         bench = self.bench
-        if bench is None:
-            self._held_early = self._held_early or on
-            return True, ("commission stops before its bench starts" if self._held_early else
-                          "the heater is not held off: commission goes on")
-        if bench.closed:
+        if bench is not None and bench.closed:
             return True, "the heater is already at 0 V: commission's bench runs are over"
+        stopping = self._held_early if bench is None else bench.stop_reason is not None
         if not on:
-            if bench.stop_reason is not None:
+            if stopping:
                 return False, "commission is stopping and cannot resume: run it again"
             return True, "the heater is not held off: commission goes on"
+        if bench is None:
+            self._held_early = True
+            return True, "commission stops before its bench starts"
         bench.request_stop(HELD_OFF)
         return True, ("commission stops: heater to 0 V at the next sample, the record so far "
                       f"kept in {self.record}")
