@@ -103,8 +103,22 @@ def test_the_experiment_never_trips_and_stays_under_the_limit(experiments):
         assert trips == [None, None], key
         assert e.y.max() <= LIMIT, (key, e.y.max())
     _, hot, _ = experiments["hot"]
-    top = max(hot.design.levels)  # its top level only as a pulse
-    assert hot.tied_top and top in hot.design.cut_short and top < 4.0
+    # the limit stops its rising steps before the heater's limit, which it gets as a pulse
+    # from 1 V instead, before the last 0 V: every bang of a law runs there
+    levels = hot.design.levels
+    assert levels[-3:] == (1.0, 4.0, 0.0) and levels.index(4.0) > levels.index(3.0)
+    assert hot.tied_top and 4.0 in hot.design.cut_short
+
+
+def test_a_bang_at_the_heater_limit_is_predicted_where_the_limit_stopped_the_steps(
+        experiments):
+    """The hot unit's rising steps end at 3 V (the limit comes first), but every bang of a
+    law runs at 4 V: the top pulse from 1 V measures it. An 8 s bang from 1.5 V rises as
+    the unit's does, within 2 %."""
+    unit, hot, _ = experiments["hot"]
+    u = np.r_[np.full(300, 1.5), np.full(80, 4.0)]
+    fitted, true = (m.simulate(u, TS) for m in (hot.fit.model, model_of_plant(unit)))
+    assert fitted[-1] - fitted[299] == pytest.approx(true[-1] - true[299], rel=0.02)
 
 
 # ---- the fit -------------------------------------------------------------

@@ -10,7 +10,10 @@ constant fixes both the rise and the time constant when the noise is small.
 The sequence (DAQ volts): 0 (rest) -> 1 -> 2 -> 3 -> top -> 1 -> 0, where *top* is the
 heater's limit (``input_max``, 4.0 V on the PT326) when the bench can take it: the fall
 top -> 1 V crosses all three regions downwards and shows tau(1 V) from above (the rise
-0 -> 1 V shows it from below). Each hold lasts ``hold`` time constants of the prior model at
+0 -> 1 V shows it from below). A bench the limit stops before the top (a strong heater in
+a warm room) gets the top as a pulse from 1 V instead, before the last 0 V:
+0 -> 1 -> 2 -> 3 -> 1 -> top -> 0 (a law's every bang runs at the top: its rise must be
+measured, not extrapolated from 3 V). Each hold lasts ``hold`` time constants of the prior model at
 its level; the final 0 V hold :data:`END_TIME_CONSTANTS` of them.
 
 **Never past the trip limit.** The schedule is simulated with a *conservative* copy of the
@@ -122,12 +125,29 @@ def _sequence(prior, conservative, rising, falling, hold, limit, ts, prefix):
             cut.append(level)
         levels.append(level)
         durations.append(d)
+    top = rising[-1] if rising else None
     for level in falling:
         if level < levels[-1]:
+            if level == 0.0 and top is not None and top not in levels:
+                _top_pulse(conservative, levels, durations, cut, top, hold * float(
+                    prior.time_constant(top)), limit, ts)
             k = END_TIME_CONSTANTS if level == 0.0 else hold
             levels.append(level)
             durations.append(round(k * float(prior.time_constant(level)) / ts) * ts)
     return tuple(levels), tuple(float(d) for d in durations), tuple(cut)
+
+
+def _top_pulse(conservative, levels, durations, cut, top, wanted, limit, ts) -> None:
+    """The top level the rising steps could not reach (the limit came first), as a pulse
+    from the lower level the fall left the bench at: every bang of a law runs at the top,
+    so its rise is measured, not extrapolated (appended in place when it lasts at least
+    :data:`MIN_HOLD_S`)."""
+    d = _longest_hold(conservative, levels, durations, top, round(wanted / ts) * ts, limit,
+                      ts)
+    if d >= MIN_HOLD_S:
+        levels.append(top)
+        durations.append(d)
+        cut.append(top)
 
 
 def predicted_std_errors(prior: HeaterModel, levels, durations, ts: float,
