@@ -10,7 +10,7 @@ from pt326_identification.commissioning import commission
 from pt326_identification.commissioning.progress import PHASES
 from pt326_sim.plant import PlantParams, PT326Plant
 from pt326_sim.plant_file import read_plant_file, write_plant_file
-from pt326_sim.units import named_unit
+from pt326_sim.units import highest_temperature, named_unit, unit_family
 
 
 def _run(tmp_path, *extra, out="c"):
@@ -158,10 +158,14 @@ def test_tune_on_a_twin_and_an_untunable_form(tmp_path, capsys):
     assert code in (0, 1) and "tune on the twin" in text.out
 
 
-def test_a_weak_heater_is_told_the_profile_it_can_reach(tmp_path, capsys):
-    weak = replace(PlantParams(), rise_points=tuple((u, r * 0.55)
+def _weak(tmp_path, scale: float):
+    weak = replace(PlantParams(), rise_points=tuple((u, r * scale)
                                                     for u, r in PlantParams().rise_points))
-    f = write_plant_file(tmp_path / "weak.yaml", weak)
+    return write_plant_file(tmp_path / "weak.yaml", weak), highest_temperature(weak)
+
+
+def test_a_weak_heater_is_told_the_profile_it_can_reach(tmp_path, capsys):
+    f, reach = _weak(tmp_path, 0.5)  # reaches 49 degC: short of 55 by far
     assert _run(tmp_path, "--plant-file", str(f)) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: this bench reaches about") and "--setpoints" in err
@@ -171,6 +175,31 @@ def test_a_weak_heater_is_told_the_profile_it_can_reach(tmp_path, capsys):
     # it stopped after the first stage: the heater never went above 2 V
     rows = list(csv.reader((tmp_path / "c" / "experiment.csv").open()))[1:]
     assert max(float(r[1]) for r in rows) <= 2.0
+
+
+def test_a_heater_just_short_is_told_so_on_its_own_map(tmp_path, capsys):
+    """Stage 1 knows the map only to 2 V; a bench short by little runs the experiment, and the
+    fit of its own map up to the heater's limit decides, to within half a degree."""
+    f, reach = _weak(tmp_path, 0.65)  # reaches 54.8 degC: short of 55 + the margin
+    assert _run(tmp_path, "--plant-file", str(f)) == 2
+    err = capsys.readouterr().err.strip()
+    said = float(err.split("reaches about ")[1].split(" degC")[0])
+    assert abs(said - reach) < 0.5 and "--setpoints" in err
+    assert json.loads((tmp_path / "c" / "commission.json").read_text())["status"] == "refused"
+    rows = list(csv.reader((tmp_path / "c" / "experiment.csv").open()))[1:]
+    assert max(float(r[1]) for r in rows) == pytest.approx(4.0)  # the heater's limit measured
+    assert float(rows[-1][1]) == 0.0
+
+
+def test_a_unit_the_first_stage_underrates_is_commissioned(tmp_path, capsys):
+    """A unit of the family that reaches 57.5 degC, whose reach the paper's shape above 2 V
+    puts about 2 degC lower after stage 1 (``bench/commissioning_reach.py``), is not refused."""
+    unit = unit_family(20, 7)[14]
+    assert highest_temperature(unit) > 55.0 + 2.0
+    f = write_plant_file(tmp_path / "unit.yaml", unit)
+    assert _run(tmp_path, "--plant-file", str(f)) == 0
+    assert json.loads((tmp_path / "c" / "commission.json").read_text())["status"] == \
+        "commissioned"
 
 
 def test_a_bench_not_at_rest_is_refused_before_it_heats(tmp_path, capsys):

@@ -7,7 +7,9 @@ Phases, each with a live progress line (phase, elapsed and remaining time, tempe
    the profile;
 2. **experiment**: the designed two-stage identification experiment
    (:mod:`.experiment`); after its first stage, a bench that cannot reach the profile (a weak
-   heater, a hot room) is told so, with the profile it can reach, and the heater goes off;
+   heater, a hot room) by a wide margin is told so, with the profile it can reach, and the
+   heater goes off; one short by less is told so after the experiment, on the fit of its own
+   map up to the heater's limit (:mod:`.pre_checks`);
 3. **identification**: the heater model with standard errors, eq. (2)'s region models and
    form ``predictive``'s plant model (:mod:`..identification.heater_derived`);
 4. **twin**: the plant file fitted from the experiment;
@@ -78,6 +80,7 @@ from pt326_identification.commissioning.experiment import (
 from pt326_identification.commissioning.pacing import BenchFault, Clock
 from pt326_identification.commissioning.pre_checks import (
     REST_CHECK_S,
+    final_reach_check,
     floor_check,
     pre_checks,
     reach_check,
@@ -327,6 +330,7 @@ def commission(args, progress: Progress, clock: Clock | None = None) -> dict:
 
         e = experiment_phase(bench, progress, ambient, top, o.limit)
         times["experiment_s"] = bench.now
+        final_reach_check(e.fit.model, ambient, top, o.limit)
         result["phases"]["experiment"] = {**e.design.as_dict(), "tied_top": e.tied_top,
                                           "peak_degC": float(e.y.max())}
         bench.phase()

@@ -1,5 +1,6 @@
-"""Phase 1 of ``commission`` and the reach check after the experiment's first stage: a bench at
-rest whose sensor makes sense, a profile the bench can serve. Plain Python; no ROS."""
+"""Phase 1 of ``commission`` and the reach checks (after the experiment's first stage, and
+after its final fit): a bench at rest whose sensor makes sense, a profile the bench can serve.
+Plain Python; no ROS."""
 
 from __future__ import annotations
 
@@ -17,6 +18,12 @@ REST_CHECK_S = 5.0
 REST_SLOPE = 0.05  # degC/s: steadier than this is at rest
 PLAUSIBLE_REST = (5.0, 45.0)  # degC: a PT326 at rest with the heater off
 REACH_MARGIN = 1.0  # degC above the profile's top the heater must reach
+#: degC: how far below a unit's true reach the estimate after stage 1 may be (its map above
+#: 2 V is the paper's shape scaled to the first fit): from 3.98 degC low to 3.08 degC high on
+#: 63 units (``bench/commissioning_reach.py``), so stage 1 refuses only a bench short by more
+#: than this; one short by less runs the experiment (never past the trip limit) and the
+#: final fit, on its own map, decides
+REACH_EXTRAPOLATION = 5.0
 FLOOR_MARGIN = 0.1  # degC (a few noise deviations): the profile's lowest setpoint above the room
 
 
@@ -51,15 +58,29 @@ def floor_check(ambient: float, setpoints, limit: float) -> None:
 
 
 def reach_check(first_u, first_y, ambient: float, profile_top: float, limit: float) -> None:
-    """After stage 1: can the heater at its limit reach the profile's top?"""
+    """After stage 1: refuse a bench that cannot reach the profile's top even if its map above
+    2 V rises :data:`REACH_EXTRAPOLATION` more than the paper's shape scaled to the first fit
+    says (the final fit decides the rest: :func:`final_reach_check`)."""
     prior = scaled_prior(fit_heater_model(first_u, first_y, TS).model, paper_prior(ambient))
     highest = float(prior.steady_state(prior.input_max))
+    if highest + REACH_EXTRAPOLATION < profile_top + REACH_MARGIN:
+        _refuse(highest, profile_top, limit, ambient)
+
+
+def final_reach_check(model, ambient: float, profile_top: float, limit: float) -> None:
+    """After the experiment (3 V and the heater's limit measured): can the heater at its
+    limit hold the profile's top with :data:`REACH_MARGIN` to spare?"""
+    highest = float(model.steady_state(model.input_max))
     if highest < profile_top + REACH_MARGIN:
-        top = math.floor(min(highest - REACH_MARGIN, limit))
-        raise InputError(f"this bench reaches about {highest:.1f} degC with the heater at its "
-                         f"limit, short of the profile's {profile_top:g} degC: a profile it "
-                         f"can reach tops at {top} degC (e.g. --setpoints "
-                         f"{' '.join(str(v) for v in _reachable(top, ambient))})")
+        _refuse(highest, profile_top, limit, ambient)
+
+
+def _refuse(highest: float, profile_top: float, limit: float, ambient: float):
+    top = math.floor(min(highest - REACH_MARGIN, limit))
+    raise InputError(f"this bench reaches about {highest:.1f} degC with the heater at its "
+                     f"limit, short of the profile's {profile_top:g} degC: a profile it "
+                     f"can reach tops at {top} degC (e.g. --setpoints "
+                     f"{' '.join(str(v) for v in _reachable(top, ambient))})")
 
 
 def _reachable(top: float, ambient: float) -> list[int]:
