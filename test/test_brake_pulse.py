@@ -98,3 +98,46 @@ def test_the_pulse_is_off_by_default_and_validated():
     assert PredictiveConfig().brake_pulse is False
     with pytest.raises(ValueError, match="pulse_overshoot"):
         PredictiveConfig(pulse_overshoot=-1.0)
+
+
+def _first_step(unit, seed, fractions, monkeypatch):
+    from pt326_control.controllers import predictive_pi
+
+    monkeypatch.setattr(predictive_pi, "SWITCH_FRACTIONS", fractions)
+    profile = SetpointProfile.from_steps((35.0, 45.0), (40.0, 40.0))
+    schema = loop_parameters() + controllers.all_parameters()
+    values = {**schema.defaults(), **predictive_parameters(model_of_plant(unit)),
+              "form": "predictive", "brake_pulse": True}
+    plant = PT326Plant(unit, seed=seed) if seed is not None else \
+        PT326Plant(replace(unit, noise_base=0.0, noise_per_degree=0.0), seed=0)
+    run = simulate(SimulatedBackend(plant), controllers.make_controller("predictive", values),
+                   profile)
+    r = np.array([profile.value_at(t) for t in run.t])
+    return step_metrics(run.t[1:], run.temperature[1:], r[1:])[0], np.asarray(run.applied)
+
+
+def test_the_bang_ends_within_a_sample_where_whole_samples_are_too_coarse(monkeypatch):
+    """A 2.7 degC first step from a warm room (a unit of the family: 32.3 degC, a 0.64 s
+    sensor lag) is over in 1.7 s, 17 samples: a bang of whole samples is either short or
+    overshoots. The sample that ends the bang carries the fraction of it the plan wants (a
+    value between the limits, which the heater integrates): rise and settling as the bound's,
+    where whole samples rise 1.06x and settle 1.10x. No noise seed does worse for it."""
+    from pt326_control.controllers.predictive_pi import SWITCH_FRACTIONS
+    from pt326_sim.units import unit_family
+
+    unit = unit_family(8, 0)[7]
+    bound = minimum_time_bound(unit, SetpointProfile.from_steps((35.0, 45.0), (40.0, 40.0)))[0]
+    part, u = _first_step(unit, None, SWITCH_FRACTIONS, monkeypatch)
+    whole, u_whole = _first_step(unit, None, (), monkeypatch)
+    end = np.flatnonzero(u[1:] < 4.0)[0] + 1  # the bang's last sample
+    assert 0.0 < u[end] < 4.0 and np.all(u[1:end] == pytest.approx(4.095))
+    assert set(np.round(u_whole[1:end + 1], 3)) <= {4.095, 0.0}
+    assert part.rise_time_s <= bound.rise_time_s + 1e-9
+    assert part.settling_time_s <= bound.settling_time_s + 1e-9
+    assert whole.settling_time_s > bound.settling_time_s
+    assert part.overshoot_pct <= GOALS["overshoot_pct"]
+    for seed in range(1, 7):
+        a, _ = _first_step(unit, seed, SWITCH_FRACTIONS, monkeypatch)
+        b, _ = _first_step(unit, seed, (), monkeypatch)
+        assert a.settling_time_s <= b.settling_time_s + 1e-9, seed
+        assert a.overshoot_pct <= GOALS["overshoot_pct"], seed

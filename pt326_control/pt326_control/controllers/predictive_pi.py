@@ -55,6 +55,8 @@ PULSE_MAX = 60
 BANG_AHEAD = 10
 #: a rollout that has not settled within its horizon (the bang is far from done)
 PULSE_UNSETTLED = 10**6
+#: the fractions of a sample the bang's last sample and the pulse's last may carry
+SWITCH_FRACTIONS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 
 
 def transfer_term(term: float, u_old: float, free: float, lo: float, hi: float) -> float:
@@ -258,44 +260,90 @@ class PredictiveSwitchingPI(SwitchingLaw):
 
     # ---- one sample ------------------------------------------------------------------------
     # ---- the brake pulse (brake_pulse) -----------------------------------------------------
-    def _pulse_plan(self, setpoint: float, bang: int, pulse: int) -> tuple[float, int]:
+    def _pulse_plan(self, setpoint: float, bang: int, pulse: int,
+                    lead: float | None = None) -> tuple[float, int]:
         """The model rolled forward: ``bang`` more samples at the limit, ``pulse`` at the
-        opposite one, then the holding input: (overshoot degC, samples until it stays in the
-        2 % band)."""
+        opposite one, then the holding input (``lead``: one sample at that value first):
+        (overshoot degC, samples until it stays in the 2 % band)."""
         c = self.config
         limit, other = self._bang_limits
-        hold = c.clamp(self.holding_input(setpoint))
         ambient = self._model_ambient
         segments = [(bang, self._tau(limit), self._rise(limit)),
                     (pulse, self._tau(other), self._rise(other)),
-                    (1, self._tau(hold), self._rise(hold))]
+                    (1, self._tau(self._hold), self._rise(self._hold))]
+        if lead is not None:
+            segments.insert(0, (1, self._tau(lead), self._rise(lead)))
         tail = max(30, math.ceil(6.0 * (c.sensor_lag + c.transport_delay) / c.sample_time))
-        out = self._predictor.rollout(segments, ambient, bang + pulse + tail)
+        out = self._predictor.rollout(segments, ambient,
+                                      bang + pulse + tail + (lead is not None))
         over = max(self._braking * (y - setpoint) for y in out)
         band = 0.02 * self._step_size
         settle = next((len(out) - i for i, y in enumerate(reversed(out))
                        if abs(y - setpoint) > band), 0)
         return over, settle if settle < len(out) else PULSE_UNSETTLED
 
-    def _shortest_pulse(self, setpoint: float, bang: int, hint: int) -> tuple[int, int] | None:
-        """(the shortest pulse after ``bang`` more samples that overshoots at most
-        pulse_overshoot, its settling samples); None if none within PULSE_MAX samples. The
-        overshoot falls as the pulse grows: searched from ``hint``."""
-        tol = self.config.pulse_overshoot / 100.0 * self._step_size
+    @property
+    def _hold(self) -> float:
+        """The holding input of the setpoint in hand (the plan's last segment)."""
+        return self.config.clamp(self.holding_input(self._setpoint))
+
+    @property
+    def _tolerance(self) -> float:
+        """The overshoot a plan may have (degC): pulse_overshoot of the step."""
+        return self.config.pulse_overshoot / 100.0 * self._step_size
+
+    def _shortest_pulse(self, setpoint: float, bang: int, hint: int,
+                        lead: float | None = None) -> tuple[int, int] | None:
+        """(the shortest pulse after ``bang`` more samples (``lead``: and one at that value)
+        that overshoots at most pulse_overshoot, its settling samples); None if none within
+        PULSE_MAX samples. The overshoot falls as the pulse grows: searched from ``hint``."""
+        tol = self._tolerance
         j = max(0, hint)
-        over, settle = self._pulse_plan(setpoint, bang, j)
+        over, settle = self._pulse_plan(setpoint, bang, j, lead)
         if over <= tol:
             while j > 0:
-                o, st = self._pulse_plan(setpoint, bang, j - 1)
+                o, st = self._pulse_plan(setpoint, bang, j - 1, lead)
                 if o > tol:
                     break
                 j, settle = j - 1, st
             return j, settle
         while j < PULSE_MAX:
             j += 1
-            over, settle = self._pulse_plan(setpoint, bang, j)
+            over, settle = self._pulse_plan(setpoint, bang, j, lead)
             if over <= tol:
                 return j, settle
+        return None
+
+    def _bang_end(self, setpoint: float, now) -> tuple[float, tuple[int, int]] | None:
+        """The sample that ends a bang, carrying as much of it as the plan allows: (its
+        value, the plan after it), or None (the bang ends at the sample's start). A sampled
+        law cannot switch between samples, but one sample at a value between the limits does
+        nearly what a switch within it would (the heater integrates it), so the bang's end
+        is not rounded down to a whole sample: the largest fraction f of SWITCH_FRACTIONS
+        (the value other + f (limit - other)) after which the shortest pulse still keeps the
+        overshoot within pulse_overshoot and settles no later than ending now."""
+        limit, other = self._bang_limits
+        hint = now[0] if now else self._pulse_hint
+        base = now[1] if now else PULSE_UNSETTLED
+        for f in sorted(SWITCH_FRACTIONS, reverse=True):
+            value = other + f * (limit - other)
+            plan = self._shortest_pulse(setpoint, 0, hint, value)
+            if plan is not None and plan[1] <= base:
+                return value, plan
+        return None
+
+    def _pulse_end(self, setpoint: float, now) -> float | None:
+        """The pulse's last sample, carrying as little of it as the plan needs: the value
+        hold + f (other - hold) with the smallest f of SWITCH_FRACTIONS after which the
+        hold overshoots at most pulse_overshoot and settles no later than a whole sample;
+        None: a whole sample of the pulse."""
+        other = self._bang_limits[1]
+        hold, tol = self._hold, self._tolerance
+        for f in sorted(SWITCH_FRACTIONS):
+            value = hold + f * (other - hold)
+            over, settle = self._pulse_plan(setpoint, 0, 0, value)
+            if over <= tol and settle <= now[1]:
+                return value
         return None
 
     def _bang_settles_sooner(self, setpoint: float, now) -> bool:
@@ -308,7 +356,7 @@ class PredictiveSwitchingPI(SwitchingLaw):
             later = self._shortest_pulse(setpoint, more, hint)
             if later is None:
                 return False  # a longer bang cannot be brought back: end it now
-            if now is None or now[1] == PULSE_UNSETTLED or later[1] + 1 < now[1]:
+            if now is None or now[1] == PULSE_UNSETTLED or later[1] < now[1]:
                 if more == 1:
                     self._pulse_hint = later[0]
                 return True
@@ -325,9 +373,17 @@ class PredictiveSwitchingPI(SwitchingLaw):
                 self._pulse += 1
                 return other if self._pulse <= PULSE_MAX else None
             self._pulse_hint = now[0]
+            if now[0] == 1:  # its last sample
+                end = self._pulse_end(setpoint, now)
+                return other if end is None else end
             return other if now[0] > 0 else None
         if self._bang_settles_sooner(setpoint, now):
             return limit
+        end = self._bang_end(setpoint, now)
+        if end is not None:  # the bang's last, partial sample; then the plan goes on
+            self._end_fall()
+            self._pulse, self._pulse_hint = 1, end[1][0]
+            return end[0]
         if now is not None and now[0] == 0:
             return None
         # a pulse: the planned one, or (none is enough: the bang ran long) the pulse that
