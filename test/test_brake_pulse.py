@@ -141,3 +141,13 @@ def test_the_bang_ends_within_a_sample_where_whole_samples_are_too_coarse(monkey
         b, _ = _first_step(unit, seed, (), monkeypatch)
         assert a.settling_time_s <= b.settling_time_s + 1e-9, seed
         assert a.overshoot_pct <= GOALS["overshoot_pct"], seed
+
+
+def test_a_plans_settling_is_read_between_samples():
+    from pt326_control.controllers.predictive_pi import PULSE_UNSETTLED, settling_samples
+
+    # the last sample outside the 0.1 band is the 3rd (0.3 off), the next 0.0 off: it
+    # crosses the band two thirds of the way from one to the next
+    assert settling_samples([1.5, 1.2, 1.3, 1.0, 1.05], 1.0, 0.1) == pytest.approx(2 + 2 / 3)
+    assert settling_samples([1.05, 0.95], 1.0, 0.1) == 0.0
+    assert settling_samples([1.0, 1.5], 1.0, 0.1) == PULSE_UNSETTLED

@@ -59,6 +59,21 @@ PULSE_UNSETTLED = 10**6
 SWITCH_FRACTIONS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 
 
+def settling_samples(out, setpoint: float, band: float) -> float:
+    """Samples until ``out`` stays within ``band`` of ``setpoint``, interpolated between the
+    last sample outside and the next (a plan that settles a fraction of a sample sooner is
+    told apart: whole samples would tie, and noise would break the tie); PULSE_UNSETTLED if
+    it is still outside at its end."""
+    for i in range(len(out) - 1, -1, -1):
+        e = abs(out[i] - setpoint)
+        if e > band:
+            if i == len(out) - 1:
+                return PULSE_UNSETTLED
+            nxt = abs(out[i + 1] - setpoint)
+            return i + (e - band) / (e - nxt)
+    return 0.0
+
+
 def transfer_term(term: float, u_old: float, free: float, lo: float, hi: float) -> float:
     """The transfer term for which ``free + term`` clamps to ``u_old`` (the old law's clamped
     output), as close to ``term`` as possible; ``free``: the new law's output without it."""
@@ -261,7 +276,7 @@ class PredictiveSwitchingPI(SwitchingLaw):
     # ---- one sample ------------------------------------------------------------------------
     # ---- the brake pulse (brake_pulse) -----------------------------------------------------
     def _pulse_plan(self, setpoint: float, bang: int, pulse: int,
-                    lead: float | None = None) -> tuple[float, int]:
+                    lead: float | None = None) -> tuple[float, float]:
         """The model rolled forward: ``bang`` more samples at the limit, ``pulse`` at the
         opposite one, then the holding input (``lead``: one sample at that value first):
         (overshoot degC, samples until it stays in the 2 % band)."""
@@ -277,10 +292,7 @@ class PredictiveSwitchingPI(SwitchingLaw):
         out = self._predictor.rollout(segments, ambient,
                                       bang + pulse + tail + (lead is not None))
         over = max(self._braking * (y - setpoint) for y in out)
-        band = 0.02 * self._step_size
-        settle = next((len(out) - i for i, y in enumerate(reversed(out))
-                       if abs(y - setpoint) > band), 0)
-        return over, settle if settle < len(out) else PULSE_UNSETTLED
+        return over, settling_samples(out, setpoint, 0.02 * self._step_size)
 
     @property
     def _hold(self) -> float:
@@ -293,7 +305,7 @@ class PredictiveSwitchingPI(SwitchingLaw):
         return self.config.pulse_overshoot / 100.0 * self._step_size
 
     def _shortest_pulse(self, setpoint: float, bang: int, hint: int,
-                        lead: float | None = None) -> tuple[int, int] | None:
+                        lead: float | None = None) -> tuple[int, float] | None:
         """(the shortest pulse after ``bang`` more samples (``lead``: and one at that value)
         that overshoots at most pulse_overshoot, its settling samples); None if none within
         PULSE_MAX samples. The overshoot falls as the pulse grows: searched from ``hint``."""
@@ -314,7 +326,7 @@ class PredictiveSwitchingPI(SwitchingLaw):
                 return j, settle
         return None
 
-    def _bang_end(self, setpoint: float, now) -> tuple[float, tuple[int, int]] | None:
+    def _bang_end(self, setpoint: float, now) -> tuple[float, tuple[int, float]] | None:
         """The sample that ends a bang, carrying as much of it as the plan allows: (its
         value, the plan after it), or None (the bang ends at the sample's start). A sampled
         law cannot switch between samples, but one sample at a value between the limits does
