@@ -326,6 +326,15 @@ class PredictiveSwitchingPI(SwitchingLaw):
                 return j, settle
         return None
 
+    def _least_overshoot_pulse(self, setpoint: float) -> int:
+        """When no pulse keeps the overshoot within pulse_overshoot (the sensor's lag already
+        holds more heat than any input can take back): the shortest pulse whose overshoot is
+        within a tenth of the tolerance of the least any pulse up to PULSE_MAX gives. A longer
+        one takes nothing more off the peak and only undershoots after it."""
+        overs = [self._pulse_plan(setpoint, 0, j)[0] for j in range(PULSE_MAX + 1)]
+        least = min(overs)
+        return next(j for j, o in enumerate(overs) if o <= least + 0.1 * self._tolerance)
+
     def _bang_end(self, setpoint: float, now) -> tuple[float, tuple[int, float]] | None:
         """The sample that ends a bang, carrying as much of it as the plan allows: (its
         value, the plan after it), or None (the bang ends at the sample's start). A sampled
@@ -381,9 +390,10 @@ class PredictiveSwitchingPI(SwitchingLaw):
         limit, other = self._bang_limits
         now = self._shortest_pulse(setpoint, 0, self._pulse_hint)
         if self._pulse:  # in the pulse: until a hold from here overshoots no more
-            if now is None:
+            if now is None:  # none is enough: on while a longer pulse overshoots less
                 self._pulse += 1
-                return other if self._pulse <= PULSE_MAX else None
+                return other if self._pulse <= PULSE_MAX and \
+                    self._least_overshoot_pulse(setpoint) > 0 else None
             self._pulse_hint = now[0]
             if now[0] == 1:  # its last sample
                 end = self._pulse_end(setpoint, now)
