@@ -151,3 +151,29 @@ def test_a_plans_settling_is_read_between_samples():
     assert settling_samples([1.5, 1.2, 1.3, 1.0, 1.05], 1.0, 0.1) == pytest.approx(2 + 2 / 3)
     assert settling_samples([1.05, 0.95], 1.0, 0.1) == 0.0
     assert settling_samples([1.0, 1.5], 1.0, 0.1) == PULSE_UNSETTLED
+
+
+@pytest.mark.parametrize("rise_scale", [1.0, 0.98, 0.97])
+def test_a_model_a_little_low_still_settles_its_first_step(rise_scale):
+    """The law's model with a rise up to 3 % below the unit's (within what an identification
+    may leave; a unit of the family: 0.86 s sensor lag, hole 3): during the bang the
+    measurement runs ahead of the model and soon no pulse keeps the overshoot within the
+    plan's tolerance. The pulse then runs only while a longer one takes more off the peak;
+    run on to its 6 s limit, the 2 % low model sat under the band and settled in 1.41x the
+    bound."""
+    from pt326_sim.units import unit_family
+
+    unit = unit_family(20, 7)[19]
+    profile = SetpointProfile.from_steps((35.0, 45.0), (40.0, 40.0))
+    bound = minimum_time_bound(unit, profile)[0]
+    schema = loop_parameters() + controllers.all_parameters()
+    model = model_of_plant(unit).scaled(rise_scale, 1.0)
+    values = {**schema.defaults(), **predictive_parameters(model), "form": "predictive",
+              "brake_pulse": True}
+    plant = PT326Plant(replace(unit, noise_base=0.0, noise_per_degree=0.0), seed=0)
+    run = simulate(SimulatedBackend(plant), controllers.make_controller("predictive", values),
+                   profile)
+    r = np.array([profile.value_at(t) for t in run.t])
+    m = step_metrics(run.t[1:], run.temperature[1:], r[1:])[0]
+    assert m.settling_time_s <= GOALS["settling"] * bound.settling_time_s
+    assert m.overshoot_pct <= GOALS["overshoot_pct"]
