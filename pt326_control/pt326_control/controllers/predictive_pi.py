@@ -305,10 +305,11 @@ class PredictiveSwitchingPI(SwitchingLaw):
         return self.config.pulse_overshoot / 100.0 * self._step_size
 
     def _shortest_pulse(self, setpoint: float, bang: int, hint: int,
-                        lead: float | None = None) -> tuple[int, float] | None:
+                        lead: float | None = None,
+                        longest: int = PULSE_MAX) -> tuple[int, float] | None:
         """(the shortest pulse after ``bang`` more samples (``lead``: and one at that value)
         that overshoots at most pulse_overshoot, its settling samples); None if none within
-        PULSE_MAX samples. The overshoot falls as the pulse grows: searched from ``hint``."""
+        ``longest`` samples. The overshoot falls as the pulse grows: searched from ``hint``."""
         tol = self._tolerance
         j = max(0, hint)
         over, settle = self._pulse_plan(setpoint, bang, j, lead)
@@ -319,7 +320,7 @@ class PredictiveSwitchingPI(SwitchingLaw):
                     break
                 j, settle = j - 1, st
             return j, settle
-        while j < PULSE_MAX:
+        while j < longest:
             j += 1
             over, settle = self._pulse_plan(setpoint, bang, j, lead)
             if over <= tol:
@@ -346,9 +347,13 @@ class PredictiveSwitchingPI(SwitchingLaw):
         limit, other = self._bang_limits
         hint = now[0] if now else self._pulse_hint
         base = now[1] if now else PULSE_UNSETTLED
+        # a fraction of one more sample of bang needs at most the pulse of a whole one (a
+        # few samples more than now's): searched that far, so a fraction that cannot be
+        # brought back costs BANG_AHEAD rollouts, not PULSE_MAX (the sample's time budget)
+        longest = min(PULSE_MAX, hint + BANG_AHEAD)
         for f in sorted(SWITCH_FRACTIONS, reverse=True):
             value = other + f * (limit - other)
-            plan = self._shortest_pulse(setpoint, 0, hint, value)
+            plan = self._shortest_pulse(setpoint, 0, hint, value, longest)
             if plan is not None and plan[1] <= base:
                 return value, plan
         return None
