@@ -305,10 +305,11 @@ class PredictiveSwitchingPI(SwitchingLaw):
         return self.config.pulse_overshoot / 100.0 * self._step_size
 
     def _shortest_pulse(self, setpoint: float, bang: int, hint: int,
-                        lead: float | None = None) -> tuple[int, float] | None:
+                        lead: float | None = None,
+                        longest: int = PULSE_MAX) -> tuple[int, float] | None:
         """(the shortest pulse after ``bang`` more samples (``lead``: and one at that value)
         that overshoots at most pulse_overshoot, its settling samples); None if none within
-        PULSE_MAX samples. The overshoot falls as the pulse grows: searched from ``hint``."""
+        ``longest`` samples. The overshoot falls as the pulse grows: searched from ``hint``."""
         tol = self._tolerance
         j = max(0, hint)
         over, settle = self._pulse_plan(setpoint, bang, j, lead)
@@ -319,12 +320,21 @@ class PredictiveSwitchingPI(SwitchingLaw):
                     break
                 j, settle = j - 1, st
             return j, settle
-        while j < PULSE_MAX:
+        while j < longest:
             j += 1
             over, settle = self._pulse_plan(setpoint, bang, j, lead)
             if over <= tol:
                 return j, settle
         return None
+
+    def _least_overshoot_pulse(self, setpoint: float) -> int:
+        """When no pulse keeps the overshoot within pulse_overshoot (the sensor's lag already
+        holds more heat than any input can take back): the shortest pulse whose overshoot is
+        within a tenth of the tolerance of the least any pulse up to PULSE_MAX gives. A longer
+        one takes nothing more off the peak and only undershoots after it."""
+        overs = [self._pulse_plan(setpoint, 0, j)[0] for j in range(PULSE_MAX + 1)]
+        least = min(overs)
+        return next(j for j, o in enumerate(overs) if o <= least + 0.1 * self._tolerance)
 
     def _bang_end(self, setpoint: float, now) -> tuple[float, tuple[int, float]] | None:
         """The sample that ends a bang, carrying as much of it as the plan allows: (its
@@ -337,9 +347,13 @@ class PredictiveSwitchingPI(SwitchingLaw):
         limit, other = self._bang_limits
         hint = now[0] if now else self._pulse_hint
         base = now[1] if now else PULSE_UNSETTLED
+        # a fraction of one more sample of bang needs at most the pulse of a whole one (a
+        # few samples more than now's): searched that far, so a fraction that cannot be
+        # brought back costs BANG_AHEAD rollouts, not PULSE_MAX (the sample's time budget)
+        longest = min(PULSE_MAX, hint + BANG_AHEAD)
         for f in sorted(SWITCH_FRACTIONS, reverse=True):
             value = other + f * (limit - other)
-            plan = self._shortest_pulse(setpoint, 0, hint, value)
+            plan = self._shortest_pulse(setpoint, 0, hint, value, longest)
             if plan is not None and plan[1] <= base:
                 return value, plan
         return None
@@ -381,9 +395,10 @@ class PredictiveSwitchingPI(SwitchingLaw):
         limit, other = self._bang_limits
         now = self._shortest_pulse(setpoint, 0, self._pulse_hint)
         if self._pulse:  # in the pulse: until a hold from here overshoots no more
-            if now is None:
+            if now is None:  # none is enough: on while a longer pulse overshoots less
                 self._pulse += 1
-                return other if self._pulse <= PULSE_MAX else None
+                return other if self._pulse <= PULSE_MAX and \
+                    self._least_overshoot_pulse(setpoint) > 0 else None
             self._pulse_hint = now[0]
             if now[0] == 1:  # its last sample
                 end = self._pulse_end(setpoint, now)
