@@ -49,19 +49,24 @@ def test_the_rollout_is_the_model_advanced_sample_by_sample():
     assert p.heater == pytest.approx(copy.deepcopy(p).heater)  # the model is left as it was
 
 
-def _steps(pulse: bool, lag: float, seed: int | None = None):
-    unit = replace(PlantParams(), sensor_lag=lag, ambient_temperature=33.0)
-    profile = SetpointProfile.from_steps((35.0, 45.0, 55.0, 45.0), (40.0,) * 4)
+def _run(unit, profile, seed: int | None, pulse: bool = True, model=None):
+    """The law on ``unit`` (noise ``seed``; None: off), its model the unit's own (what
+    commissioning identifies) or ``model``: (the steps' metrics, the run)."""
     schema = loop_parameters() + controllers.all_parameters()
-    # the law's model is the unit's own (what commissioning identifies)
-    values = {**schema.defaults(), **predictive_parameters(model_of_plant(unit)),
+    values = {**schema.defaults(), **predictive_parameters(model or model_of_plant(unit)),
               "form": "predictive", "brake_pulse": pulse}
     plant = PT326Plant(unit, seed=seed) if seed is not None else \
         PT326Plant(replace(unit, noise_base=0.0, noise_per_degree=0.0), seed=0)
     run = simulate(SimulatedBackend(plant), controllers.make_controller("predictive", values),
                    profile)
     r = np.array([profile.value_at(t) for t in run.t])
-    steps = step_metrics(run.t[1:], run.temperature[1:], r[1:])
+    return step_metrics(run.t[1:], run.temperature[1:], r[1:]), run
+
+
+def _steps(pulse: bool, lag: float, seed: int | None = None):
+    unit = replace(PlantParams(), sensor_lag=lag, ambient_temperature=33.0)
+    profile = SetpointProfile.from_steps((35.0, 45.0, 55.0, 45.0), (40.0,) * 4)
+    steps, run = _run(unit, profile, seed, pulse)
     return steps, minimum_time_bound(unit, profile), run
 
 
@@ -104,16 +109,8 @@ def _first_step(unit, seed, fractions, monkeypatch):
     from pt326_control.controllers import predictive_pi
 
     monkeypatch.setattr(predictive_pi, "SWITCH_FRACTIONS", fractions)
-    profile = SetpointProfile.from_steps((35.0, 45.0), (40.0, 40.0))
-    schema = loop_parameters() + controllers.all_parameters()
-    values = {**schema.defaults(), **predictive_parameters(model_of_plant(unit)),
-              "form": "predictive", "brake_pulse": True}
-    plant = PT326Plant(unit, seed=seed) if seed is not None else \
-        PT326Plant(replace(unit, noise_base=0.0, noise_per_degree=0.0), seed=0)
-    run = simulate(SimulatedBackend(plant), controllers.make_controller("predictive", values),
-                   profile)
-    r = np.array([profile.value_at(t) for t in run.t])
-    return step_metrics(run.t[1:], run.temperature[1:], r[1:])[0], np.asarray(run.applied)
+    steps, run = _run(unit, SetpointProfile.from_steps((35.0, 45.0), (40.0, 40.0)), seed)
+    return steps[0], np.asarray(run.applied)
 
 
 def test_the_bang_ends_within_a_sample_where_whole_samples_are_too_coarse(monkeypatch):
@@ -166,14 +163,7 @@ def test_a_model_a_little_low_still_settles_its_first_step(rise_scale):
     unit = unit_family(20, 7)[19]
     profile = SetpointProfile.from_steps((35.0, 45.0), (40.0, 40.0))
     bound = minimum_time_bound(unit, profile)[0]
-    schema = loop_parameters() + controllers.all_parameters()
-    model = model_of_plant(unit).scaled(rise_scale, 1.0)
-    values = {**schema.defaults(), **predictive_parameters(model), "form": "predictive",
-              "brake_pulse": True}
-    plant = PT326Plant(replace(unit, noise_base=0.0, noise_per_degree=0.0), seed=0)
-    run = simulate(SimulatedBackend(plant), controllers.make_controller("predictive", values),
-                   profile)
-    r = np.array([profile.value_at(t) for t in run.t])
-    m = step_metrics(run.t[1:], run.temperature[1:], r[1:])[0]
+    steps, _ = _run(unit, profile, None, model=model_of_plant(unit).scaled(rise_scale, 1.0))
+    m = steps[0]
     assert m.settling_time_s <= GOALS["settling"] * bound.settling_time_s
     assert m.overshoot_pct <= GOALS["overshoot_pct"]
