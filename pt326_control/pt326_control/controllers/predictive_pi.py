@@ -283,9 +283,10 @@ class PredictiveSwitchingPI(SwitchingLaw):
         c = self.config
         limit, other = self._bang_limits
         ambient = self._model_ambient
+        hold = self._hold(setpoint)
         segments = [(bang, self._tau(limit), self._rise(limit)),
                     (pulse, self._tau(other), self._rise(other)),
-                    (1, self._tau(self._hold), self._rise(self._hold))]
+                    (1, self._tau(hold), self._rise(hold))]
         if lead is not None:
             segments.insert(0, (1, self._tau(lead), self._rise(lead)))
         tail = max(30, math.ceil(6.0 * (c.sensor_lag + c.transport_delay) / c.sample_time))
@@ -294,10 +295,10 @@ class PredictiveSwitchingPI(SwitchingLaw):
         over = max(self._braking * (y - setpoint) for y in out)
         return over, settling_samples(out, setpoint, 0.02 * self._step_size)
 
-    @property
-    def _hold(self) -> float:
-        """The holding input of the setpoint in hand (the plan's last segment)."""
-        return self.config.clamp(self.holding_input(self._setpoint))
+    def _hold(self, setpoint: float) -> float:
+        """The holding input of ``setpoint`` within the output's limits (a plan's last
+        segment)."""
+        return self.config.clamp(self.holding_input(setpoint))
 
     @property
     def _tolerance(self) -> float:
@@ -364,7 +365,7 @@ class PredictiveSwitchingPI(SwitchingLaw):
         hold overshoots at most pulse_overshoot and settles no later than a whole sample;
         None: a whole sample of the pulse."""
         other = self._bang_limits[1]
-        hold, tol = self._hold, self._tolerance
+        hold, tol = self._hold(setpoint), self._tolerance
         for f in sorted(SWITCH_FRACTIONS):
             value = hold + f * (other - hold)
             over, settle = self._pulse_plan(setpoint, 0, 0, value)
