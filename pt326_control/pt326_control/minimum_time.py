@@ -33,7 +33,9 @@ time-optimal structure (one switch per pole, plus the hold).
 How it is searched
 ------------------
 1. T1max: the longest bang with no brake whose response overshoots <= 1 % (bisection on T1 to
-   ``resolution``; overshoot grows with T1). The one-pulse candidates: T1 in
+   ``resolution``; overshoot grows with T1; a bang too short to reach r1 within its window
+   does not overshoot: on a slow unit the hold alone is still short of r1 30 s on). The
+   one-pulse candidates: T1 in
    [T1max - 1 s, T1max] every 0.05 s, and T1max itself.
 2. Brake: for T1 = T1max + dT, dT = 0.05, 0.10, ... s, the shortest opposite pulse T2 that brings
    the overshoot back to <= 1 % (bisection on T2, warm-started from the previous dT), until the
@@ -175,14 +177,24 @@ class _Step:
         raw = max(0.0, float(np.max((y - self.r1) / span)) * 100.0) if span else 0.0
         return m, raw
 
-    def admissible(self, m, raw) -> bool:
-        return (m.overshoot_pct is not None and m.overshoot_pct <= self.limit
+    def within_limit(self, m, raw) -> bool:
+        """It overshoots no more than the limit (a response that has not reached r1 within
+        its window does not overshoot)."""
+        return ((m.overshoot_pct is None or m.overshoot_pct <= self.limit)
                 and (raw <= self.limit or not self.raw_limit))
+
+    def admissible(self, m, raw) -> bool:
+        return m.overshoot_pct is not None and self.within_limit(m, raw)
 
     def evaluate(self, t1: float, t2: float, full: bool = False):
         n = self.n_full if full else min(self.n_full, int((t1 + t2 + 30.0) / TS))
         m, raw = self.score(self.simulate(t1, t2, n))
         return m, raw, self.admissible(m, raw)
+
+    def overshoots(self, t1: float, t2: float) -> bool:
+        """Bang t1, brake t2, hold overshoots more than the limit."""
+        m, raw, _ = self.evaluate(t1, t2)
+        return not self.within_limit(m, raw)
 
 
 def _key(m) -> tuple:
@@ -224,12 +236,14 @@ def minimum_time_step(overrides: dict, r0: float | None, r1: float, *, duration:
                 hi = mid
         return lo
 
-    # 1. the longest admissible bang without brake
+    # 1. the longest bang without brake that overshoots no more than the limit (a short
+    # bang on a slow unit has not reached r1 within its 30 s window: it does not overshoot,
+    # though it is not a candidate)
     top = int(round(duration / resolution))
-    if s.evaluate(duration, 0.0)[2]:
+    if not s.overshoots(duration, 0.0):
         t1max = duration
     else:
-        t1max = last_true(lambda t1: s.evaluate(t1, 0.0)[2], 0, top) * resolution
+        t1max = last_true(lambda t1: not s.overshoots(t1, 0.0), 0, top) * resolution
     for t1 in sorted({t1max, *(grid(t1max - 0.05 * i) for i in range(1, 21))}):
         if t1 >= 0:
             consider(t1, 0.0)
