@@ -237,14 +237,20 @@ def test_a_bad_plant_file_or_a_used_directory_is_refused(tmp_path, capsys):
     assert (tmp_path / "used" / "twin.yaml").read_text() == "{}\n"  # nothing overwritten
 
 
-def test_ctrl_c_keeps_what_was_recorded(tmp_path, monkeypatch, capsys):
+def ctrl_c_at_sample(patch, n: int) -> None:
+    """Ctrl-C (a KeyboardInterrupt) as commission's bench records its ``n``-th sample;
+    ``patch``: pytest's monkeypatch (or one of its contexts)."""
     original = commission.Bench._on_sample
 
-    def interrupt_at_400(self, t, u, y):
+    def on_sample(self, t, u, y):
         original(self, t, u, y)
-        if len(self.t) == 400:
+        if len(self.t) == n:
             raise KeyboardInterrupt
-    monkeypatch.setattr(commission.Bench, "_on_sample", interrupt_at_400)
+    patch.setattr(commission.Bench, "_on_sample", on_sample)
+
+
+def test_ctrl_c_keeps_what_was_recorded(tmp_path, monkeypatch, capsys):
+    ctrl_c_at_sample(monkeypatch, 400)
     assert _run(tmp_path) == 130
     assert "heater at 0 V" in capsys.readouterr().out
     report = json.loads((tmp_path / "c" / "commission.json").read_text())

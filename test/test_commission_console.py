@@ -176,14 +176,10 @@ def test_the_console_heater_off_stops_it_and_setpoints_change_nothing(
     """Mid-experiment, the peer publishes three setpoints (one warning line, the record as
     without a console) and calls driver/hold_heater_off: the next sample is the last, the
     heater at 0 V, the partial record kept, commission.json says why, exit status 130."""
-    with monkeypatch.context() as m:  # the reference: the same bench, no console, Ctrl-C
-        original = commission.Bench._on_sample
+    from test_commission import ctrl_c_at_sample
 
-        def interrupt_at_400(self, t, u, y):
-            original(self, t, u, y)
-            if len(self.t) == 400:
-                raise KeyboardInterrupt
-        m.setattr(commission.Bench, "_on_sample", interrupt_at_400)
+    with monkeypatch.context() as m:  # the reference: the same bench, no console, Ctrl-C
+        ctrl_c_at_sample(m, 400)
         assert _run(tmp_path, "reference") == 130
     reference = _rows(tmp_path, "reference")
     heater.clear()

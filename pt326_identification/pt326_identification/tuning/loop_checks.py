@@ -17,7 +17,7 @@ polynomials with ``scipy.signal.lfilter`` (a thousand times faster than building
 ``TransferFunction`` per trial), with ``C(z) = ((Kp + Ki Ts/2) z + (Ki Ts/2 - Kp)) / (z - 1)``.
 
 **Bench check** (the realistic one). The nonlinear simulated PT326 (``pt326_sim.PT326Plant``:
-input-scheduled dynamics, transport delay, measurement noise, the DAQ's 0-4.095 V output)
+input-scheduled dynamics, transport delay, measurement noise, the DAQ's output range)
 under the switching controller (``pt326_control.controllers``: all regions' gains,
 region switching on the previous actuator value, anti-windup), sampled at Ts, through the
 one closed-loop simulation (``pt326_control.closed_loop``: with the driver's interlock). The

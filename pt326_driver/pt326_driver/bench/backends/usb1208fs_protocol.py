@@ -22,7 +22,7 @@ Device and transport
 Analog output (command 0x14, ``14 chan lo hi``, no reply)
     Channel 0 or 1. A 12-bit count 0..4095 is sent left-shifted by 4 in a 16-bit word
     (``lo = (c << 4) & 0xF0``, ``hi = c >> 4``); the DAC ignores the low 4 bits. With the
-    4.096 V reference one count is 1.000 mV, so 0..4095 counts are 0..4.095 V.
+    4.096 V reference one count is 1.000 mV, so the counts span ``facts.DAQ_OUTPUT_RANGE``.
 
 Analog input (command 0x10, ``10 chan range``, reply ``10 lo hi``)
     * Differential: channel byte 0..3 = pairs CH0-1, CH2-3, CH4-5, CH6-7; 4..7 = the same
@@ -116,7 +116,7 @@ AOUT_CHANNELS = (0, 1)
 AOUT_MAX_COUNTS = DAQ_OUTPUT_COUNTS
 AOUT_REFERENCE_VOLTS = 4.096
 AOUT_VOLTS_PER_COUNT = AOUT_REFERENCE_VOLTS / 4096  # 1.000 mV
-AOUT_MAX_VOLTS = AOUT_MAX_COUNTS * AOUT_VOLTS_PER_COUNT  # 4.095 V
+AOUT_MAX_VOLTS = AOUT_MAX_COUNTS * AOUT_VOLTS_PER_COUNT  # facts.DAQ_OUTPUT_RANGE[1]
 
 
 def aout_counts(volts: float) -> int:
