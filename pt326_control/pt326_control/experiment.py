@@ -21,7 +21,6 @@ SIGTERM: the run stops in order, and what was recorded is analysed).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -45,7 +44,11 @@ from pt326_driver.bag.recorder_node import BagRecorderNode
 from pt326_driver.bench.backends.base import Backend, BackendError
 from pt326_driver.bench.calibration_node import CalibrationNode
 from pt326_driver.bench.driver_node import DriverNode
-from pt326_driver.ros.in_process_graph import InProcessGraph, wait_for_subscribers
+from pt326_driver.ros.in_process_graph import (
+    InProcessGraph,
+    domain_id_of,
+    wait_for_subscribers,
+)
 from pt326_driver.ros.orderly_stop import driver_failure_line, raised_by
 from pt326_driver.ros.params_files import (
     ParamsFileError,
@@ -302,11 +305,8 @@ def network_options(discovery: str, domain_id: int | None) -> dict:
     """The in-process graph's network: off (a private domain), or on this domain."""
     if discovery == "off":
         return {"discovery": "OFF"}
-    if domain_id is None:
-        domain_id = int(os.environ.get("ROS_DOMAIN_ID") or 0)
-    if not 0 <= domain_id <= 232:
-        raise ValueError(f"--domain-id must be within 0..232, got {domain_id}")
-    return {"discovery": DISCOVERY[discovery], "domain_id": domain_id}
+    return {"discovery": DISCOVERY[discovery],
+            "domain_id": domain_id_of(domain_id, "--domain-id")}
 
 
 class UsageError(ValueError):

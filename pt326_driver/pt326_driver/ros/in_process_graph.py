@@ -46,6 +46,20 @@ CLOCK_NODE = "_pt326_clock"
 FINAL_WORDS_S = 3.0
 
 
+def domain_id_of(given: int | None = None, what: str = "ROS_DOMAIN_ID") -> int:
+    """``given``, else the environment's ROS_DOMAIN_ID (else 0), as every ROS node takes it:
+    within 0..232, or a ValueError that says so (``what``: the option it came from)."""
+    text = str(given) if given is not None else os.environ.get("ROS_DOMAIN_ID") or "0"
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 232:
+        raise ValueError(f"{what if given is not None else 'ROS_DOMAIN_ID'} must be a number "
+                         f"within 0..232, got {text!r}")
+    return value
+
+
 class InProcessGraph:
     def __init__(self, namespace: str = "", domain_id: int | None = None,
                  isolated: bool = True, discovery: str | None = None,

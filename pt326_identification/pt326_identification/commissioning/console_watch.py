@@ -29,7 +29,6 @@ some 2.5 s).
 
 from __future__ import annotations
 
-import os
 import socket
 import threading
 import time
@@ -48,7 +47,7 @@ from std_srvs.srv import SetBool, Trigger
 from pt326_control.console.graph import add_console, announce
 from pt326_driver.ros import topics
 from pt326_driver.ros.health import ERROR, OK, Health
-from pt326_driver.ros.in_process_graph import InProcessGraph
+from pt326_driver.ros.in_process_graph import InProcessGraph, domain_id_of
 from pt326_driver.ros.node_tools import health_array, publisher, status_name, subscription
 from pt326_identification.cli_support import InputError
 
@@ -166,7 +165,11 @@ class ConsoleWatch:
         self._held_early = False  # heater off asked before the bench was attached
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, name="commission-ros", daemon=True)
-        self.graph = InProcessGraph(domain_id=_domain_id(), isolated=False)
+        try:
+            domain = domain_id_of()
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        self.graph = InProcessGraph(domain_id=domain, isolated=False)
         try:
             self.node = self.graph.add(CommissionDriverNode, self._health, self._hold,
                                        lockstep, use_sim_time=False)
@@ -283,15 +286,3 @@ class ConsoleWatch:
             if self._thread.is_alive():
                 self._thread.join(10.0)
             self.graph.close()
-
-
-def _domain_id() -> int:
-    """The environment's ROS domain (ROS_DOMAIN_ID, else 0), as every ROS node takes it."""
-    text = os.environ.get("ROS_DOMAIN_ID") or "0"
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if not 0 <= value <= 232:
-        raise InputError(f"ROS_DOMAIN_ID must be a number within 0..232, got {text!r}")
-    return value

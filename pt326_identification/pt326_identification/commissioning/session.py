@@ -140,8 +140,7 @@ class Bench:
         self.progress.line(t - self._t0, y)
         if self.observer is not None:
             self.observer(t, u, y, self.setpoint)
-        if self.stop_reason is not None:
-            raise StopRequested(self.stop_reason)
+        self._check_stop()
 
     def run(self, levels, durations, what: str = "the experiment"):
         """Hold ``levels`` for ``durations`` (open loop): what the bench held and measured
