@@ -202,6 +202,94 @@ def _key(m) -> tuple:
             m.rise_time_s if m.rise_time_s is not None else math.inf, m.iae_degC_s)
 
 
+class _Search:
+    """The search of one step's bang, brake and hold on a grid of ``resolution`` s (the
+    module's *How it is searched*); :attr:`best` the admissible candidate with the smallest
+    :func:`_key` so far (its metrics ``m``, bang ``t1``, brake ``t2``)."""
+
+    def __init__(self, step: _Step, resolution: float, duration: float) -> None:
+        self.s, self.resolution, self.duration = step, resolution, duration
+        self.best: dict = {}
+
+    def consider(self, t1: float, t2: float) -> None:
+        m, raw, ok = self.s.evaluate(t1, t2)
+        if ok and (not self.best or _key(m) < _key(self.best["m"])):
+            self.best.update(m=m, t1=t1, t2=t2)
+
+    def grid(self, x: float) -> float:
+        return round(x / self.resolution) * self.resolution
+
+    def last_true(self, pred, lo: int, hi: int) -> int:
+        """The largest i in [lo, hi) with pred(i * resolution), given pred(lo) and not
+        pred(hi) and pred true then false (bisection on the grid)."""
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if pred(mid * self.resolution):
+                lo = mid
+            else:
+                hi = mid
+        return lo
+
+    def longest_bang(self) -> float:
+        """1. The longest bang without brake that overshoots no more than the limit (a short
+        bang on a slow unit has not reached r1 within its 30 s window: it does not overshoot,
+        though it is not a candidate); the bangs up to 1 s shorter are candidates."""
+        s, duration = self.s, self.duration
+        top = int(round(duration / self.resolution))
+        if not s.overshoots(duration, 0.0):
+            t1max = duration
+        else:
+            t1max = self.last_true(lambda t1: not s.overshoots(t1, 0.0), 0, top) * \
+                self.resolution
+        for t1 in sorted({t1max, *(self.grid(t1max - 0.05 * i) for i in range(1, 21))}):
+            if t1 >= 0:
+                self.consider(t1, 0.0)
+        return t1max
+
+    def shortest_brake(self, t1: float, t2_lo: float) -> float | None:
+        """The shortest admissible brake after a bang of t1 (None if none within t1)."""
+        s = self.s
+        if s.evaluate(t1, t2_lo)[2]:
+            return t2_lo
+        step, hi = 0.5, t2_lo + 0.5
+        while not s.evaluate(t1, hi)[2]:
+            t2_lo, hi, step = hi, hi + step, step * 2
+            if hi > t1 + 5.0:
+                return None
+        # the first admissible brake in (t2_lo, hi]: inadmissible, then admissible
+        lo_i, hi_i = int(round(t2_lo / self.resolution)), int(round(hi / self.resolution))
+        return (self.last_true(lambda t2: not s.evaluate(t1, t2)[2], lo_i, hi_i) + 1) * \
+            self.resolution
+
+    def braked(self, t1max: float, patience: int) -> None:
+        """2. Longer bangs, each braked just enough, until ``patience`` of them in a row
+        improve nothing."""
+        t2, stale, d = 0.0, 0, 0
+        while stale < patience and d < 60:
+            d += 1
+            t1 = self.grid(t1max + 0.05 * d)
+            t2_new = self.shortest_brake(t1, t2)
+            if t2_new is None:
+                break
+            t2 = t2_new
+            before = _key(self.best["m"]) if self.best else None
+            self.consider(t1, t2)
+            stale = 0 if self.best and _key(self.best["m"]) != before else stale + 1
+
+    def refine(self) -> None:
+        """3. The bangs a few grid steps around the best, each with its shortest brake."""
+        if not self.best:
+            return
+        c1, c2 = self.best["t1"], self.best["t2"]
+        for i in (-4, -3, -2, -1, 1, 2, 3, 4):
+            t1 = self.grid(c1 + i * self.resolution)
+            if t1 <= 0:
+                continue
+            t2 = self.shortest_brake(t1, max(0.0, self.grid(c2 - 4 * self.resolution)))
+            if t2 is not None:
+                self.consider(t1, t2)
+
+
 def minimum_time_step(overrides: dict, r0: float | None, r1: float, *, duration: float = 100.0,
                       overshoot_pct: float = OVERSHOOT_PCT, resolution: float = RESOLUTION,
                       brake: bool = True, raw_limit: bool = True,
@@ -214,76 +302,12 @@ def minimum_time_step(overrides: dict, r0: float | None, r1: float, *, duration:
     s = _Step(plant, start, r1, r0 is None, duration, overshoot_pct, raw_limit)
     if abs(r1 - start) < SMALLEST_JUDGED_STEP:
         return _held_step(s, start, r1)
-    best: dict = {}
-
-    def consider(t1, t2):
-        m, raw, ok = s.evaluate(t1, t2)
-        if ok and (not best or _key(m) < _key(best["m"])):
-            best.update(m=m, t1=t1, t2=t2)
-        return m, ok
-
-    def grid(x):
-        return round(x / resolution) * resolution
-
-    def last_true(pred, lo: int, hi: int) -> int:
-        """The largest i in [lo, hi) with pred(i * resolution), given pred(lo) and not
-        pred(hi) and pred true then false (bisection on the grid)."""
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if pred(mid * resolution):
-                lo = mid
-            else:
-                hi = mid
-        return lo
-
-    # 1. the longest bang without brake that overshoots no more than the limit (a short
-    # bang on a slow unit has not reached r1 within its 30 s window: it does not overshoot,
-    # though it is not a candidate)
-    top = int(round(duration / resolution))
-    if not s.overshoots(duration, 0.0):
-        t1max = duration
-    else:
-        t1max = last_true(lambda t1: not s.overshoots(t1, 0.0), 0, top) * resolution
-    for t1 in sorted({t1max, *(grid(t1max - 0.05 * i) for i in range(1, 21))}):
-        if t1 >= 0:
-            consider(t1, 0.0)
-
-    def shortest_brake(t1, t2_lo):
-        """The shortest admissible brake after a bang of t1 (None if none within t1)."""
-        if s.evaluate(t1, t2_lo)[2]:
-            return t2_lo
-        step, hi = 0.5, t2_lo + 0.5
-        while not s.evaluate(t1, hi)[2]:
-            t2_lo, hi, step = hi, hi + step, step * 2
-            if hi > t1 + 5.0:
-                return None
-        # the first admissible brake in (t2_lo, hi]: inadmissible, then admissible
-        lo_i, hi_i = int(round(t2_lo / resolution)), int(round(hi / resolution))
-        return (last_true(lambda t2: not s.evaluate(t1, t2)[2], lo_i, hi_i) + 1) * resolution
-
-    # 2. a longer bang, braked just enough
+    search = _Search(s, resolution, duration)
+    t1max = search.longest_bang()
     if brake and t1max < duration:
-        t2, stale, d = 0.0, 0, 0
-        while stale < patience and d < 60:
-            d += 1
-            t1 = grid(t1max + 0.05 * d)
-            t2_new = shortest_brake(t1, t2)
-            if t2_new is None:
-                break
-            t2 = t2_new
-            before = _key(best["m"]) if best else None
-            consider(t1, t2)
-            stale = 0 if best and _key(best["m"]) != before else stale + 1
-        # 3. local refinement around the best
-        if best:
-            c1, c2 = best["t1"], best["t2"]
-            for i in (-4, -3, -2, -1, 1, 2, 3, 4):
-                t1 = grid(c1 + i * resolution)
-                if t1 <= 0:
-                    continue
-                t2 = shortest_brake(t1, max(0.0, grid(c2 - 4 * resolution)))
-                if t2 is not None:
-                    consider(t1, t2)
+        search.braked(t1max, patience)
+        search.refine()
+    best = search.best
     if not best:
         raise RuntimeError(f"no admissible input found for {start} -> {r1} degC")
     y = s.simulate(best["t1"], best["t2"], s.n_full)
