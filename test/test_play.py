@@ -38,7 +38,7 @@ from pt326_driver.bag.recorder_node import BagRecorderNode
 from pt326_driver.bench.calibration_node import CalibrationNode
 from pt326_driver.ros import topics
 from pt326_driver.ros.in_process_graph import InProcessGraph, wait_for_subscribers
-from pt326_driver.ros.node_tools import subscription
+from pt326_driver.ros.node_tools import qos_profile, subscription
 
 from conftest import PARAMS, REPO
 
@@ -63,7 +63,10 @@ class Probe:
         self.statuses = []
         self.commands = []
         self.jumps = []
-        subscription(node, topics.TEMPERATURE, self._on_temperature)
+        # A deep history: a replay at --rate 20 is 200 samples a second, and a busy test
+        # machine may not take them as fast as that (keep-last 10 would drop the oldest).
+        node.create_subscription(Temperature, topics.TEMPERATURE.name, self._on_temperature,
+                                 qos_profile(topics.Qos(depth=1000)))
         subscription(node, topics.DIAGNOSTICS, lambda m: self.statuses.extend(m.status))
         subscription(node, topics.ACTUATOR_COMMAND, self.commands.append)
 

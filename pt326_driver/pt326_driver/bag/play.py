@@ -89,6 +89,11 @@ PARAMETERS = Schema((
 
 #: Wall seconds between two looks at the subscriber count while waiting for subscribers.
 WAIT_POLL_S = 0.02
+#: Longest wait (wall s) for the waited-for subscribers to acknowledge the first instant. DDS
+#: discovery is two one-way matches: play's writer can match a reader before that reader has
+#: matched the writer, and what the reader's side has not matched it drops; an
+#: acknowledgement says it has. Past this the run goes on (a subscriber gone meanwhile).
+FIRST_ACK_TIMEOUT_S = 5.0
 
 #: Wall seconds between two looks at the graph for a live bench in play's namespace.
 GUARD_PERIOD_S = 1.0
@@ -219,6 +224,9 @@ class PlayNode(Node):
                 used = [self._publish(topic, data) for topic, data in instant.messages]
                 if self._clock_pub is not None:  # delivered before the next /clock
                     self._acknowledged(used, began + instant.due_s)
+                elif self.params["wait_for_subscribers"] and not self.instants_published:
+                    self._acknowledged(used, time.monotonic(), FIRST_ACK_TIMEOUT_S)
+                    began = time.monotonic() - instant.due_s  # the wait is not replay time
                 published += len(instant.messages)
                 self.position_s = self.schedule.position_s(instant.bag_ns)
                 self.instants_published += 1
@@ -254,10 +262,10 @@ class PlayNode(Node):
         return self._stop_event.wait(max(0.0, moment - time.monotonic()))
 
     @staticmethod
-    def _acknowledged(pubs, due: float) -> None:
-        """Wait until every subscriber has what ``pubs`` sent, up to CLOCK_ACK_TIMEOUT_S after
+    def _acknowledged(pubs, due: float, timeout_s: float = CLOCK_ACK_TIMEOUT_S) -> None:
+        """Wait until every subscriber has what ``pubs`` sent, up to ``timeout_s`` after
         ``due`` (replay_schedule.py: DDS keeps no order between topics)."""
-        deadline = due + CLOCK_ACK_TIMEOUT_S
+        deadline = due + timeout_s
         for pub in dict.fromkeys(pubs):
             left = deadline - time.monotonic()
             if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=round(left * NS))):
