@@ -121,6 +121,31 @@ def test_a_bang_at_the_heater_limit_is_predicted_where_the_limit_stopped_the_ste
     assert fitted[-1] - fitted[299] == pytest.approx(true[-1] - true[299], rel=0.02)
 
 
+#: a warm room: the limit lets 4 V in only as a short pulse from 3 V, and its time constant
+#: there is 15 % above 3 V's (fam. seed 11's unit 8 is such a unit)
+WARM = replace(PlantParams(), ambient_temperature=34.0, time_constant_points=(
+    *PlantParams().time_constant_points[:4], (4.0, 1.15 * 15.4)))
+
+
+def test_a_top_reached_only_as_a_pulse_from_3_v_is_pulsed_again_from_1_v():
+    """One short pulse from 3 V cannot tell the top's rise from its time constant (tied to
+    3 V's, a bang from the room was predicted 9 % too steep on such a unit); a second pulse
+    from 1 V can: the time constant is fitted, within 3 %, and a 4 s bang from the room
+    rises as the unit's does, within 1 %."""
+    run, trips = _runner(WARM)
+    e = run_identification_experiment(run, WARM.ambient_temperature, LIMIT, TS)
+    levels = e.design.levels
+    assert trips == [None, None] and e.y.max() <= LIMIT
+    assert levels.count(4.0) == 2 and levels[levels.index(4.0) - 1] == 3.0
+    assert levels[-3:] == (1.0, 4.0, 0.0) and not e.tied_top
+    truth = model_of_plant(WARM, e.fit.model.knots)
+    assert float(e.fit.model.time_constant(4.0)) == pytest.approx(
+        float(truth.time_constant(4.0)), rel=0.03)
+    u = np.r_[np.zeros(10), np.full(40, 4.0)]
+    fitted, true = (m.simulate(u, TS) for m in (e.fit.model, truth))
+    assert fitted[-1] - fitted[9] == pytest.approx(true[-1] - true[9], rel=0.01)
+
+
 # ---- the fit -------------------------------------------------------------
 @pytest.mark.parametrize("key", ["default", "third", "hot", "family"])
 def test_the_fit_meets_issue_20s_accuracy(experiments, key):

@@ -34,8 +34,9 @@ from pt326_sim.facts import REGION_BOUNDS, SAMPLE_TIME
 STAGE1_LEVELS = REGION_BOUNDS  # 1 V, 2 V: the paper's region bounds
 STAGE1_HOLD = 1.5  # time constants of the prior
 STAGE2_SAFETY = (1.1, 0.85)
-#: a top level held shorter than this many of its time constants is a pulse: its time
-#: constant is tied to the knot below (the pulse fixes the rise)
+#: a top level held once, shorter than this many of its time constants, is a pulse: its
+#: time constant is tied to the knot below (the pulse fixes the rise; two pulses from levels
+#: far apart fix both)
 PULSE_TIME_CONSTANTS = 0.75
 
 
@@ -84,8 +85,8 @@ def run_identification_experiment(run: Callable, ambient: float,
     u2, y2 = run(design.levels[n1:], design.durations[n1:])
     u, y = np.r_[u1, u2], np.r_[y1, y2]
     top = max(design.levels)
-    held = design.durations[design.levels.index(top)]
-    tied = held < PULSE_TIME_CONSTANTS * float(prior.time_constant(top))
+    holds = [d for v, d in zip(design.levels, design.durations) if v == top]
+    tied = len(holds) == 1 and holds[0] < PULSE_TIME_CONSTANTS * float(prior.time_constant(top))
     fit = hold(final_fit, u, y, ts, prior.input_max, tied)
     return IdentificationExperiment(design, len(u1), u, y, fit, first, tied)
 
