@@ -311,17 +311,30 @@ def test_several_benches_in_one_bag_need_bench(tmp_path, capsys):
     assert err.startswith("error: ") and "several benches (/a, /b)" in err and "--bench" in err
 
 
-def test_the_executable_plays_to_the_end_and_stops_clean_on_ctrl_c(run):
+def recorded_in_real_time(src, dst) -> None:
+    """The same messages, each at a log time of its own, as a recorder on the wall clock
+    writes them: the first instant is then one message (a voltage), not a temperature."""
+    with AnyReader([src], default_typestore=TYPESTORE) as reader:
+        writer = BagWriter(dst, {c.topic: c.msgtype for c in reader.connections})
+        for k, (conn, t, raw) in enumerate(reader.messages()):
+            writer.write(conn.topic, t + k * 1000, raw)  # 1 us apart: the order kept
+        writer.close()
+
+
+def test_the_executable_plays_to_the_end_and_stops_clean_on_ctrl_c(run, tmp_path):
     """As a process: a probe in this one, on the same domain, started first, gets the whole
-    run (--wait-for-subscribers 1); then a looping play stops clean on Ctrl-C."""
+    run (--wait-for-subscribers 1) of a bag recorded in real time; then a looping play stops
+    clean on Ctrl-C."""
     play = REPO / ".venv" / "bin" / "play"
     if not play.exists():
         pytest.skip("play is not installed in the venv (make venv)")
+    bag = tmp_path / "real_time_bag"
+    recorded_in_real_time(run.bag, bag)
     domain = random.randint(150, 230)  # none of the other tests'
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
     with InProcessGraph(namespace="/replay_cli", domain_id=domain, isolated=False) as graph:
         probe = Probe(graph.add(Node, "probe_cli", use_sim_time=False))
-        proc = subprocess.Popen([str(play), str(run.bag), "--rate", "20",
+        proc = subprocess.Popen([str(play), str(bag), "--rate", "20",
                                  "--wait-for-subscribers", "1", "--ros-args", "-r",
                                  "__ns:=/replay_cli"], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, env=env)
@@ -333,8 +346,9 @@ def test_the_executable_plays_to_the_end_and_stops_clean_on_ctrl_c(run):
                 proc.kill()
     assert got_all and proc.returncode == 0, err
     assert [(v, s) for v, s, _ in probe.temperatures] == recorded_temperatures(run.bag)
-    assert "play: finished: 161 instants" in out and "Traceback" not in err
-    assert "not replayed: /actuator_command" in out
+    replayed = sum(len(m) for t, m in raw_messages(bag).items() if t != "/actuator_command")
+    assert f"play: finished: {replayed} instants, {replayed} messages" in out  # one each
+    assert "not replayed: /actuator_command" in out and "Traceback" not in err
     looping = subprocess.Popen([str(play), str(run.bag), "--loop", "--rate", "50",
                                 "--namespace", "/replay_cli"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

@@ -89,9 +89,9 @@ PARAMETERS = Schema((
 
 #: Wall seconds between two looks at the subscriber count while waiting for subscribers.
 WAIT_POLL_S = 0.02
-#: Longest wait (wall s) for the waited-for subscribers to acknowledge the first instant. DDS
-#: discovery is two one-way matches: play's writer can match a reader before that reader has
-#: matched the writer, and what the reader's side has not matched it drops; an
+#: Longest wait (wall s) for the waited-for subscribers to acknowledge the first temperature.
+#: DDS discovery is two one-way matches: play's writer can match a reader before that reader
+#: has matched the writer, and what the reader's side has not matched it drops; an
 #: acknowledgement says it has. Past this the run goes on (a subscriber gone meanwhile).
 FIRST_ACK_TIMEOUT_S = 5.0
 
@@ -199,7 +199,8 @@ class PlayNode(Node):
 
     # ---- the playback thread --------------------------------------------------------------
     def _play(self) -> None:
-        if self._wait_for_subscribers():
+        awaited = self._wait_for_subscribers()  # its first message waited for, once
+        if self._stop_event.is_set():
             return
         began = None  # monotonic s of replay time 0: the first instant's first publication
         published = 0
@@ -224,7 +225,8 @@ class PlayNode(Node):
                 used = [self._publish(topic, data) for topic, data in instant.messages]
                 if self._clock_pub is not None:  # delivered before the next /clock
                     self._acknowledged(used, began + instant.due_s)
-                elif self.params["wait_for_subscribers"] and not self.instants_published:
+                elif awaited is not None and awaited in used:  # the first temperature: a
+                    awaited = None  # real-time bag's first instant is another topic's message
                     self._acknowledged(used, time.monotonic(), FIRST_ACK_TIMEOUT_S)
                     began = time.monotonic() - instant.due_s  # the wait is not replay time
                 published += len(instant.messages)
@@ -241,21 +243,22 @@ class PlayNode(Node):
         self._publish_status()
         self.exit_status = 0
 
-    def _wait_for_subscribers(self) -> bool:
-        """Until temperature has ``wait_for_subscribers`` matched (DDS: what is published
-        from then on reaches them), and /clock one with --clock; True if play is stopping."""
+    def _wait_for_subscribers(self):
+        """Until temperature has ``wait_for_subscribers`` matched on play's side, and /clock
+        one with --clock (or play is stopping): the temperature publisher waited for, whose
+        first message then waits for their acknowledgement; None if none was waited for."""
         wanted = self.params["wait_for_subscribers"]
         pub = next((p for recorded, p in self._topic_pubs.items()
                     if recorded.endswith("/" + topics.TEMPERATURE.name)), None)
         if not wanted or pub is None:
-            return False
+            return None
         self.state = "waiting"
         while pub.get_subscription_count() < wanted or (
                 self._clock_pub is not None and not self._clock_pub.get_subscription_count()):
             if self._stop_event.wait(WAIT_POLL_S):
-                return True
+                return None
         self.state = "playing"
-        return False
+        return pub
 
     def _wait_until(self, moment: float) -> bool:
         """Sleep until ``moment`` (monotonic s); True if play is stopping."""
