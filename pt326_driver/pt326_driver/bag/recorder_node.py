@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import importlib
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from rclpy.node import Node
 
 from pt326_driver.bag.bag_io import GRAPH_TOPICS, BagWriter
 from pt326_driver.ros import topics as graph_topics
-from pt326_driver.ros.node_tools import SAMPLE_QOS, qos_profile
+from pt326_driver.ros.node_tools import qos_profile
 from pt326_driver.ros.topics import BY_NAME
 
 
@@ -31,6 +32,10 @@ def message_class(msgtype: str):
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
 
+#: The recorder's own queue per topic (a subscription's depth is its own: no publisher has to
+#: match it): a recorder whose executor stalls (a flush, a busy machine) keeps up to this
+#: many messages of a topic instead of the table's 10, which would drop the oldest.
+QUEUE_DEPTH = 1000
 #: What the recorder waits for on a stop: no publisher left on these (the driver's).
 CLOSES_AFTER = (graph_topics.APPLIED_COMMAND.name,)
 #: ... and then this long (s) for the messages in flight: the graph can tell the publisher is
@@ -48,10 +53,11 @@ class BagRecorderNode(Node):
         topics = dict(GRAPH_TOPICS if topics is None else topics)
         subs = {}
         for name, msgtype in topics.items():
+            qos = BY_NAME[name].qos if name in BY_NAME else graph_topics.SAMPLES_QOS
             sub = self.create_subscription(message_class(msgtype), name,
                                            lambda data, n=name: self._on_message(n, data),
-                                           qos_profile(BY_NAME[name].qos) if name in BY_NAME
-                                           else SAMPLE_QOS, raw=True)
+                                           qos_profile(replace(qos, depth=max(
+                                               qos.depth, QUEUE_DEPTH))), raw=True)
             subs[name] = sub
         self._resolved = {name: sub.topic_name for name, sub in subs.items()}
         self.bag = BagWriter(path, {self._resolved[n]: t for n, t in topics.items()}, storage)
