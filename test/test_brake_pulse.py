@@ -167,3 +167,25 @@ def test_a_model_a_little_low_still_settles_its_first_step(rise_scale):
     m = steps[0]
     assert m.settling_time_s <= GOALS["settling"] * bound.settling_time_s
     assert m.overshoot_pct <= GOALS["overshoot_pct"]
+
+
+@pytest.mark.parametrize("time_scale", [0.98, 0.99, 1.0, 1.01])
+def test_a_bang_ends_where_the_next_samples_choice_is_weighed_too(time_scale):
+    """A 2.3 degC first step from a 32.7 degC room (a unit of family seed 7: the bound rises
+    in 1.3 s, one sample of the rise goal's slack). Ending the bang now, by a fraction of
+    this sample, is weighed against a whole sample more and then the next one's best
+    fraction: whole samples ahead settled 5-15 samples later than a fraction would, so the
+    bang ended early whenever the noise tipped it, and with a model whose time constants are
+    1-2 % short (what an identification leaves) it met the goals in 1 and 7 of 10 seeds.
+    Now in every seed."""
+    from pt326_sim.units import unit_family
+
+    unit = unit_family(20, 7)[2]
+    profile = SetpointProfile.from_steps((35.0, 45.0), (40.0, 40.0))
+    bound = minimum_time_bound(unit, profile)[0]
+    model = model_of_plant(unit).scaled(1.0, time_scale)
+    for seed in range(1, 11):
+        m = _run(unit, profile, seed, model=model)[0][0]
+        assert m.rise_time_s <= GOALS["rise"] * bound.rise_time_s + 1e-9, seed
+        assert m.settling_time_s <= GOALS["settling"] * bound.settling_time_s + 1e-9, seed
+        assert m.overshoot_pct <= GOALS["overshoot_pct"], seed

@@ -276,22 +276,24 @@ class PredictiveSwitchingPI(SwitchingLaw):
     # ---- one sample ------------------------------------------------------------------------
     # ---- the brake pulse (brake_pulse) -----------------------------------------------------
     def _pulse_plan(self, setpoint: float, bang: int, pulse: int,
-                    lead: float | None = None) -> tuple[float, float]:
+                    lead: float | None = None, end: float | None = None
+                    ) -> tuple[float, float]:
         """The model rolled forward: ``bang`` more samples at the limit, ``pulse`` at the
-        opposite one, then the holding input (``lead``: one sample at that value first):
-        (overshoot degC, samples until it stays in the 2 % band)."""
+        opposite one, then the holding input (``lead``: one sample at that value first;
+        ``end``: one after the bang's): (overshoot degC, samples until it stays in the 2 %
+        band)."""
         c = self.config
         limit, other = self._bang_limits
         ambient = self._model_ambient
         hold = self._hold(setpoint)
-        segments = [(bang, self._tau(limit), self._rise(limit)),
-                    (pulse, self._tau(other), self._rise(other)),
-                    (1, self._tau(hold), self._rise(hold))]
-        if lead is not None:
-            segments.insert(0, (1, self._tau(lead), self._rise(lead)))
+        segments = [(1, self._tau(v), self._rise(v)) for v in (lead,) if v is not None]
+        segments.append((bang, self._tau(limit), self._rise(limit)))
+        segments += [(1, self._tau(v), self._rise(v)) for v in (end,) if v is not None]
+        segments += [(pulse, self._tau(other), self._rise(other)),
+                     (1, self._tau(hold), self._rise(hold))]
         tail = max(30, math.ceil(6.0 * (c.sensor_lag + c.transport_delay) / c.sample_time))
-        out = self._predictor.rollout(segments, ambient,
-                                      bang + pulse + tail + (lead is not None))
+        out = self._predictor.rollout(segments, ambient, bang + pulse + tail + (
+            lead is not None) + (end is not None))
         over = max(self._braking * (y - setpoint) for y in out)
         return over, settling_samples(out, setpoint, 0.02 * self._step_size)
 
@@ -306,24 +308,25 @@ class PredictiveSwitchingPI(SwitchingLaw):
         return self.config.pulse_overshoot / 100.0 * self._step_size
 
     def _shortest_pulse(self, setpoint: float, bang: int, hint: int,
-                        lead: float | None = None,
-                        longest: int = PULSE_MAX) -> tuple[int, float] | None:
-        """(the shortest pulse after ``bang`` more samples (``lead``: and one at that value)
-        that overshoots at most pulse_overshoot, its settling samples); None if none within
-        ``longest`` samples. The overshoot falls as the pulse grows: searched from ``hint``."""
+                        lead: float | None = None, longest: int = PULSE_MAX,
+                        end: float | None = None) -> tuple[int, float] | None:
+        """(the shortest pulse after ``bang`` more samples (``lead``, ``end``: and one at that
+        value before, after them) that overshoots at most pulse_overshoot, its settling
+        samples); None if none within ``longest`` samples. The overshoot falls as the pulse
+        grows: searched from ``hint``."""
         tol = self._tolerance
         j = max(0, hint)
-        over, settle = self._pulse_plan(setpoint, bang, j, lead)
+        over, settle = self._pulse_plan(setpoint, bang, j, lead, end)
         if over <= tol:
             while j > 0:
-                o, st = self._pulse_plan(setpoint, bang, j - 1, lead)
+                o, st = self._pulse_plan(setpoint, bang, j - 1, lead, end)
                 if o > tol:
                     break
                 j, settle = j - 1, st
             return j, settle
         while j < longest:
             j += 1
-            over, settle = self._pulse_plan(setpoint, bang, j, lead)
+            over, settle = self._pulse_plan(setpoint, bang, j, lead, end)
             if over <= tol:
                 return j, settle
         return None
@@ -390,6 +393,25 @@ class PredictiveSwitchingPI(SwitchingLaw):
             hint = later[0]
         return False
 
+    def _next_end_settles_sooner(self, setpoint: float, now, end) -> bool:
+        """Whether a whole sample more of bang, then the next sample's best partial one,
+        settles sooner than the best end of the bang at this sample (``end``, else ``now``):
+        the choice the next sample will have, weighed as this one's is. (Whole samples of
+        bang ahead, :meth:`_bang_settles_sooner`, miss it: on a 2 degC step their plans
+        settled 5-15 samples later than the same bang ended by a fraction.)"""
+        best = end[1][1] if end is not None else now[1] if now is not None else PULSE_UNSETTLED
+        if best == PULSE_UNSETTLED:
+            return False
+        limit, other = self._bang_limits
+        hint = end[1][0] if end is not None else now[0]
+        longest = min(PULSE_MAX, hint + 2 * BANG_AHEAD)
+        for f in sorted(SWITCH_FRACTIONS, reverse=True):
+            plan = self._shortest_pulse(setpoint, 1, hint, longest=longest,
+                                        end=other + f * (limit - other))
+            if plan is not None and plan[1] < best:
+                return True
+        return False
+
     def _pulse_command(self, setpoint: float) -> float | None:
         """brake_pulse: the limit (bang on), the opposite limit (the pulse) or None (the PI
         takes over), decided on the model's rollout at every sample of a bang."""
@@ -408,6 +430,8 @@ class PredictiveSwitchingPI(SwitchingLaw):
         if self._bang_settles_sooner(setpoint, now):
             return limit
         end = self._bang_end(setpoint, now)
+        if self._next_end_settles_sooner(setpoint, now, end):
+            return limit
         if end is not None:  # the bang's last, partial sample; then the plan goes on
             self._end_fall()
             self._pulse, self._pulse_hint = 1, end[1][0]
