@@ -404,12 +404,14 @@ class PredictiveSwitchingPI(SwitchingLaw):
             return False
         limit, other = self._bang_limits
         hint = end[1][0] if end is not None else now[0]
-        longest = min(PULSE_MAX, hint + 2 * BANG_AHEAD)
-        for f in sorted(SWITCH_FRACTIONS, reverse=True):
+        longest = min(PULSE_MAX, hint + BANG_AHEAD)
+        for f in sorted(SWITCH_FRACTIONS, reverse=True):  # each pulse the next one's hint
             plan = self._shortest_pulse(setpoint, 1, hint, longest=longest,
                                         end=other + f * (limit - other))
-            if plan is not None and plan[1] < best:
-                return True
+            if plan is not None:
+                if plan[1] < best:
+                    return True
+                hint = plan[0]
         return False
 
     def _pulse_command(self, setpoint: float) -> float | None:
