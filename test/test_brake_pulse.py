@@ -176,8 +176,9 @@ def test_a_bang_ends_where_the_next_samples_choice_is_weighed_too(time_scale):
     this sample, is weighed against a whole sample more and then the next one's best
     fraction: whole samples ahead settled 5-15 samples later than a fraction would, so the
     bang ended early whenever the noise tipped it, and with a model whose time constants are
-    1-2 % short (what an identification leaves) it met the goals in 1 and 7 of 10 seeds.
-    Now in every seed."""
+    1 and 2 % short (what an identification leaves) it met the goals in 1 and 7 of 10
+    seeds. Now in every seed (the unit's own model and one 1 % slow, which met them before
+    too, keep it from trading those for these)."""
     from pt326_sim.units import unit_family
 
     unit = unit_family(20, 7)[2]

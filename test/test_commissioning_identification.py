@@ -123,8 +123,9 @@ def test_a_bang_at_the_heater_limit_is_predicted_where_the_limit_stopped_the_ste
 
 #: a warm room: the limit lets 4 V in only as a short pulse from 3 V, and its time constant
 #: there is 15 % above 3 V's (fam. seed 11's unit 8 is such a unit)
-WARM = replace(PlantParams(), ambient_temperature=34.0, time_constant_points=(
-    *PlantParams().time_constant_points[:4], (4.0, 1.15 * 15.4)))
+_TAU = PlantParams().time_constant_points
+WARM = replace(PlantParams(), ambient_temperature=34.0,
+               time_constant_points=(*_TAU[:4], (4.0, 1.15 * _TAU[3][1])))
 
 
 def test_a_top_reached_only_as_a_pulse_from_3_v_is_pulsed_again_from_1_v():

@@ -14,6 +14,7 @@ import signal
 import socket
 import subprocess
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -66,7 +67,7 @@ class Probe:
         # A deep history: a replay at --rate 20 is 200 samples a second, and a busy test
         # machine may not take them as fast as that (keep-last 10 would drop the oldest).
         node.create_subscription(Temperature, topics.TEMPERATURE.name, self._on_temperature,
-                                 qos_profile(topics.Qos(depth=1000)))
+                                 qos_profile(replace(topics.TEMPERATURE.qos, depth=1000)))
         subscription(node, topics.DIAGNOSTICS, lambda m: self.statuses.extend(m.status))
         subscription(node, topics.ACTUATOR_COMMAND, self.commands.append)
 
@@ -244,6 +245,34 @@ def test_play_with_clock_refuses_a_domain_that_has_a_clock(run):
         assert "/clock (/replay3/lockstep_driver): one clock per ROS domain" in play.problem
 
 
+def test_waiting_for_subscribers_waits_for_the_first_clock_and_temperature_to_be_acknowledged(
+        run, monkeypatch):
+    """A writer can match a reader before the reader matches it, and the reader drops what
+    it has not matched: with wait_for_subscribers, the first /clock and the first temperature
+    wait (up to FIRST_ACK_TIMEOUT_S) until the waited-for subscribers acknowledge them, with
+    --clock too; the rest of the run at the usual 0.1 s."""
+    from pt326_driver.bag import play as play_module
+
+    waits = []
+    original = PlayNode._acknowledged
+
+    def spy(self, pubs, due, timeout_s=play_module.CLOCK_ACK_TIMEOUT_S):
+        waits.append(([p.topic_name for p in pubs], timeout_s))
+        return original(self, pubs, due, timeout_s)
+
+    monkeypatch.setattr(PlayNode, "_acknowledged", spy)
+    with InProcessGraph(namespace="/replay_ack") as graph:
+        probe = Probe(graph.add(Node, "probe_ack", use_sim_time=True))
+        play = graph.add(PlayNode, parameters={"bag": str(run.bag), "rate": 20.0,
+                                               "clock": True, "wait_for_subscribers": 1},
+                         use_sim_time=False)
+        assert graph.spin_until(lambda: play.exit_status is not None, timeout=60)
+    first = [topics_ for topics_, timeout in waits
+             if timeout == play_module.FIRST_ACK_TIMEOUT_S]
+    assert first[0] == ["/clock"] and "/replay_ack/temperature" in first[1] and len(first) == 2
+    assert play.exit_status == 0 and len(probe.temperatures) == 161
+
+
 # ---- the command line -----------------------------------------------------------------------
 def broken_bags(tmp_path, run) -> dict[str, object]:
     unknown = tmp_path / "unknown_storage"
@@ -330,6 +359,8 @@ def test_the_executable_plays_to_the_end_and_stops_clean_on_ctrl_c(run, tmp_path
         pytest.skip("play is not installed in the venv (make venv)")
     bag = tmp_path / "real_time_bag"
     recorded_in_real_time(run.bag, bag)
+    first = min((t, topic) for topic, rows in raw_messages(bag).items() for t, _ in rows)
+    assert not first[1].endswith("/temperature")  # what the wait must not stop at
     domain = random.randint(150, 230)  # none of the other tests'
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
     with InProcessGraph(namespace="/replay_cli", domain_id=domain, isolated=False) as graph:

@@ -65,6 +65,12 @@ from pt326_driver.ros.node_tools import (
 )
 from pt326_sim.parameter_schema import Param, Schema
 
+#: Longest wait (wall s) for the waited-for subscribers to acknowledge the first temperature.
+#: DDS discovery is two one-way matches: play's writer can match a reader before that reader
+#: has matched the writer, and what the reader's side has not matched it drops; an
+#: acknowledgement says it has. Past this the run goes on (a subscriber gone meanwhile).
+FIRST_ACK_TIMEOUT_S = 5.0
+
 PARAMETERS = Schema((
     Param("bag", "", "The bag to replay: a rosbag2 directory (MCAP or sqlite3)",
           read_only=True),
@@ -83,17 +89,14 @@ PARAMETERS = Schema((
     Param("start_paused", False, "Wait for a call of ~/resume (std_srvs/Trigger) before "
           "publishing anything", read_only=True),
     Param("wait_for_subscribers", 0, "Begin once temperature has this many subscribers "
-          "matched, and /clock one with clock (1: a recorder or console started first gets "
+          "matched, and /clock one with clock, then wait (up to "
+          f"{FIRST_ACK_TIMEOUT_S:g} s) until they acknowledge "
+          "the first /clock and temperature (1: a recorder or console started first gets "
           "the run from its start); 0: at once", read_only=True, bounds=(0, 1000)),
 ), "play")
 
 #: Wall seconds between two looks at the subscriber count while waiting for subscribers.
 WAIT_POLL_S = 0.02
-#: Longest wait (wall s) for the waited-for subscribers to acknowledge the first temperature.
-#: DDS discovery is two one-way matches: play's writer can match a reader before that reader
-#: has matched the writer, and what the reader's side has not matched it drops; an
-#: acknowledgement says it has. Past this the run goes on (a subscriber gone meanwhile).
-FIRST_ACK_TIMEOUT_S = 5.0
 
 #: Wall seconds between two looks at the graph for a live bench in play's namespace.
 GUARD_PERIOD_S = 1.0
@@ -215,7 +218,13 @@ class PlayNode(Node):
                         return
                     sec, nanosec = divmod(instant.bag_ns, NS)
                     self._clock_pub.publish(ClockMessage(clock=Time(sec=sec, nanosec=nanosec)))
-                    self._acknowledged([self._clock_pub], began + instant.due_s)
+                    if awaited is not None and not self.instants_published:  # the first
+                        # /clock: its subscriber too may have matched play one way only
+                        self._acknowledged([self._clock_pub], time.monotonic(),
+                                           FIRST_ACK_TIMEOUT_S)
+                        began = time.monotonic() - instant.clock_due_s
+                    else:
+                        self._acknowledged([self._clock_pub], began + instant.due_s)
                 if self._wait_until(began + instant.due_s):
                     return
                 if instant.pass_index != self.pass_index:  # a loop: say so before the data
@@ -223,12 +232,12 @@ class PlayNode(Node):
                     self.position_s = self.schedule.position_s(instant.bag_ns)
                     self._publish_status()
                 used = [self._publish(topic, data) for topic, data in instant.messages]
-                if self._clock_pub is not None:  # delivered before the next /clock
-                    self._acknowledged(used, began + instant.due_s)
-                elif awaited is not None and awaited in used:  # the first temperature: a
+                if awaited is not None and awaited in used:  # the first temperature: a
                     awaited = None  # real-time bag's first instant is another topic's message
                     self._acknowledged(used, time.monotonic(), FIRST_ACK_TIMEOUT_S)
                     began = time.monotonic() - instant.due_s  # the wait is not replay time
+                elif self._clock_pub is not None:  # delivered before the next /clock
+                    self._acknowledged(used, began + instant.due_s)
                 published += len(instant.messages)
                 self.position_s = self.schedule.position_s(instant.bag_ns)
                 self.instants_published += 1
@@ -264,15 +273,19 @@ class PlayNode(Node):
         """Sleep until ``moment`` (monotonic s); True if play is stopping."""
         return self._stop_event.wait(max(0.0, moment - time.monotonic()))
 
-    @staticmethod
-    def _acknowledged(pubs, due: float, timeout_s: float = CLOCK_ACK_TIMEOUT_S) -> None:
+    def _acknowledged(self, pubs, due: float, timeout_s: float = CLOCK_ACK_TIMEOUT_S) -> None:
         """Wait until every subscriber has what ``pubs`` sent, up to ``timeout_s`` after
-        ``due`` (replay_schedule.py: DDS keeps no order between topics)."""
+        ``due`` (replay_schedule.py: DDS keeps no order between topics), or play stops
+        (looked at every CLOCK_ACK_TIMEOUT_S)."""
         deadline = due + timeout_s
         for pub in dict.fromkeys(pubs):
-            left = deadline - time.monotonic()
-            if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=round(left * NS))):
-                return
+            while True:
+                left = deadline - time.monotonic()
+                if left <= 0 or self._stop_event.is_set():
+                    return
+                wait = Duration(nanoseconds=round(min(left, CLOCK_ACK_TIMEOUT_S) * NS))
+                if pub.wait_for_all_acked(wait):
+                    break
 
     def _publish(self, topic: str, data: bytes):
         """Publish one recorded message; the publisher used."""

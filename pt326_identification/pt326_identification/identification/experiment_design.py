@@ -13,8 +13,8 @@ top -> 1 V crosses all three regions downwards and shows tau(1 V) from above (th
 0 -> 1 V shows it from below). A bench the limit stops before the top (a strong heater in
 a warm room) gets the top as a pulse from 1 V instead, before the last 0 V:
 0 -> 1 -> 2 -> 3 -> 1 -> top -> 0 (a law's every bang runs at the top: its rise must be
-measured, not extrapolated from 3 V); one the limit lets reach the top only as a short
-pulse from 3 V gets that second pulse as well: 0 -> 1 -> 2 -> 3 -> top -> 1 -> top -> 0.
+measured, not extrapolated from 3 V); one whose rising hold of the top the limit cut short
+(a pulse from 3 V) gets that second pulse as well: 0 -> 1 -> 2 -> 3 -> top -> 1 -> top -> 0.
 Each hold lasts ``hold`` time constants of the prior model at its level; the final 0 V hold
 :data:`END_TIME_CONSTANTS` of them.
 
@@ -143,16 +143,17 @@ def _top_pulse(conservative, levels, durations, cut, top, wanted, limit, ts) -> 
     """The top level the rising steps could not hold (the limit came first), as a pulse
     from the lower level the fall left the bench at: every bang of a law runs at the top,
     from a temperature well below its end, so its rise and time constant are measured
-    there, not extrapolated from 3 V. A top the rising steps reached only as a pulse from
-    3 V gets this one too: two pulses from levels far apart separate the top's rise from
-    its time constant, which one short pulse cannot (appended in place when it lasts at
-    least :data:`MIN_HOLD_S`)."""
+    there, not extrapolated from 3 V. A top whose rising hold the limit cut short (a pulse
+    from 3 V) gets this one too: two pulses from levels far apart separate the top's rise
+    from its time constant, which one short pulse cannot (appended in place when it lasts
+    at least :data:`MIN_HOLD_S`)."""
     d = _longest_hold(conservative, levels, durations, top, round(wanted / ts) * ts, limit,
                       ts)
     if d >= MIN_HOLD_S:
         levels.append(top)
         durations.append(d)
-        cut.append(top)
+        if top not in cut:
+            cut.append(top)
 
 
 def predicted_std_errors(prior: HeaterModel, levels, durations, ts: float,
