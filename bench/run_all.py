@@ -5,7 +5,8 @@ a ``markdown`` key): ``control_quality`` (the controllers against the minimum-ti
 bench/minimum_time_bound.py on the default, the mismatched and an untuned plant),
 ``graph_speed`` (the graph beside a bare three-node graph on the same executor),
 ``events_executor_timers``, ``latency``, ``scale``, ``identification``,
-``commissioning_accuracy``, ``commissioning_quality``, ``bag_durability`` (the bag's flush
+``commissioning_accuracy``, ``commissioning_quality``, ``commissioning_unseen`` (the same on
+60 units of other family seeds), ``bag_durability`` (the bag's flush
 cost over a 30-minute run, the seconds a SIGKILL loses), ``fleet_cost`` (needs chromium). A
 benchmark that
 fails is reported in its section (with the error) and the others still run. Prints the machine
@@ -41,6 +42,7 @@ BENCHMARKS = [
     ("identification", "Identification on the real PT326 record"),
     ("commissioning_accuracy", "Commissioning: identification accuracy on a family of units"),
     ("commissioning_quality", "Commissioning: the goals with the deployed params file"),
+    ("commissioning_unseen", "Commissioning: the goals on units nothing was tuned on"),
     ("bag_durability", "Durable bag: flush cost over a long run, what a SIGKILL loses"),
     ("fleet_cost", "The fleet console: 30 benches in real time, 3 browsers"),
 ]
