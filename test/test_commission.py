@@ -202,6 +202,24 @@ def test_a_unit_the_first_stage_underrates_is_commissioned(tmp_path, capsys):
         "commissioned"
 
 
+def test_a_room_just_below_the_lowest_setpoint_is_served_one_at_it_refused(tmp_path, capsys):
+    """The heater only heats: a room at the profile's 35 degC is refused before anything
+    heats, with a profile it can serve; one 0.07 degC below it is commissioned (a unit of
+    family seed 5 sits at 34.93 degC: issue 20's family takes rooms up to 35 degC)."""
+    at = write_plant_file(tmp_path / "at.yaml", replace(PlantParams(), ambient_temperature=35.0))
+    assert _run(tmp_path, "--plant-file", str(at), out="at") == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: the bench is at 35.0 degC at rest") and "--setpoints" in err
+    rows = list(csv.reader((tmp_path / "at" / "experiment.csv").open()))[1:]
+    assert all(float(r[1]) == 0.0 for r in rows)
+    unit = unit_family(20, 5)[18]
+    assert 34.9 < unit.ambient_temperature < 35.0 - 0.05
+    f = write_plant_file(tmp_path / "unit.yaml", unit)
+    assert _run(tmp_path, "--plant-file", str(f), out="below") == 0
+    report = json.loads((tmp_path / "below" / "commission.json").read_text())
+    assert report["status"] == "commissioned"
+
+
 def test_a_bench_not_at_rest_is_refused_before_it_heats(tmp_path, capsys):
     params = tmp_path / "p.yaml"
     params.write_text("/**/driver:\n  ros__parameters:\n    sim:\n"

@@ -24,7 +24,11 @@ REACH_MARGIN = 1.0  # degC above the profile's top the heater must reach
 #: than this; one short by less runs the experiment (never past the trip limit) and the
 #: final fit, on its own map, decides
 REACH_EXTRAPOLATION = 5.0
-FLOOR_MARGIN = 0.1  # degC (a few noise deviations): the profile's lowest setpoint above the room
+#: degC the profile's lowest setpoint must be above the room: three standard errors of the
+#: rest's mean (5 s at 10 Hz, the PT326's 0.05 degC of noise: 0.007 degC), so a setpoint the
+#: heater could only hold at 0 V is refused; any one above it is held by a small input (a
+#: room 0.07 degC below the main job's 35 degC was refused at 0.1, and commissions)
+FLOOR_MARGIN = 0.02
 
 
 def pre_checks(bench: Bench, limit: float, profile_top: float) -> float:
