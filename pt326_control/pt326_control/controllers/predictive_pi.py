@@ -340,6 +340,12 @@ class PredictiveSwitchingPI(SwitchingLaw):
         least = min(overs)
         return next(j for j, o in enumerate(overs) if o <= least + 0.1 * self._tolerance)
 
+    def _partial_bang_values(self) -> list[float]:
+        """The values a sample that carries a fraction of the bang takes, the most bang
+        first: other + f (limit - other) for f of SWITCH_FRACTIONS."""
+        limit, other = self._bang_limits
+        return [other + f * (limit - other) for f in sorted(SWITCH_FRACTIONS, reverse=True)]
+
     def _bang_end(self, setpoint: float, now) -> tuple[float, tuple[int, float]] | None:
         """The sample that ends a bang, carrying as much of it as the plan allows: (its
         value, the plan after it), or None (the bang ends at the sample's start). A sampled
@@ -348,15 +354,13 @@ class PredictiveSwitchingPI(SwitchingLaw):
         is not rounded down to a whole sample: the largest fraction f of SWITCH_FRACTIONS
         (the value other + f (limit - other)) after which the shortest pulse still keeps the
         overshoot within pulse_overshoot and settles no later than ending now."""
-        limit, other = self._bang_limits
         hint = now[0] if now else self._pulse_hint
         base = now[1] if now else PULSE_UNSETTLED
         # a fraction of one more sample of bang needs at most the pulse of a whole one (a
         # few samples more than now's): searched that far, so a fraction that cannot be
         # brought back costs BANG_AHEAD rollouts, not PULSE_MAX (the sample's time budget)
         longest = min(PULSE_MAX, hint + BANG_AHEAD)
-        for f in sorted(SWITCH_FRACTIONS, reverse=True):
-            value = other + f * (limit - other)
+        for value in self._partial_bang_values():
             plan = self._shortest_pulse(setpoint, 0, hint, value, longest)
             if plan is not None and plan[1] <= base:
                 return value, plan
@@ -402,12 +406,10 @@ class PredictiveSwitchingPI(SwitchingLaw):
         best = end[1][1] if end is not None else now[1] if now is not None else PULSE_UNSETTLED
         if best == PULSE_UNSETTLED:
             return False
-        limit, other = self._bang_limits
         hint = end[1][0] if end is not None else now[0]
         longest = min(PULSE_MAX, hint + BANG_AHEAD)
-        for f in sorted(SWITCH_FRACTIONS, reverse=True):  # each pulse the next one's hint
-            plan = self._shortest_pulse(setpoint, 1, hint, longest=longest,
-                                        end=other + f * (limit - other))
+        for value in self._partial_bang_values():  # each pulse the next one's hint
+            plan = self._shortest_pulse(setpoint, 1, hint, longest=longest, end=value)
             if plan is not None:
                 if plan[1] < best:
                     return True

@@ -220,9 +220,8 @@ class PlayNode(Node):
                     self._clock_pub.publish(ClockMessage(clock=Time(sec=sec, nanosec=nanosec)))
                     if awaited is not None and not self.instants_published:  # the first
                         # /clock: its subscriber too may have matched play one way only
-                        self._acknowledged([self._clock_pub], time.monotonic(),
-                                           FIRST_ACK_TIMEOUT_S)
-                        began = time.monotonic() - instant.clock_due_s
+                        began = self._first_acknowledged([self._clock_pub],
+                                                         instant.clock_due_s)
                     else:
                         self._acknowledged([self._clock_pub], began + instant.due_s)
                 if self._wait_until(began + instant.due_s):
@@ -234,8 +233,7 @@ class PlayNode(Node):
                 used = [self._publish(topic, data) for topic, data in instant.messages]
                 if awaited is not None and awaited in used:  # the first temperature: a
                     awaited = None  # real-time bag's first instant is another topic's message
-                    self._acknowledged(used, time.monotonic(), FIRST_ACK_TIMEOUT_S)
-                    began = time.monotonic() - instant.due_s  # the wait is not replay time
+                    began = self._first_acknowledged(used, instant.due_s)
                 elif self._clock_pub is not None:  # delivered before the next /clock
                     self._acknowledged(used, began + instant.due_s)
                 published += len(instant.messages)
@@ -272,6 +270,13 @@ class PlayNode(Node):
     def _wait_until(self, moment: float) -> bool:
         """Sleep until ``moment`` (monotonic s); True if play is stopping."""
         return self._stop_event.wait(max(0.0, moment - time.monotonic()))
+
+    def _first_acknowledged(self, pubs, due_s: float) -> float:
+        """Wait up to FIRST_ACK_TIMEOUT_S for the waited-for subscribers' acknowledgement of
+        the first message of ``pubs``, due ``due_s`` into the replay: the replay's time 0
+        from then on (monotonic s; the wait is not replay time)."""
+        self._acknowledged(pubs, time.monotonic(), FIRST_ACK_TIMEOUT_S)
+        return time.monotonic() - due_s
 
     def _acknowledged(self, pubs, due: float, timeout_s: float = CLOCK_ACK_TIMEOUT_S) -> None:
         """Wait until every subscriber has what ``pubs`` sent, up to ``timeout_s`` after

@@ -34,10 +34,6 @@ from pt326_sim.facts import REGION_BOUNDS, SAMPLE_TIME
 STAGE1_LEVELS = REGION_BOUNDS  # 1 V, 2 V: the paper's region bounds
 STAGE1_HOLD = 1.5  # time constants of the prior
 STAGE2_SAFETY = (1.1, 0.85)
-#: a top level held once, shorter than this many of its time constants, is a pulse: its
-#: time constant is tied to the knot below (the pulse fixes the rise; two pulses from levels
-#: far apart fix both)
-PULSE_TIME_CONSTANTS = 0.75
 
 
 @dataclass(frozen=True)
@@ -48,7 +44,11 @@ class IdentificationExperiment:
     y: np.ndarray  # degC
     fit: HeaterFit
     first_fit: HeaterFit
-    tied_top: bool
+
+    @property
+    def tied_top(self) -> bool:
+        """The top level only a pulse: its time constant tied in the fit (the design's)."""
+        return self.design.tied_top
 
 
 def paper_prior(ambient: float) -> HeaterModel:
@@ -84,11 +84,8 @@ def run_identification_experiment(run: Callable, ambient: float,
     say(f"stage 2: {design.describe()}")
     u2, y2 = run(design.levels[n1:], design.durations[n1:])
     u, y = np.r_[u1, u2], np.r_[y1, y2]
-    top = max(design.levels)
-    holds = [d for v, d in zip(design.levels, design.durations) if v == top]
-    tied = len(holds) == 1 and holds[0] < PULSE_TIME_CONSTANTS * float(prior.time_constant(top))
-    fit = hold(final_fit, u, y, ts, prior.input_max, tied)
-    return IdentificationExperiment(design, len(u1), u, y, fit, first, tied)
+    fit = hold(final_fit, u, y, ts, prior.input_max, design.tied_top)
+    return IdentificationExperiment(design, len(u1), u, y, fit, first)
 
 
 def final_fit(u, y, ts: float, input_max: float, tied: bool) -> HeaterFit:

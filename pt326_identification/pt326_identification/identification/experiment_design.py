@@ -57,6 +57,10 @@ SE_TARGETS = {"rise": 0.004, "tau": 0.02}
 NOISE_STD = 0.05  # degC: the PT326's measured noise at 60 degC (simulated bench: 0.02-0.07)
 REST_S = 1.0  # 0 V at the start: the fit's ambient
 TAIL_S = 3.0  # s after a cut hold in which the sensor still rises (lags, delay)
+#: a top level held once, shorter than this many of its time constants, is a pulse: the fit
+#: ties its time constant to the knot below (the pulse fixes the rise; two pulses from levels
+#: far apart fix both)
+PULSE_TIME_CONSTANTS = 0.75
 
 
 @dataclass(frozen=True)
@@ -68,6 +72,7 @@ class ExperimentDesign:
     predicted_std_errors: dict[str, float]  # relative, by the prior model
     highest_temperature: float
     cut_short: tuple[float, ...] = ()  # levels whose hold the limit shortened
+    tied_top: bool = False  # the top only a pulse: the fit ties its time constant
 
     @property
     def duration(self) -> float:
@@ -219,6 +224,9 @@ def design_experiment(prior: HeaterModel, highest_temperature: float = 70.0,
                          f"{highest_temperature:g} degC (the conservative model reaches it "
                          f"at {max(levels):g} V): lower the room's temperature or raise the "
                          "trip limit")
+    top = max(levels)
+    holds = [d for v, d in zip(levels, durations) if v == top]
+    tied = len(holds) == 1 and holds[0] < PULSE_TIME_CONSTANTS * float(prior.time_constant(top))
     return ExperimentDesign(levels, durations, h,
                             _peak(conservative, levels, durations, ts), se,
-                            float(highest_temperature), cut)
+                            float(highest_temperature), cut, tied)
