@@ -311,9 +311,34 @@ def commission(args, progress: Progress, clock: Clock | None = None) -> dict:
     """The eight phases (see the module); ``clock``: real time's clock (tests: a fake one)."""
     out = Path(args.output_dir)
     o = _open(args, progress.say)
-    sensor_position, throttle = _unit(args, o)
+    unit = _unit(args, o)
     watch = _watch(args, o, out, progress)  # before the bench is touched: a refusal heats
-    try:  # nothing
+    bench = _bench(o, progress, clock, watch)  # nothing
+    result = {"bench": {"backend": o.backend_name, "real_time": o.real_time,
+                        "plant_file": o.sim.get("plant_file") or None,
+                        "sensor_position": unit[0], "throttle_deg": unit[1]},
+              "limit_degC": o.limit, "profile_degC": list(args.setpoints), "phases": {},
+              "bench_time": {}}
+    wall = time.monotonic()
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        _phases(args, o, unit, bench, watch, progress, result, out)
+        result["status"] = "commissioned"
+    except (Interrupted, KeyboardInterrupt):  # Ctrl-C, or a stop asked for (the console)
+        result["status"] = "interrupted"
+        what = bench.stop_reason or "interrupted (Ctrl-C)"
+        _stopped(result, bench, progress, what)
+        progress.say(f"{what} during {bench.activity}: {result['stopped']['heater']}")
+    except Exception as exc:  # refused, the bench gone, a fault: the heater off, one line
+        raise _stop_error(exc, result, bench, progress, out) from None
+    finally:
+        _finish(out, result, bench, progress, watch, wall)
+    return result
+
+
+def _bench(o: Opened, progress: Progress, clock, watch) -> Bench:
+    """The bench, attached to the console's watch (closed if the bench cannot be made)."""
+    try:
         bench = Bench(o.backend, o.interlock, o.calibration, progress, o.real_time, clock,
                       o.driver_calibration)
     except BaseException:
@@ -322,101 +347,101 @@ def commission(args, progress: Progress, clock: Clock | None = None) -> dict:
         raise
     if watch is not None:
         watch.attach(bench)
-    top = max(args.setpoints)
-    result = {"bench": {"backend": o.backend_name, "real_time": o.real_time,
-                        "plant_file": o.sim.get("plant_file") or None,
-                        "sensor_position": sensor_position, "throttle_deg": throttle},
-              "limit_degC": o.limit, "profile_degC": list(args.setpoints), "phases": {},
-              "bench_time": {}}
-    times = result["bench_time"]
-    wall = time.monotonic()
-    out.mkdir(parents=True, exist_ok=True)
-    try:
-        progress.begin(0, REST_CHECK_S)
-        try:
-            bench.open()
-        except BackendError as exc:
-            raise InputError(f"the bench does not answer: {exc}") from None
-        if o.backend_name != "simulated":
-            result["bench"]["daq"] = dict(o.backend.describe())
-        bench.phase()
-        ambient = pre_checks(bench, o.limit, top)
-        floor_check(ambient, args.setpoints, o.limit)
-        if watch is not None:  # before anything heats: no other bench in the console's tile
-            if watch.discovery_left() > 0:  # (real time: the bench sampled meanwhile)
-                bench.hold(time.sleep, watch.discovery_left(),
-                           what="listening for another bench on ROS")
-            watch.check_alone()
-        progress.say(f"at rest at {ambient:.2f} degC; limit {o.limit:g} degC")
-        result["phases"]["pre-checks"] = {"ambient_degC": ambient, "ok": True}
+    return bench
 
-        e = experiment_phase(bench, progress, ambient, top, o.limit)
-        times["experiment_s"] = bench.now
-        final_reach_check(e.fit.model, ambient, top, o.limit)
-        result["phases"]["experiment"] = {**e.design.as_dict(), "tied_top": e.tied_top,
-                                          "peak_degC": float(e.y.max())}
-        bench.phase()
-        models, twin_phase, twin, tuning = bench.hold(
-            analysis_phases, list(args.setpoints), e, o.data, sensor_position, throttle,
-            tuple(o.calibration.coefficients), out, what="identifying and tuning",
-            progress=True)
-        result["phases"].update({"identification": models, "twin": twin_phase,
-                                 "tuning": tuning})
-        times["computing_s"] = bench.now - times["experiment_s"]
-        runs = verification_phase(args, bench, progress, result, twin, models, tuning)
-        times["verification_s"] = bench.now - times["experiment_s"] - times["computing_s"]
-        closed = bench.close()  # the bench's part is done: heater at 0 V now
-        progress.say(closed[1])
-        result["bench_time_s"] = times["total_s"] = bench.now
-        if bench.paced is not None:
-            result["bench"]["pacing"] = bench.pacing()
-        deploy_and_report(args, progress, out, result, tuning, o, e, runs)
-        result["status"] = "commissioned"
-    except (Interrupted, KeyboardInterrupt):  # Ctrl-C, or a stop asked for (the console)
-        result["status"] = "interrupted"
-        what = bench.stop_reason or "interrupted (Ctrl-C)"
-        _stopped(result, bench, progress, what)
-        progress.say(f"{what} during {bench.activity}: {result['stopped']['heater']}")
-    except InputError as exc:  # refused mid-way (cannot reach, not at rest, a trip)
+
+def _phases(args, o: Opened, unit, bench: Bench, watch, progress: Progress, result: dict,
+            out: Path) -> None:
+    """Phases 1-8 on the bench, each recorded in ``result``."""
+    top = max(args.setpoints)
+    times = result["bench_time"]
+    progress.begin(0, REST_CHECK_S)
+    try:
+        bench.open()
+    except BackendError as exc:
+        raise InputError(f"the bench does not answer: {exc}") from None
+    if o.backend_name != "simulated":
+        result["bench"]["daq"] = dict(o.backend.describe())
+    bench.phase()
+    ambient = pre_checks(bench, o.limit, top)
+    floor_check(ambient, args.setpoints, o.limit)
+    if watch is not None:  # before anything heats: no other bench in the console's tile
+        if watch.discovery_left() > 0:  # (real time: the bench sampled meanwhile)
+            bench.hold(time.sleep, watch.discovery_left(),
+                       what="listening for another bench on ROS")
+        watch.check_alone()
+    progress.say(f"at rest at {ambient:.2f} degC; limit {o.limit:g} degC")
+    result["phases"]["pre-checks"] = {"ambient_degC": ambient, "ok": True}
+
+    e = experiment_phase(bench, progress, ambient, top, o.limit)
+    times["experiment_s"] = bench.now
+    final_reach_check(e.fit.model, ambient, top, o.limit)
+    result["phases"]["experiment"] = {**e.design.as_dict(), "tied_top": e.tied_top,
+                                      "peak_degC": float(e.y.max())}
+    bench.phase()
+    models, twin_phase, twin, tuning = bench.hold(
+        analysis_phases, list(args.setpoints), e, o.data, *unit,
+        tuple(o.calibration.coefficients), out, what="identifying and tuning",
+        progress=True)
+    result["phases"].update({"identification": models, "twin": twin_phase,
+                             "tuning": tuning})
+    times["computing_s"] = bench.now - times["experiment_s"]
+    runs = verification_phase(args, bench, progress, result, twin, models, tuning)
+    times["verification_s"] = bench.now - times["experiment_s"] - times["computing_s"]
+    closed = bench.close()  # the bench's part is done: heater at 0 V now
+    progress.say(closed[1])
+    result["bench_time_s"] = times["total_s"] = bench.now
+    if bench.paced is not None:
+        result["bench"]["pacing"] = bench.pacing()
+    deploy_and_report(args, progress, out, result, tuning, o, e, runs)
+
+
+def _stop_error(exc: Exception, result: dict, bench: Bench, progress: Progress,
+                out: Path) -> InputError:
+    """A stop that is not the user's, accounted for in ``result`` (the heater off): the one
+    line commission ends with."""
+    if isinstance(exc, InputError):  # refused mid-way (cannot reach, not at rest, a trip)
         result["status"] = "refused"
         result["reason"] = str(exc)
         _stopped(result, bench, progress, f"refused: {exc}")
-        raise
-    except BenchFault as exc:  # the DAQ stopped answering (unplugged, hung)
-        result["status"] = "fault"
+        return exc
+    recorded = f"recorded: {out / 'experiment.csv'}, {out / 'commission.json'}"
+    result["status"] = "fault"
+    if isinstance(exc, BenchFault):  # the DAQ stopped answering (unplugged, hung)
         result["reason"] = f"the bench stopped answering: {exc}"
         _stopped(result, bench, progress, result["reason"])
-        raise InputError(f"commission stopped in phase {progress.phase} during "
-                         f"{bench.activity}: the bench stopped answering: {exc} "
-                         f"({result['stopped']['heater']}; recorded: {out / 'experiment.csv'}"
-                         f", {out / 'commission.json'})") from None
-    except Exception as exc:  # a fault: the heater off, the record kept, one line
-        result["status"] = "fault"
-        result["reason"] = f"{type(exc).__name__}: {exc}"
-        _stopped(result, bench, progress, result["reason"])
-        raise InputError(f"commission stopped by a fault in phase {progress.phase}: "
-                         f"{type(exc).__name__}: {exc} ({result['stopped']['heater']}; "
-                         f"recorded: {out / 'experiment.csv'}, {out / 'commission.json'})"
-                         ) from None
-    finally:
-        try:
-            bench.close()
-            result["phase_reached"] = progress.phase
-            bench.write_csv(out / "experiment.csv")
-            result["experiment_csv"] = str(out / "experiment.csv")
-            result["bench_time_s"] = bench.now
-            times["total_s"] = bench.now
-            result["wall_time_s"] = time.monotonic() - wall
-            result["timeline"] = bench.timeline
-            if bench.paced is not None:
-                result["bench"]["pacing"] = bench.pacing()
-            (out / "commission.json").write_text(json.dumps(_plain(result), indent=1) + "\n")
-            if not (out / "report.html").exists():
-                _write_report(out, result, None, None, "")
-        finally:  # the console last: the heater is at 0 V and the record written
-            if watch is not None:
-                watch.close(bench.close(), result.get("status", "stopped"))
-    return result
+        return InputError(f"commission stopped in phase {progress.phase} during "
+                          f"{bench.activity}: the bench stopped answering: {exc} "
+                          f"({result['stopped']['heater']}; {recorded})")
+    result["reason"] = f"{type(exc).__name__}: {exc}"  # a fault
+    _stopped(result, bench, progress, result["reason"])
+    return InputError(f"commission stopped by a fault in phase {progress.phase}: "
+                      f"{type(exc).__name__}: {exc} ({result['stopped']['heater']}; "
+                      f"{recorded})")
+
+
+def _finish(out: Path, result: dict, bench: Bench, progress: Progress, watch,
+            wall: float) -> None:
+    """However commission ended: the heater off, the record and commission.json written, a
+    report page, and the console closed last."""
+    times = result["bench_time"]
+    try:
+        bench.close()
+        result["phase_reached"] = progress.phase
+        bench.write_csv(out / "experiment.csv")
+        result["experiment_csv"] = str(out / "experiment.csv")
+        result["bench_time_s"] = bench.now
+        times["total_s"] = bench.now
+        result["wall_time_s"] = time.monotonic() - wall
+        result["timeline"] = bench.timeline
+        if bench.paced is not None:
+            result["bench"]["pacing"] = bench.pacing()
+        (out / "commission.json").write_text(json.dumps(_plain(result), indent=1) + "\n")
+        if not (out / "report.html").exists():
+            _write_report(out, result, None, None, "")
+    finally:  # the console last: the heater is at 0 V and the record written
+        if watch is not None:
+            watch.close(bench.close(), result.get("status", "stopped"))
 
 
 def _watch(args, o: Opened, out: Path, progress: Progress):
