@@ -228,8 +228,8 @@ def experiment_phase(bench: Bench, progress: Progress, ambient: float, top: floa
 
 
 def identification_phase(e, progress: Progress, out: Path) -> dict:
-    """Phase 3: the models, written to models.yaml."""
-    progress.begin(2)
+    """Phase 3 (begun by the caller, before the computing starts): the models, written to
+    models.yaml."""
     models = {"heater_model": e.fit.as_dict(), "region_models": region_models(e.fit),
               "predictive": predictive_parameters(e.fit.model)}
     for r in models["region_models"]:
@@ -379,6 +379,7 @@ def _phases(args, o: Opened, unit, bench: Bench, watch, progress: Progress, resu
     result["phases"]["experiment"] = {**e.design.as_dict(), "tied_top": e.tied_top,
                                       "peak_degC": float(e.y.max())}
     bench.phase()
+    progress.begin(2)  # here, not in the computer: a stop while it starts is in phase 3
     models, twin_phase, twin, tuning = bench.hold(
         analysis_phases, list(args.setpoints), e, o.data, *unit,
         tuple(o.calibration.coefficients), out, what="identifying and tuning",

@@ -54,6 +54,8 @@ from pt326_identification.cli_support import InputError
 #: Wall seconds a new participant may take to hear of the others on this machine (Fast DDS:
 #: up to 2.6 s measured here between two processes on one host).
 DISCOVERY_S = 3.0
+#: what rclpy names a publisher's node before discovery has told its name
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 #: Wall seconds between two "setpoint ignored" warnings.
 IGNORED_WARNING_S = 10.0
 #: Wall seconds between two statuses on /diagnostics (a driver's rate).
@@ -256,8 +258,13 @@ class ConsoleWatch:
         return max(0.0, self.started + DISCOVERY_S - time.monotonic())
 
     def check_alone(self) -> None:
-        """InputError if another bench is seen in the namespace."""
+        """InputError if another bench is seen in the namespace (named: discovery can tell
+        a publisher before its node's name, for up to :data:`DISCOVERY_S` more)."""
         found = self.others()
+        deadline = time.monotonic() + DISCOVERY_S
+        while found and UNKNOWN_NODE in found[0] and time.monotonic() < deadline:
+            time.sleep(0.05)
+            found = self.others()
         if found:
             raise InputError(f"another bench is on ROS in {self.node.get_namespace()}: "
                              f"{found[0]}; its samples would be mixed with this one's in the "
